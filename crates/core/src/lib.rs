@@ -1,0 +1,27 @@
+//! The vocabulary every stage of PhysicalAgent speaks.
+//!
+//! Plain data types (images, videos, joint states, trajectories, plans, verdicts,
+//! embodiments) and the five stage traits: [`Reasoner`], [`WorldModel`],
+//! [`Adapter`], [`Verifier`] and [`Robot`]. Units: metres, radians, seconds,
+//! pixels. No I/O lives here.
+
+pub mod camera;
+pub mod embodiment;
+pub mod error;
+pub mod image;
+pub mod kinematics;
+pub mod plan;
+pub mod stages;
+pub mod trajectory;
+
+pub use camera::PinholeCamera;
+pub use embodiment::{ArmDescription, Embodiment, Keypoint, SkeletonEdge};
+pub use error::{Error, Result};
+pub use image::{Image, Video};
+pub use kinematics::{DhChain, DhLink};
+pub use plan::{Plan, Subtask, Verdict, VerdictKind};
+pub use stages::{
+    Adapter, AdapterOutput, ExecutionReport, Observation, Reasoner, Robot, VerificationReport,
+    Verifier, VideoRequest, WorldModel,
+};
+pub use trajectory::{JointLimits, JointState, Trajectory};

@@ -1,0 +1,116 @@
+//! The five stage traits of the loop and the data they exchange.
+//!
+//! The agent is given trait objects, so each stage can be swapped: an oracle or
+//! a real VLM as [`Reasoner`], a simulator or a video API as [`WorldModel`], a
+//! simulated or a physical [`Robot`].
+
+use serde::{Deserialize, Serialize};
+
+use crate::{Image, JointState, Plan, Result, Subtask, Trajectory, Verdict, Video};
+
+/// What the robot perceives at one instant.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Observation {
+    /// The camera frame.
+    pub image: Image,
+    /// The measured joint positions.
+    pub joints: JointState,
+}
+
+/// Plans, writes video prompts and judges outcomes: a vision-language model or
+/// a stand-in for one.
+pub trait Reasoner: Send {
+    /// A short name for records, e.g. "oracle" or "gpt-4o".
+    fn name(&self) -> String;
+    /// Splits `instruction` into ordered subtasks, given the current scene.
+    fn plan(&mut self, instruction: &str, now: &Observation) -> Result<Plan>;
+    /// Writes the prompt for the world model to imagine `subtask` from `now`.
+    fn video_prompt(
+        &mut self,
+        instruction: &str,
+        subtask: &Subtask,
+        now: &Observation,
+    ) -> Result<String>;
+    /// Compares the scene before and after executing `subtask`.
+    fn judge(
+        &mut self,
+        instruction: &str,
+        subtask: &Subtask,
+        before: &Observation,
+        after: &Observation,
+    ) -> Result<Verdict>;
+}
+
+/// What the world model is asked to imagine.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VideoRequest {
+    /// The text prompt.
+    pub prompt: String,
+    /// The subtask the prompt was written for.
+    pub subtask: Subtask,
+    /// The frame the video must start from.
+    pub first_frame: Image,
+    /// Seed of the generation, so candidates differ and runs repeat.
+    pub seed: u64,
+}
+
+/// Imagines a video of the robot doing a subtask: an image-to-video model or
+/// its simulated stand-in. It hands over pixels only.
+pub trait WorldModel: Send {
+    /// A short name for records.
+    fn name(&self) -> String;
+    /// Generates the video.
+    fn generate(&mut self, request: &VideoRequest) -> Result<Video>;
+}
+
+/// The adapter's reading of a video.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AdapterOutput {
+    /// Per frame, per keypoint: pixel position, or `None` where it was not seen.
+    pub keypoints_px: Vec<Vec<Option<[f64; 2]>>>,
+    /// The regressed joint positions per frame, timed by the video's frame rate.
+    pub trajectory: Trajectory,
+}
+
+/// Turns a video of the robot into joint commands: the only embodiment-specific
+/// stage.
+pub trait Adapter: Send {
+    /// Detects keypoints in every frame and regresses joint positions.
+    fn video_to_trajectory(&self, video: &Video) -> Result<AdapterOutput>;
+}
+
+/// The verifier's findings on a trajectory, before anything moves.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct VerificationReport {
+    /// Whether the trajectory may be executed.
+    pub accepted: bool,
+    /// What was found, one line each (violations, or notes on corrections made).
+    pub findings: Vec<String>,
+}
+
+/// Checks a trajectory before execution.
+pub trait Verifier: Send {
+    /// Inspects `trajectory`; a rejected one must not be executed.
+    fn check(&self, trajectory: &Trajectory) -> VerificationReport;
+}
+
+/// What happened when the robot ran a trajectory.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ExecutionReport {
+    /// The measured joint positions over time.
+    pub executed: Trajectory,
+    /// Notes from the robot (grasps made and lost, contacts), one line each.
+    pub events: Vec<String>,
+}
+
+/// A robot that can be observed and commanded with joint trajectories.
+pub trait Robot: Send {
+    /// A short name for records.
+    fn name(&self) -> String;
+    /// Joint names in the order trajectories use.
+    fn joint_names(&self) -> Vec<String>;
+    /// The current camera frame and joint state.
+    fn observe(&mut self) -> Result<Observation>;
+    /// Runs `trajectory` (already checked) to its end.
+    fn execute(&mut self, trajectory: &Trajectory) -> Result<ExecutionReport>;
+}

@@ -1,0 +1,99 @@
+//! Inverse kinematics for the scripted demonstrations: damped least squares
+//! on the tool centre point pose.
+
+use glam::{DMat3, DMat4, DVec3};
+use pa_core::Embodiment;
+use rapier3d::na::{Matrix6, Vector6};
+
+/// Largest position error accepted as a solution, metres.
+pub const POSITION_TOLERANCE_M: f64 = 1e-3;
+/// Largest orientation error accepted as a solution, radians.
+pub const ORIENTATION_TOLERANCE_RAD: f64 = 1e-2;
+
+fn rotation_error(target: DMat3, current: DMat3) -> DVec3 {
+    let r = target * current.transpose();
+    let (axis, angle) = glam::DQuat::from_mat3(&r).to_axis_angle();
+    axis * angle
+}
+
+fn pose_error(target: &DMat4, current: &DMat4) -> Vector6<f64> {
+    let dp = target.w_axis.truncate() - current.w_axis.truncate();
+    let dr = rotation_error(DMat3::from_mat4(*target), DMat3::from_mat4(*current));
+    Vector6::new(dp.x, dp.y, dp.z, dr.x, dr.y, dr.z)
+}
+
+/// Arm joints that put the tool centre point of `arm` at `target` (world frame),
+/// starting from the full joint vector `seed`. Returns the arm's six joints, or
+/// `None` when no solution within limits was found.
+pub fn solve_tcp(e: &Embodiment, arm: usize, target: &DMat4, seed: &[f64]) -> Option<Vec<f64>> {
+    let offset = e.arm_offset(arm);
+    let dof = e.arms[arm].joint_names.len();
+    let limits = &e.arms[arm].limits;
+    let mut q = seed.to_vec();
+    let damping = 0.02;
+    for _ in 0..300 {
+        let current = e.tcp(arm, &q);
+        let err = pose_error(target, &current);
+        if err.fixed_rows::<3>(0).norm() < POSITION_TOLERANCE_M
+            && err.fixed_rows::<3>(3).norm() < ORIENTATION_TOLERANCE_RAD
+        {
+            return Some(q[offset..offset + dof].to_vec());
+        }
+        let mut jac = Matrix6::<f64>::zeros();
+        let h = 1e-6;
+        for j in 0..dof {
+            let mut qh = q.clone();
+            qh[offset + j] += h;
+            let col = pose_error(&e.tcp(arm, &qh), &current) / h;
+            jac.set_column(j, &col);
+        }
+        let jt = jac.transpose();
+        let lhs = jac * jt + Matrix6::identity() * (damping * damping);
+        let step = jt * lhs.lu().solve(&err)?;
+        let norm = step.norm();
+        let scale = if norm > 0.3 { 0.3 / norm } else { 1.0 };
+        for j in 0..dof {
+            let v = q[offset + j] + step[j] * scale;
+            q[offset + j] = v.clamp(limits[j].lower, limits[j].upper);
+        }
+    }
+    None
+}
+
+/// A tool pose pointing straight down at `position`, with the fingers closing
+/// along the horizontal direction at `yaw_rad` from the world x axis.
+pub fn tcp_pointing_down(position: DVec3, yaw_rad: f64) -> DMat4 {
+    // z (approach) is -Z world, y (finger travel) is horizontal at yaw.
+    let y = DVec3::new(yaw_rad.cos(), yaw_rad.sin(), 0.0);
+    let z = DVec3::NEG_Z;
+    let x = y.cross(z);
+    DMat4::from_cols(
+        x.extend(0.0),
+        y.extend(0.0),
+        z.extend(0.0),
+        position.extend(1.0),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ur3;
+
+    #[test]
+    fn reaches_a_point_over_the_table_pointing_down() {
+        let e = ur3::embodiment();
+        let seed = ur3::ready_joints(&e);
+        for arm in 0..2 {
+            let y = if arm == 0 { 0.15 } else { -0.15 };
+            let target = tcp_pointing_down(DVec3::new(0.35, y, 0.05), 0.3);
+            let q = solve_tcp(&e, arm, &target, &seed).expect("solution");
+            let mut full = seed.clone();
+            let o = e.arm_offset(arm);
+            full[o..o + 6].copy_from_slice(&q);
+            let reached = e.tcp(arm, &full);
+            assert!((reached.w_axis.truncate() - target.w_axis.truncate()).length() < 2e-3);
+            assert!(reached.z_axis.truncate().dot(DVec3::NEG_Z) > 0.999);
+        }
+    }
+}

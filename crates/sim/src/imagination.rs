@@ -1,0 +1,81 @@
+//! The imagination world model: an offline stand-in for an image-to-video
+//! model. It clones the simulator, plays a scripted demonstration of the
+//! subtask in the clone and renders the frames. Only pixels leave it: the
+//! adapter must read the motion from the frames.
+
+use pa_core::{Error, PinholeCamera, Result, Video, VideoRequest, WorldModel};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::demo::{demonstrate, DemoNoise};
+use crate::render::{render, RenderOptions};
+use crate::robot::{lock, SharedWorld};
+use crate::tasks::Step;
+use crate::world::{SimWorld, STEP_S};
+
+/// Frame rate of imagined videos (Wan 2.2 generates 16 frames per second).
+pub const VIDEO_FPS: f64 = 16.0;
+
+/// The simulated world model.
+pub struct ImaginationWorldModel {
+    world: SharedWorld,
+    camera: PinholeCamera,
+    noise: DemoNoise,
+    render_options: RenderOptions,
+}
+
+impl ImaginationWorldModel {
+    /// A world model that imagines from `world`'s current state, seen by
+    /// `camera`, with demonstrations as imperfect as `noise` says.
+    pub fn new(world: SharedWorld, camera: PinholeCamera, noise: DemoNoise) -> Self {
+        Self {
+            world,
+            camera,
+            noise,
+            render_options: RenderOptions::default(),
+        }
+    }
+}
+
+impl WorldModel for ImaginationWorldModel {
+    fn name(&self) -> String {
+        format!("imagination (noise {})", self.noise.level)
+    }
+
+    fn generate(&mut self, request: &VideoRequest) -> Result<Video> {
+        let step = Step::from_name(&request.subtask.name).ok_or_else(|| {
+            Error::WorldModel(format!(
+                "the imagination model cannot demonstrate \"{}\"",
+                request.subtask.name
+            ))
+        })?;
+        let (embodiment, scene) = {
+            let w = lock(&self.world)?;
+            (w.embodiment().clone(), w.snapshot())
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(request.seed);
+        let script =
+            demonstrate(&embodiment, &scene, step, self.noise, &mut rng).map_err(Error::WorldModel)?;
+        let mut clone = SimWorld::new(embodiment, scene);
+        let frame_count = (script.duration_s() * VIDEO_FPS).ceil() as usize + 1;
+        let mut frames = Vec::with_capacity(frame_count);
+        let mut t = 0.0;
+        for k in 0..frame_count {
+            let frame_t = k as f64 / VIDEO_FPS;
+            while t + STEP_S / 2.0 < frame_t {
+                clone.step(&script.command_at(t));
+                t += STEP_S;
+            }
+            frames.push(render(
+                clone.embodiment(),
+                &clone.snapshot(),
+                &self.camera,
+                self.render_options,
+            ));
+        }
+        Ok(Video {
+            frames,
+            fps: VIDEO_FPS,
+        })
+    }
+}

@@ -1,0 +1,33 @@
+//! The embedded simulated world of PhysicalAgent.
+//!
+//! A table scene with rapier3d physics and two UR3 arms ([`world`]), a
+//! software renderer ([`render`]), the tasks with their success checks
+//! ([`tasks`]), and the two offline stand-ins for the remote models: the
+//! [`oracle`] reasoner and the [`imagination`] world model, which plays
+//! scripted [`demo`]nstrations. [`robot`] wraps the world as a
+//! [`pa_core::Robot`].
+
+pub mod demo;
+pub mod ik;
+pub mod imagination;
+pub mod oracle;
+pub mod render;
+pub mod robot;
+pub mod scene;
+pub mod tasks;
+pub mod ur3;
+pub mod world;
+
+pub use demo::DemoNoise;
+pub use imagination::ImaginationWorldModel;
+pub use oracle::OracleReasoner;
+pub use robot::{SharedWorld, SimRobot};
+pub use tasks::{Step, Task};
+pub use world::SimWorld;
+
+/// A fresh shared simulator for `task` with seed `seed`.
+pub fn shared_world(task: Task, seed: u64) -> SharedWorld {
+    let e = ur3::embodiment();
+    let scene = task.initial_scene(&e, seed);
+    std::sync::Arc::new(std::sync::Mutex::new(SimWorld::new(e, scene)))
+}

@@ -1,0 +1,280 @@
+//! A software renderer (euc rasteriser, flat shading, depth test) that draws
+//! the scene from a calibrated pinhole camera. Robot keypoints carry unlit
+//! markers of distinct saturated colours so a detector can find them, as a
+//! fine-tuned pose model would on a real robot.
+
+use euc::{buffer::Buffer2d, rasterizer, Pipeline};
+use glam::{DMat4, DVec3};
+use pa_core::embodiment::KeypointSite;
+use pa_core::kinematics::origin;
+use pa_core::{Embodiment, Image, PinholeCamera};
+
+use crate::scene::{SceneState, Shape, TABLE_X_RANGE_M, TABLE_Y_RANGE_M};
+use crate::world::{FINGER_THICKNESS_M, FINGER_WIDTH_M, LINK_RADIUS_M, PALM_DEPTH_M};
+
+/// Radius of a joint marker, metres (larger than the links, like a joint housing).
+pub const JOINT_MARKER_RADIUS_M: f64 = 0.03;
+/// Radius of the fingertip marker, metres.
+pub const FINGERTIP_MARKER_RADIUS_M: f64 = 0.016;
+/// Background colour.
+pub const BACKGROUND: [u8; 3] = [38, 42, 50];
+
+/// The marker colour of keypoint `k` of `count`: evenly spaced hues at full
+/// saturation and value, so every marker has one channel at 255 and one at 0,
+/// which no shaded surface of the scene reaches.
+pub fn marker_color(k: usize, count: usize) -> [u8; 3] {
+    let h = k as f64 / count as f64 * 6.0;
+    let x = 1.0 - (h % 2.0 - 1.0).abs();
+    let (r, g, b) = match h as usize {
+        0 => (1.0, x, 0.0),
+        1 => (x, 1.0, 0.0),
+        2 => (0.0, 1.0, x),
+        3 => (0.0, x, 1.0),
+        4 => (x, 0.0, 1.0),
+        _ => (1.0, 0.0, x),
+    };
+    [(r * 255.0) as u8, (g * 255.0) as u8, (b * 255.0) as u8]
+}
+
+/// What to draw.
+#[derive(Clone, Copy, Debug)]
+pub struct RenderOptions {
+    /// Draw the keypoint markers.
+    pub markers: bool,
+}
+
+impl Default for RenderOptions {
+    fn default() -> Self {
+        Self { markers: true }
+    }
+}
+
+/// Triangles in world coordinates with one colour each.
+#[derive(Default)]
+struct Mesh {
+    triangles: Vec<([DVec3; 3], [u8; 3], bool)>,
+}
+
+impl Mesh {
+    fn tri(&mut self, a: DVec3, b: DVec3, c: DVec3, color: [u8; 3], unlit: bool) {
+        self.triangles.push(([a, b, c], color, unlit));
+    }
+
+    fn quad(&mut self, a: DVec3, b: DVec3, c: DVec3, d: DVec3, color: [u8; 3]) {
+        self.tri(a, b, c, color, false);
+        self.tri(a, c, d, color, false);
+    }
+
+    fn cuboid(&mut self, pose: &DMat4, h: [f64; 3], color: [u8; 3]) {
+        let corner = |sx: f64, sy: f64, sz: f64| {
+            pose.transform_point3(DVec3::new(sx * h[0], sy * h[1], sz * h[2]))
+        };
+        let faces: [[(f64, f64, f64); 4]; 6] = [
+            [(1., -1., -1.), (1., 1., -1.), (1., 1., 1.), (1., -1., 1.)],
+            [(-1., -1., -1.), (-1., -1., 1.), (-1., 1., 1.), (-1., 1., -1.)],
+            [(-1., 1., -1.), (-1., 1., 1.), (1., 1., 1.), (1., 1., -1.)],
+            [(-1., -1., -1.), (1., -1., -1.), (1., -1., 1.), (-1., -1., 1.)],
+            [(-1., -1., 1.), (1., -1., 1.), (1., 1., 1.), (-1., 1., 1.)],
+            [(-1., -1., -1.), (-1., 1., -1.), (1., 1., -1.), (1., -1., -1.)],
+        ];
+        for f in faces {
+            let [a, b, c, d] = f.map(|(x, y, z)| corner(x, y, z));
+            self.quad(a, b, c, d, color);
+        }
+    }
+
+    fn cylinder(&mut self, a: DVec3, b: DVec3, radius: f64, color: [u8; 3]) {
+        let axis = b - a;
+        if axis.length() < 1e-9 {
+            return;
+        }
+        let dir = axis.normalize();
+        let u = dir.any_orthonormal_vector();
+        let v = dir.cross(u);
+        let sides = 10;
+        let ring = |i: usize| {
+            let t = i as f64 / sides as f64 * std::f64::consts::TAU;
+            (u * t.cos() + v * t.sin()) * radius
+        };
+        for i in 0..sides {
+            let (r0, r1) = (ring(i), ring(i + 1));
+            self.quad(a + r0, a + r1, b + r1, b + r0, color);
+            self.tri(a, a + r1, a + r0, color, false);
+            self.tri(b, b + r0, b + r1, color, false);
+        }
+    }
+
+    fn sphere(&mut self, c: DVec3, radius: f64, color: [u8; 3], unlit: bool) {
+        let (rings, segments) = (7, 12);
+        let point = |i: usize, j: usize| {
+            let theta = i as f64 / rings as f64 * std::f64::consts::PI;
+            let phi = j as f64 / segments as f64 * std::f64::consts::TAU;
+            c + DVec3::new(
+                theta.sin() * phi.cos(),
+                theta.sin() * phi.sin(),
+                theta.cos(),
+            ) * radius
+        };
+        for i in 0..rings {
+            for j in 0..segments {
+                let (p00, p01, p10, p11) =
+                    (point(i, j), point(i, j + 1), point(i + 1, j), point(i + 1, j + 1));
+                self.tri(p00, p10, p11, color, unlit);
+                self.tri(p00, p11, p01, color, unlit);
+            }
+        }
+    }
+}
+
+fn shade(tri: &[DVec3; 3], color: [u8; 3], unlit: bool, eye: DVec3) -> (f32, f32, f32) {
+    let c = color.map(|v| v as f32 / 255.0);
+    if unlit {
+        return (c[0], c[1], c[2]);
+    }
+    let mut n = (tri[1] - tri[0]).cross(tri[2] - tri[0]).normalize_or_zero();
+    // Two-sided: face the normal toward the camera.
+    if n.dot(eye - tri[0]) < 0.0 {
+        n = -n;
+    }
+    let light = DVec3::new(0.45, 0.25, 1.0).normalize();
+    let k = (0.45 + 0.5 * n.dot(light).max(0.0)) as f32;
+    (c[0] * k, c[1] * k, c[2] * k)
+}
+
+struct Flat;
+
+impl Pipeline for Flat {
+    type Vertex = ([f32; 4], (f32, f32, f32));
+    type VsOut = (f32, f32, f32);
+    type Pixel = u32;
+
+    fn vert(&self, v: &Self::Vertex) -> ([f32; 4], Self::VsOut) {
+        (v.0, v.1)
+    }
+
+    fn frag(&self, c: &Self::VsOut) -> Self::Pixel {
+        let q = |x: f32| (x.clamp(0.0, 1.0) * 255.0).round() as u32;
+        (q(c.0) << 16) | (q(c.1) << 8) | q(c.2)
+    }
+}
+
+/// Colours of the scene's surfaces.
+mod palette {
+    pub const TABLE: [u8; 3] = [150, 118, 86];
+    pub const ZONE: [u8; 3] = [84, 150, 96];
+    pub const LINK: [u8; 3] = [168, 172, 182];
+    pub const BASE: [u8; 3] = [90, 96, 110];
+    pub const GRIPPER: [u8; 3] = [70, 74, 84];
+}
+
+fn scene_mesh(e: &Embodiment, scene: &SceneState, options: RenderOptions) -> Mesh {
+    let mut m = Mesh::default();
+    let (x0, x1) = TABLE_X_RANGE_M;
+    let (y0, y1) = TABLE_Y_RANGE_M;
+    m.cuboid(
+        &DMat4::from_translation(DVec3::new((x0 + x1) / 2.0, (y0 + y1) / 2.0, -0.02)),
+        [(x1 - x0) / 2.0, (y1 - y0) / 2.0, 0.02],
+        palette::TABLE,
+    );
+    if let Some(z) = scene.zone {
+        let (c, h) = (z.centre_m, z.half_extents_m);
+        let p = |sx: f64, sy: f64| DVec3::new(c.x + sx * h.x, c.y + sy * h.y, 0.001);
+        m.quad(p(-1., -1.), p(1., -1.), p(1., 1.), p(-1., 1.), palette::ZONE);
+    }
+    for o in &scene.objects {
+        match o.shape {
+            Shape::Cuboid { half_extents_m } => m.cuboid(&o.pose(), half_extents_m, o.color),
+            Shape::Ball { radius_m } => m.sphere(o.position_m, radius_m, o.color, false),
+        }
+    }
+    let q = &scene.joints;
+    for (a, arm) in e.arms.iter().enumerate() {
+        let frames = arm.chain.frames(arm.world_from_base, e.arm_joints(a, q));
+        let base = origin(&frames[0]);
+        m.cylinder(base - DVec3::Z * 0.001, base + DVec3::Z * 0.06, 0.045, palette::BASE);
+        for w in frames.windows(2) {
+            m.cylinder(origin(&w[0]), origin(&w[1]), LINK_RADIUS_M, palette::LINK);
+        }
+        let flange = *frames.last().expect("arm has links");
+        let g = &arm.gripper;
+        let half_span = g.max_opening_m / 2.0 + FINGER_THICKNESS_M;
+        m.cuboid(
+            &(flange * DMat4::from_translation(DVec3::new(0.0, 0.0, PALM_DEPTH_M / 2.0))),
+            [0.02, half_span, PALM_DEPTH_M / 2.0],
+            palette::GRIPPER,
+        );
+        let opening = e.gripper_opening(a, q);
+        let half_len = (g.finger_length_m - PALM_DEPTH_M) / 2.0;
+        for sign in [1.0, -1.0] {
+            let centre = DVec3::new(
+                0.0,
+                sign * (opening / 2.0 + FINGER_THICKNESS_M / 2.0),
+                PALM_DEPTH_M + half_len,
+            );
+            m.cuboid(
+                &(flange * DMat4::from_translation(centre)),
+                [FINGER_WIDTH_M / 2.0, FINGER_THICKNESS_M / 2.0, half_len],
+                palette::GRIPPER,
+            );
+        }
+    }
+    if options.markers {
+        let n = e.keypoints.len();
+        for (k, (kp, p)) in e.keypoints.iter().zip(e.keypoints_world(q)).enumerate() {
+            let r = match kp.site {
+                KeypointSite::Frame(_) => JOINT_MARKER_RADIUS_M,
+                KeypointSite::Fingertip => FINGERTIP_MARKER_RADIUS_M,
+            };
+            m.sphere(p, r, marker_color(k, n), true);
+        }
+    }
+    m
+}
+
+/// Draws the scene as the camera sees it.
+pub fn render(
+    e: &Embodiment,
+    scene: &SceneState,
+    camera: &PinholeCamera,
+    options: RenderOptions,
+) -> Image {
+    let mesh = scene_mesh(e, scene, options);
+    let (w, h) = (camera.width_px as usize, camera.height_px as usize);
+    let eye = origin(&camera.world_from_camera);
+    let camera_from_world = camera.world_from_camera.inverse();
+    let clip = |p: DVec3| -> Option<[f32; 4]> {
+        let c = camera_from_world.transform_point3(p);
+        if c.z < 0.05 {
+            return None;
+        }
+        let x = (2.0 * camera.fx_px * c.x + (2.0 * camera.cx_px - w as f64) * c.z) / w as f64;
+        let y = ((h as f64 - 2.0 * camera.cy_px) * c.z - 2.0 * camera.fy_px * c.y) / h as f64;
+        Some([x as f32, y as f32, (c.z * c.z / 100.0) as f32, c.z as f32])
+    };
+    let mut vertices = Vec::with_capacity(mesh.triangles.len() * 3);
+    for (tri, color, unlit) in &mesh.triangles {
+        let Some(cs) = tri.iter().map(|p| clip(*p)).collect::<Option<Vec<_>>>() else {
+            continue;
+        };
+        let shaded = shade(tri, *color, *unlit, eye);
+        vertices.extend(cs.into_iter().map(|c| (c, shaded)));
+    }
+    let bg = ((BACKGROUND[0] as u32) << 16) | ((BACKGROUND[1] as u32) << 8) | BACKGROUND[2] as u32;
+    let mut color = Buffer2d::new([w, h], bg);
+    let mut depth = Buffer2d::new([w, h], f32::INFINITY);
+    Flat.draw::<rasterizer::Triangles<_, rasterizer::BackfaceCullingDisabled>, _>(
+        &vertices,
+        &mut color,
+        Some(&mut depth),
+    );
+    let rgb = color
+        .as_ref()
+        .iter()
+        .flat_map(|p| [(p >> 16) as u8, (p >> 8) as u8, *p as u8])
+        .collect();
+    Image {
+        width: w as u32,
+        height: h as u32,
+        rgb,
+    }
+}

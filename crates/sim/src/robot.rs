@@ -1,0 +1,98 @@
+//! The simulated world as a [`Robot`]: observed through the third-person
+//! camera, commanded with joint trajectories that the physics tracks.
+
+use std::sync::{Arc, Mutex, MutexGuard};
+
+use pa_core::{Error, ExecutionReport, JointState, Observation, PinholeCamera, Result, Robot, Trajectory};
+
+use crate::render::{render, RenderOptions};
+use crate::world::{SimWorld, STEP_S};
+
+/// The one simulator shared by the robot, the oracle and the imagination model.
+pub type SharedWorld = Arc<Mutex<SimWorld>>;
+
+/// Locks the shared world, turning a poisoned lock into an error.
+pub fn lock(world: &SharedWorld) -> Result<MutexGuard<'_, SimWorld>> {
+    world
+        .lock()
+        .map_err(|_| Error::Robot("the simulator panicked earlier; its state is lost".into()))
+}
+
+/// Time the scene is left to settle after a trajectory ends, seconds.
+pub const SETTLE_S: f64 = 0.4;
+/// Rate at which executed joint positions are recorded, hertz.
+pub const RECORD_HZ: f64 = 30.0;
+
+/// The simulated bimanual robot.
+pub struct SimRobot {
+    world: SharedWorld,
+    camera: PinholeCamera,
+    render_options: RenderOptions,
+}
+
+impl SimRobot {
+    /// A robot over `world`, seen by `camera`.
+    pub fn new(world: SharedWorld, camera: PinholeCamera, render_options: RenderOptions) -> Self {
+        Self {
+            world,
+            camera,
+            render_options,
+        }
+    }
+}
+
+impl Robot for SimRobot {
+    fn name(&self) -> String {
+        "simulated ur3-bimanual".into()
+    }
+
+    fn joint_names(&self) -> Vec<String> {
+        self.world
+            .lock()
+            .map(|w| w.embodiment().joint_names())
+            .unwrap_or_default()
+    }
+
+    fn observe(&mut self) -> Result<Observation> {
+        let w = lock(&self.world)?;
+        let scene = w.snapshot();
+        Ok(Observation {
+            image: render(w.embodiment(), &scene, &self.camera, self.render_options),
+            joints: JointState {
+                names: w.embodiment().joint_names(),
+                positions: scene.joints,
+            },
+        })
+    }
+
+    fn execute(&mut self, trajectory: &Trajectory) -> Result<ExecutionReport> {
+        trajectory.validate()?;
+        let mut w = lock(&self.world)?;
+        let names = w.embodiment().joint_names();
+        if trajectory.joint_names != names {
+            return Err(Error::Robot(format!(
+                "trajectory joints {:?} do not match the robot's {:?}",
+                trajectory.joint_names, names
+            )));
+        }
+        let t0 = trajectory.times_s.first().copied().unwrap_or(0.0);
+        let duration = trajectory.duration_s() + SETTLE_S;
+        let steps = (duration / STEP_S).ceil() as usize;
+        let record_every = (1.0 / (RECORD_HZ * STEP_S)).round().max(1.0) as usize;
+        let mut executed = Trajectory {
+            joint_names: names,
+            ..Default::default()
+        };
+        let mut events = Vec::new();
+        for k in 0..=steps {
+            if k % record_every == 0 {
+                executed.times_s.push(k as f64 * STEP_S);
+                executed.positions.push(w.joints().to_vec());
+            }
+            let command = trajectory.sample(t0 + k as f64 * STEP_S);
+            let t = w.time_s();
+            events.extend(w.step(&command).into_iter().map(|e| format!("t={t:.2}s {e}")));
+        }
+        Ok(ExecutionReport { executed, events })
+    }
+}

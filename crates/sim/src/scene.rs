@@ -1,0 +1,178 @@
+//! The scene as plain data: what is on the table, where the robot is, and
+//! what it holds. A [`crate::world::SimWorld`] is built from a [`SceneState`]
+//! and can be turned back into one, which is how the imagination model clones
+//! the world.
+
+use glam::{DMat4, DQuat, DVec2, DVec3};
+use serde::{Deserialize, Serialize};
+
+/// Top surface of the table is at z = 0; these are its bounds, metres.
+pub const TABLE_X_RANGE_M: (f64, f64) = (-0.15, 0.80);
+/// Table extent across, metres.
+pub const TABLE_Y_RANGE_M: (f64, f64) = (-0.60, 0.60);
+
+/// Shape of an object, metres.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Shape {
+    /// A box with these half extents.
+    Cuboid {
+        /// Half sizes along the body axes, metres.
+        half_extents_m: [f64; 3],
+    },
+    /// A sphere.
+    Ball {
+        /// Radius, metres.
+        radius_m: f64,
+    },
+}
+
+impl Shape {
+    /// Narrowest width a gripper would have to close around, metres.
+    pub fn grasp_width_m(&self) -> f64 {
+        match *self {
+            Shape::Cuboid { half_extents_m: h } => 2.0 * h[0].min(h[1]),
+            Shape::Ball { radius_m } => 2.0 * radius_m,
+        }
+    }
+
+    /// Half height when resting on the table, metres.
+    pub fn resting_half_height_m(&self) -> f64 {
+        match *self {
+            Shape::Cuboid { half_extents_m: h } => h[2],
+            Shape::Ball { radius_m } => radius_m,
+        }
+    }
+}
+
+/// A dynamic object on the table.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SceneObject {
+    /// Name used by tasks and prompts, e.g. "cube".
+    pub name: String,
+    /// Geometry.
+    pub shape: Shape,
+    /// Centre position in the world, metres.
+    pub position_m: DVec3,
+    /// Orientation in the world.
+    pub rotation: DQuat,
+    /// Mass, kilograms.
+    pub mass_kg: f64,
+    /// Coulomb friction coefficient.
+    pub friction: f64,
+    /// Colour for the renderer.
+    pub color: [u8; 3],
+}
+
+impl SceneObject {
+    /// Pose as a transform.
+    pub fn pose(&self) -> DMat4 {
+        DMat4::from_rotation_translation(self.rotation, self.position_m)
+    }
+}
+
+/// A marked rectangle on the table top (no collider).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TargetZone {
+    /// Centre (x, y) on the table, metres.
+    pub centre_m: DVec2,
+    /// Half sizes along x and y, metres.
+    pub half_extents_m: DVec2,
+}
+
+impl TargetZone {
+    /// Whether the point's (x, y) lies inside the zone.
+    pub fn contains(&self, p: DVec3) -> bool {
+        let d = (p.truncate() - self.centre_m).abs();
+        d.x <= self.half_extents_m.x && d.y <= self.half_extents_m.y
+    }
+}
+
+/// How an object is attached to the grippers, as RLBench attaches a grasped
+/// object instead of simulating finger friction.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Hold {
+    /// Held between the fingers of one gripper.
+    Single {
+        /// Index of the object.
+        object: usize,
+        /// Index of the arm.
+        arm: usize,
+        /// Object pose in the gripper's tool frame at the moment of grasping.
+        object_in_tcp: DMat4,
+    },
+    /// Squeezed between both grippers (an object too large for one).
+    Both {
+        /// Index of the object.
+        object: usize,
+        /// Object centre minus the midpoint of the two tool points, metres.
+        offset_from_midpoint_m: DVec3,
+        /// Distance between the tool points when grasped, metres.
+        separation_m: f64,
+    },
+}
+
+impl Hold {
+    /// The held object's index.
+    pub fn object(&self) -> usize {
+        match self {
+            Hold::Single { object, .. } | Hold::Both { object, .. } => *object,
+        }
+    }
+
+    /// Whether `arm` takes part in this hold.
+    pub fn involves(&self, arm: usize) -> bool {
+        match self {
+            Hold::Single { arm: a, .. } => *a == arm,
+            Hold::Both { .. } => true,
+        }
+    }
+}
+
+/// Everything needed to rebuild the world exactly.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SceneState {
+    /// Objects on the table.
+    pub objects: Vec<SceneObject>,
+    /// The marked zone, if the task has one.
+    pub zone: Option<TargetZone>,
+    /// Robot joint vector (arm joints and gripper openings, embodiment order).
+    pub joints: Vec<f64>,
+    /// Whether each gripper is commanded closed.
+    pub gripper_closed: Vec<bool>,
+    /// Current attachments.
+    pub holds: Vec<Hold>,
+    /// Simulated time, seconds.
+    pub time_s: f64,
+}
+
+impl SceneState {
+    /// Index of the object called `name`.
+    pub fn object_index(&self, name: &str) -> Option<usize> {
+        self.objects.iter().position(|o| o.name == name)
+    }
+
+    /// The object called `name`.
+    pub fn object(&self, name: &str) -> Option<&SceneObject> {
+        self.objects.iter().find(|o| o.name == name)
+    }
+
+    /// Whether `object` is held by anything, and by how many arms.
+    pub fn held_by_arms(&self, object: usize) -> usize {
+        self.holds
+            .iter()
+            .filter(|h| h.object() == object)
+            .map(|h| match h {
+                Hold::Single { .. } => 1,
+                Hold::Both { .. } => 2,
+            })
+            .sum()
+    }
+
+    /// Whether a point lies above the table top's footprint.
+    pub fn over_table(p: DVec3) -> bool {
+        (TABLE_X_RANGE_M.0..=TABLE_X_RANGE_M.1).contains(&p.x)
+            && (TABLE_Y_RANGE_M.0..=TABLE_Y_RANGE_M.1).contains(&p.y)
+    }
+}

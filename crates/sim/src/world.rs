@@ -1,0 +1,435 @@
+//! The physics of the embedded world (rapier3d): a table, dynamic objects and
+//! two position-controlled arms whose links and fingers are kinematic bodies,
+//! so they push what they touch. Grasping attaches an object that is between
+//! the closing fingers and releases it when they open.
+
+use glam::{DMat4, DVec3, Vec3};
+use pa_core::kinematics::origin;
+use pa_core::Embodiment;
+use rapier3d::prelude::*;
+
+use crate::scene::{Hold, SceneObject, SceneState, Shape, TABLE_X_RANGE_M, TABLE_Y_RANGE_M};
+
+/// Physics time step, seconds.
+pub const STEP_S: f64 = 1.0 / 120.0;
+/// Radius of the arm link capsules, metres.
+pub const LINK_RADIUS_M: f64 = 0.022;
+/// Thickness of each finger, metres.
+pub const FINGER_THICKNESS_M: f64 = 0.012;
+/// Width of each finger across the closing direction, metres.
+pub const FINGER_WIDTH_M: f64 = 0.02;
+/// Height of the palm along the tool axis, metres.
+pub const PALM_DEPTH_M: f64 = 0.03;
+
+/// Body handles of one arm.
+struct ArmBodies {
+    /// One body per DH segment, posed at the segment's outer frame.
+    links: Vec<RigidBodyHandle>,
+    palm: RigidBodyHandle,
+    fingers: [RigidBodyHandle; 2],
+}
+
+/// A running simulation of the table scene.
+pub struct SimWorld {
+    embodiment: Embodiment,
+    physics: PhysicsWorld,
+    objects: Vec<RigidBodyHandle>,
+    arms: Vec<ArmBodies>,
+    state: SceneState,
+}
+
+fn to_pose(t: &DMat4) -> Pose {
+    let (_, rotation, translation) = t.to_scale_rotation_translation();
+    Pose::from_parts(translation.as_vec3(), rotation.as_quat())
+}
+
+fn object_collider(o: &SceneObject) -> ColliderBuilder {
+    let builder = match o.shape {
+        Shape::Cuboid { half_extents_m: h } => {
+            ColliderBuilder::cuboid(h[0] as f32, h[1] as f32, h[2] as f32)
+        }
+        Shape::Ball { radius_m } => ColliderBuilder::ball(radius_m as f32),
+    };
+    builder.mass(o.mass_kg as f32).friction(o.friction as f32)
+}
+
+/// Pose of finger `side` (0 at +y, 1 at -y of the tool frame) for an opening.
+fn finger_pose(flange: &DMat4, opening_m: f64, finger_length_m: f64, side: usize) -> DMat4 {
+    let sign = if side == 0 { 1.0 } else { -1.0 };
+    let y = sign * (opening_m / 2.0 + FINGER_THICKNESS_M / 2.0);
+    let z = PALM_DEPTH_M + (finger_length_m - PALM_DEPTH_M) / 2.0;
+    *flange * DMat4::from_translation(DVec3::new(0.0, y, z))
+}
+
+impl SimWorld {
+    /// Builds the world from a scene state.
+    pub fn new(embodiment: Embodiment, state: SceneState) -> Self {
+        let mut physics = PhysicsWorld::new();
+        physics.gravity = Vec3::new(0.0, 0.0, -9.81);
+        physics.integration_parameters.dt = STEP_S as f32;
+
+        let (x0, x1) = TABLE_X_RANGE_M;
+        let (y0, y1) = TABLE_Y_RANGE_M;
+        let table = physics.insert_body(RigidBodyBuilder::fixed().translation(Vec3::new(
+            ((x0 + x1) / 2.0) as f32,
+            ((y0 + y1) / 2.0) as f32,
+            -0.02,
+        )));
+        physics.insert_collider(
+            ColliderBuilder::cuboid(((x1 - x0) / 2.0) as f32, ((y1 - y0) / 2.0) as f32, 0.02)
+                .friction(0.6),
+            Some(table),
+        );
+
+        let objects = state
+            .objects
+            .iter()
+            .map(|o| {
+                let body = physics.insert_body(
+                    RigidBodyBuilder::dynamic()
+                        .pose(to_pose(&o.pose()))
+                        .linear_damping(0.2)
+                        .angular_damping(0.5)
+                        .ccd_enabled(true),
+                );
+                physics.insert_collider(object_collider(o), Some(body));
+                body
+            })
+            .collect();
+
+        let arms = (0..embodiment.arms.len())
+            .map(|a| Self::insert_arm(&mut physics, &embodiment, a, &state.joints))
+            .collect();
+
+        let mut world = Self {
+            embodiment,
+            physics,
+            objects,
+            arms,
+            state,
+        };
+        for i in 0..world.state.holds.len() {
+            let object = world.state.holds[i].object();
+            world.physics.bodies[world.objects[object]]
+                .set_body_type(RigidBodyType::KinematicPositionBased, true);
+        }
+        world
+    }
+
+    fn insert_arm(physics: &mut PhysicsWorld, e: &Embodiment, a: usize, q: &[f64]) -> ArmBodies {
+        let arm = &e.arms[a];
+        let frames = arm.chain.frames(arm.world_from_base, e.arm_joints(a, q));
+        let links = (1..frames.len())
+            .map(|k| {
+                let prev_local = frames[k].inverse().transform_point3(origin(&frames[k - 1]));
+                let body = physics.insert_body(
+                    RigidBodyBuilder::kinematic_position_based().pose(to_pose(&frames[k])),
+                );
+                physics.insert_collider(
+                    ColliderBuilder::capsule_from_endpoints(
+                        Vec3::ZERO,
+                        prev_local.as_vec3(),
+                        LINK_RADIUS_M as f32,
+                    )
+                    .friction(0.8),
+                    Some(body),
+                );
+                body
+            })
+            .collect();
+        let flange = *frames.last().expect("arm has links");
+        let half_span = (arm.gripper.max_opening_m / 2.0 + FINGER_THICKNESS_M) as f32;
+        let palm =
+            physics.insert_body(RigidBodyBuilder::kinematic_position_based().pose(to_pose(&flange)));
+        physics.insert_collider(
+            ColliderBuilder::cuboid(0.02, half_span, (PALM_DEPTH_M / 2.0) as f32)
+                .translation(Vec3::new(0.0, 0.0, (PALM_DEPTH_M / 2.0) as f32)),
+            Some(palm),
+        );
+        let opening = e.gripper_opening(a, q);
+        let half_finger = ((arm.gripper.finger_length_m - PALM_DEPTH_M) / 2.0) as f32;
+        let fingers = [0, 1].map(|side| {
+            let pose = finger_pose(&flange, opening, arm.gripper.finger_length_m, side);
+            let body =
+                physics.insert_body(RigidBodyBuilder::kinematic_position_based().pose(to_pose(&pose)));
+            physics.insert_collider(
+                ColliderBuilder::cuboid(
+                    (FINGER_WIDTH_M / 2.0) as f32,
+                    (FINGER_THICKNESS_M / 2.0) as f32,
+                    half_finger,
+                )
+                .friction(1.0),
+                Some(body),
+            );
+            body
+        });
+        ArmBodies {
+            links,
+            palm,
+            fingers,
+        }
+    }
+
+    /// The embodiment simulated.
+    pub fn embodiment(&self) -> &Embodiment {
+        &self.embodiment
+    }
+
+    /// The current state, with object poses read from the physics.
+    pub fn snapshot(&self) -> SceneState {
+        let mut s = self.state.clone();
+        for (o, h) in s.objects.iter_mut().zip(&self.objects) {
+            let body = &self.physics.bodies[*h];
+            o.position_m = body.translation().as_dvec3();
+            o.rotation = body.rotation().as_dquat().normalize();
+        }
+        s
+    }
+
+    /// Measured joint vector (arm joints in radians, gripper openings in metres).
+    pub fn joints(&self) -> &[f64] {
+        &self.state.joints
+    }
+
+    /// Simulated time, seconds.
+    pub fn time_s(&self) -> f64 {
+        self.state.time_s
+    }
+
+    /// The current attachments.
+    pub fn holds(&self) -> &[Hold] {
+        &self.state.holds
+    }
+
+    /// Advances one physics step while tracking `command` (a full joint
+    /// vector): arm joints move toward it within their velocity limits; a
+    /// gripper closes when its commanded opening is below half its range.
+    /// Returns descriptions of grasps made or lost during the step.
+    pub fn step(&mut self, command: &[f64]) -> Vec<String> {
+        let e = &self.embodiment;
+        let limits = e.joint_limits();
+        for a in 0..e.arms.len() {
+            let o = e.arm_offset(a);
+            let n = e.arms[a].joint_names.len();
+            for j in o..o + n {
+                let max_step = limits[j].velocity * STEP_S;
+                let target = command[j].clamp(limits[j].lower, limits[j].upper);
+                let delta = (target - self.state.joints[j]).clamp(-max_step, max_step);
+                self.state.joints[j] += delta;
+            }
+            let g = &e.arms[a].gripper;
+            self.state.gripper_closed[a] = command[o + n] < g.max_opening_m / 2.0;
+        }
+        let mut events = self.update_grippers();
+        events.extend(self.update_holds());
+        self.place_kinematic_bodies();
+        self.physics.step();
+        self.state.time_s += STEP_S;
+        events
+    }
+
+    /// Runs `steps` physics steps holding the current command.
+    pub fn settle(&mut self, steps: usize) {
+        let hold = self.commanded_now();
+        for _ in 0..steps {
+            self.step(&hold);
+        }
+    }
+
+    /// The joint vector that keeps the robot where it is, grippers as commanded.
+    pub fn commanded_now(&self) -> Vec<f64> {
+        let mut q = self.state.joints.clone();
+        for (a, arm) in self.embodiment.arms.iter().enumerate() {
+            let g = self.embodiment.arm_offset(a) + arm.joint_names.len();
+            q[g] = if self.state.gripper_closed[a] {
+                0.0
+            } else {
+                arm.gripper.max_opening_m
+            };
+        }
+        q
+    }
+
+    fn update_grippers(&mut self) -> Vec<String> {
+        let mut events = Vec::new();
+        for a in 0..self.embodiment.arms.len() {
+            let arm = &self.embodiment.arms[a];
+            let g = self.embodiment.arm_offset(a) + arm.joint_names.len();
+            let closed = self.state.gripper_closed[a];
+            let held_width = self.state.holds.iter().find_map(|h| match h {
+                Hold::Single { object, arm: ha, .. } if *ha == a => {
+                    Some(self.state.objects[*object].shape.grasp_width_m())
+                }
+                _ => None,
+            });
+            if !closed {
+                let before = self.state.holds.len();
+                self.state.holds.retain(|h| !h.involves(a));
+                if self.state.holds.len() < before {
+                    events.push(format!("{} gripper opened and released its object", arm.name));
+                }
+            }
+            let target = if closed {
+                held_width.unwrap_or(0.0)
+            } else {
+                arm.gripper.max_opening_m
+            };
+            let step = arm.gripper.speed_m_per_s * STEP_S;
+            let now = self.state.joints[g];
+            self.state.joints[g] = now + (target - now).clamp(-step, step);
+        }
+        events
+    }
+
+    fn update_holds(&mut self) -> Vec<String> {
+        let mut events = Vec::new();
+        let e = &self.embodiment;
+        let q = &self.state.joints;
+        let tcps: Vec<DMat4> = (0..e.arms.len()).map(|a| e.tcp(a, q)).collect();
+        // Losing a two-handed hold: the grippers drew apart or pressed through.
+        let mut kept = Vec::new();
+        for mut h in self.state.holds.drain(..) {
+            if let Hold::Both { separation_m, .. } = &mut h {
+                let now = (origin(&tcps[0]) - origin(&tcps[1])).length();
+                // Pressing harder tightens the grip; drawing apart loses it.
+                *separation_m = separation_m.min(now);
+                if now - *separation_m > 0.03 {
+                    events.push(format!(
+                        "two-handed hold lost: grippers {:.3} m apart, grasped at {:.3} m",
+                        now, *separation_m
+                    ));
+                    continue;
+                }
+            }
+            kept.push(h);
+        }
+        self.state.holds = kept;
+        let positions: Vec<DVec3> = self
+            .objects
+            .iter()
+            .map(|h| self.physics.bodies[*h].translation().as_dvec3())
+            .collect();
+        // New single-gripper grasps: an object between the closing fingers.
+        for (a, arm) in e.arms.iter().enumerate() {
+            if !self.state.gripper_closed[a] || self.state.holds.iter().any(|h| h.involves(a)) {
+                continue;
+            }
+            let opening = e.gripper_opening(a, q);
+            let tcp_inv = tcps[a].inverse();
+            for (i, obj) in self.state.objects.iter().enumerate() {
+                let width = obj.shape.grasp_width_m();
+                if width > arm.gripper.max_opening_m - 0.005 || self.state.held_by_arms(i) > 0 {
+                    continue;
+                }
+                let p = tcp_inv.transform_point3(positions[i]);
+                let between = p.x.abs() <= FINGER_WIDTH_M / 2.0 + 0.015
+                    && p.y.abs() <= opening / 2.0
+                    && p.z.abs() <= 0.035;
+                if between && opening <= width + 0.006 {
+                    let object_in_tcp = tcp_inv * self.pose_of(i);
+                    self.state.holds.push(Hold::Single {
+                        object: i,
+                        arm: a,
+                        object_in_tcp,
+                    });
+                    events.push(format!("{} gripper grasped the {}", arm.name, obj.name));
+                    break;
+                }
+            }
+        }
+        // New two-handed grasps: both closed grippers pressing on opposite sides.
+        if e.arms.len() == 2
+            && self.state.gripper_closed.iter().all(|c| *c)
+            && self.state.holds.is_empty()
+        {
+            for (i, obj) in self.state.objects.iter().enumerate() {
+                let Shape::Ball { radius_m } = obj.shape else {
+                    continue;
+                };
+                let c = positions[i];
+                let d0 = origin(&tcps[0]) - c;
+                let d1 = origin(&tcps[1]) - c;
+                let touching = |d: DVec3| {
+                    let l = d.length();
+                    l >= radius_m - 0.02 && l <= radius_m + 0.03
+                };
+                if touching(d0) && touching(d1) && d0.normalize().dot(d1.normalize()) < -0.6 {
+                    let mid = (origin(&tcps[0]) + origin(&tcps[1])) / 2.0;
+                    self.state.holds.push(Hold::Both {
+                        object: i,
+                        offset_from_midpoint_m: c - mid,
+                        separation_m: (d0 - d1).length(),
+                    });
+                    events.push(format!("both grippers grasped the {}", obj.name));
+                    break;
+                }
+            }
+        }
+        // Held objects are carried kinematically; released ones fall again.
+        for (i, h) in self.objects.iter().enumerate() {
+            let held = self.state.held_by_arms(i) > 0;
+            let body = &mut self.physics.bodies[*h];
+            let want = if held {
+                RigidBodyType::KinematicPositionBased
+            } else {
+                RigidBodyType::Dynamic
+            };
+            if body.body_type() != want {
+                body.set_body_type(want, true);
+                body.set_linvel(Vec3::ZERO, true);
+                body.set_angvel(Vec3::ZERO, true);
+            }
+        }
+        events
+    }
+
+    fn pose_of(&self, object: usize) -> DMat4 {
+        let body = &self.physics.bodies[self.objects[object]];
+        DMat4::from_rotation_translation(
+            body.rotation().as_dquat(),
+            body.translation().as_dvec3(),
+        )
+    }
+
+    fn place_kinematic_bodies(&mut self) {
+        let e = &self.embodiment;
+        let q = &self.state.joints;
+        for (a, bodies) in self.arms.iter().enumerate() {
+            let arm = &e.arms[a];
+            let frames = arm.chain.frames(arm.world_from_base, e.arm_joints(a, q));
+            for (k, h) in bodies.links.iter().enumerate() {
+                self.physics.bodies[*h].set_next_kinematic_position(to_pose(&frames[k + 1]));
+            }
+            let flange = *frames.last().expect("arm has links");
+            self.physics.bodies[bodies.palm].set_next_kinematic_position(to_pose(&flange));
+            let opening = e.gripper_opening(a, q);
+            for (side, h) in bodies.fingers.iter().enumerate() {
+                let pose = finger_pose(&flange, opening, arm.gripper.finger_length_m, side);
+                self.physics.bodies[*h].set_next_kinematic_position(to_pose(&pose));
+            }
+        }
+        let tcps: Vec<DMat4> = (0..e.arms.len()).map(|a| e.tcp(a, q)).collect();
+        for h in &self.state.holds {
+            let pose = match h {
+                Hold::Single {
+                    object,
+                    arm,
+                    object_in_tcp,
+                } => (*object, tcps[*arm] * *object_in_tcp),
+                Hold::Both {
+                    object,
+                    offset_from_midpoint_m,
+                    ..
+                } => {
+                    let mid = (origin(&tcps[0]) + origin(&tcps[1])) / 2.0;
+                    let rot = self.physics.bodies[self.objects[*object]].rotation().as_dquat();
+                    (
+                        *object,
+                        DMat4::from_rotation_translation(rot, mid + *offset_from_midpoint_m),
+                    )
+                }
+            };
+            self.physics.bodies[self.objects[pose.0]].set_next_kinematic_position(to_pose(&pose.1));
+        }
+    }
+}
