@@ -1,1 +1,38 @@
+//! The adapter: from a video of the robot to joint commands, as in the paper.
+//!
+//! Keypoints per frame ([`detector`]) -> 40 features ([`features`]) -> mean
+//! imputation ([`imputer`]) -> multi-output gradient boosting ([`regressor`]).
+//! [`collect`] gathers the training set from the simulator; [`train`] fits
+//! and evaluates the model; [`model`] is the saved file; [`video`] applies it
+//! to a whole video as a [`pa_core::Adapter`].
 
+pub mod collect;
+pub mod detector;
+pub mod features;
+pub mod imputer;
+pub mod model;
+pub mod regressor;
+pub mod train;
+pub mod video;
+
+pub use collect::{collect, marker_detector, CollectOptions};
+pub use model::AdapterModel;
+pub use train::{train, TrainMetrics};
+pub use video::KeypointAdapter;
+
+/// Why an adapter operation failed.
+#[derive(Debug, thiserror::Error)]
+pub enum AdapterError {
+    /// Reading or writing files.
+    #[error("i/o: {0}")]
+    Io(#[from] std::io::Error),
+    /// A file whose content is not what it should be.
+    #[error("{0}")]
+    Data(String),
+    /// Settings that cannot work.
+    #[error("{0}")]
+    Config(String),
+    /// JSON encoding.
+    #[error("json: {0}")]
+    Json(#[from] serde_json::Error),
+}

@@ -1,1 +1,99 @@
-fn main(){}
+//! `physical-agent`: run the Perceive -> Plan -> Reason -> Act loop, collect
+//! and train the adapter, list tasks.
+
+mod adapter_cmd;
+mod registry;
+mod run_cmd;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// PhysicalAgent: a robot does a text instruction by imagining it as a video,
+/// reading joint commands from the video, executing and checking the result.
+#[derive(Parser)]
+#[command(name = "physical-agent", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Runs a task in the embedded simulated world and writes a run folder.
+    Run(run_cmd::RunArgs),
+    /// Collects data for, and trains, the embodiment adapter.
+    #[command(subcommand)]
+    Adapter(AdapterCommand),
+    /// Lists the known tasks.
+    Tasks,
+}
+
+#[derive(Subcommand)]
+enum AdapterCommand {
+    /// Records random configurations with frames, joints and projected keypoints.
+    Collect {
+        /// Embodiment to collect for.
+        #[arg(long, default_value = pa_sim::ur3::NAME)]
+        embodiment: String,
+        /// Camera view.
+        #[arg(long, default_value = "third-person")]
+        view: String,
+        /// Number of samples.
+        #[arg(long, default_value_t = 10_000)]
+        samples: usize,
+        /// Seed of the random configurations.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Do not save the frames as PNG (only the CSV files).
+        #[arg(long)]
+        no_frames: bool,
+    },
+    /// Trains the adapter on a collection and writes the model and metrics.json.
+    Train {
+        /// Folder written by `adapter collect`.
+        #[arg(long)]
+        data: PathBuf,
+        /// Model file to write; metrics.json goes beside it.
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("PHYSICAL_AGENT_LOG")
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Run(args) => run_cmd::run(args),
+        Command::Tasks => {
+            print!("{}", registry::task_listing());
+            Ok(())
+        }
+        Command::Adapter(AdapterCommand::Collect {
+            embodiment,
+            view,
+            samples,
+            seed,
+            out,
+            no_frames,
+        }) => adapter_cmd::collect(&embodiment, &view, samples, seed, &out, !no_frames),
+        Command::Adapter(AdapterCommand::Train { data, out }) => adapter_cmd::train(&data, &out),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

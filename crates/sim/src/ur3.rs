@@ -23,8 +23,9 @@ pub const UR_JOINTS: [&str; 6] = [
     "wrist_3",
 ];
 
-/// Ready pose of each arm: gripper pointing down over the table, radians.
-pub const READY_POSE_RAD: [f64; 6] = [0.0, -2.0, 1.9, -1.47, -FRAC_PI_2, 0.0];
+/// Ready pose of each arm: gripper pointing down over the table, fingers
+/// closing across the camera's line of sight (so their opening shows), radians.
+pub const READY_POSE_RAD: [f64; 6] = [0.0, -2.0, 1.9, -1.47, -FRAC_PI_2, FRAC_PI_2];
 
 /// Acceleration limit we use for every UR joint, rad/s^2 (the vendor's
 /// description gives none; this is a conservative value for first use).
@@ -87,11 +88,14 @@ pub fn embodiment() -> Embodiment {
     let mut keypoints = Vec::new();
     let mut skeleton = Vec::new();
     for (a, arm) in arms.iter().enumerate() {
+        // Joint k's keypoint lies on its axis: the origin of DH frame k - 1,
+        // except wrist 3, whose axis also runs through the flange (frame 6),
+        // which is nearer the fingers and so shows their opening better.
         for (f, joint) in arm.joint_names.iter().enumerate() {
             keypoints.push(Keypoint {
                 name: joint.clone(),
                 arm: a,
-                site: KeypointSite::Frame(f),
+                site: KeypointSite::Frame(if f == 5 { 6 } else { f }),
             });
         }
         keypoints.push(Keypoint {

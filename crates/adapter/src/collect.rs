@@ -1,0 +1,363 @@
+//! Data collection for the adapter, as the paper does it on the real robot:
+//! random joint configurations within limits and near the table, each saved
+//! with its camera frame, its joint positions and the 2D keypoints projected
+//! from forward kinematics through the calibrated camera.
+
+use std::f64::consts::PI;
+use std::fs;
+use std::io::Write;
+use std::path::Path;
+
+use glam::{DMat4, DQuat, DVec3};
+use indicatif::ProgressBar;
+use pa_core::{Embodiment, PinholeCamera};
+use pa_sim::ik::{solve_tcp, tcp_pointing_down};
+use pa_sim::render::{render, RenderOptions};
+use pa_sim::scene::{SceneObject, SceneState, Shape};
+use rand::seq::SliceRandom;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::detector::MarkerDetector;
+use crate::features::{feature_names, features};
+use crate::AdapterError;
+
+/// Settings of a collection.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CollectOptions {
+    /// Number of samples.
+    pub samples: usize,
+    /// Seed of the random configurations.
+    pub seed: u64,
+    /// Fraction of samples written to `test.csv`.
+    pub test_fraction: f64,
+    /// Camera view the frames are taken from.
+    pub view: String,
+    /// Save every frame as PNG (needed to train a pose model on them later).
+    pub save_frames: bool,
+}
+
+impl Default for CollectOptions {
+    fn default() -> Self {
+        Self {
+            samples: 10_000,
+            seed: 0,
+            test_fraction: 0.2,
+            view: "third-person".into(),
+            save_frames: true,
+        }
+    }
+}
+
+/// One collected sample.
+#[derive(Clone, Debug)]
+pub struct Sample {
+    /// Features from the keypoints detected in the frame (NaN where missing).
+    pub features: Vec<f32>,
+    /// Joint positions (radians; gripper openings in metres).
+    pub joints: Vec<f64>,
+    /// Keypoints projected from forward kinematics: pixel position and
+    /// whether the projection falls inside the image.
+    pub projected: Vec<([f64; 2], bool)>,
+    /// Keypoints the detector found.
+    pub detected: Vec<Option<[f64; 2]>>,
+}
+
+/// The marker detector matching the simulator's renderer for `e`.
+pub fn marker_detector(e: &Embodiment) -> MarkerDetector {
+    let n = e.keypoints.len();
+    MarkerDetector::new((0..n).map(|k| pa_sim::render::marker_color(k, n)).collect())
+}
+
+/// Projects every keypoint of joint vector `q` through `camera`.
+pub fn project_keypoints(e: &Embodiment, camera: &PinholeCamera, q: &[f64]) -> Vec<([f64; 2], bool)> {
+    e.keypoints_world(q)
+        .into_iter()
+        .map(|p| match camera.project(p) {
+            Some((px, _)) => ([px.x, px.y], camera.in_image(px)),
+            None => ([f64::NAN, f64::NAN], false),
+        })
+        .collect()
+}
+
+fn sample_arm(e: &Embodiment, arm: usize, seed_q: &[f64], rng: &mut ChaCha8Rng) -> Vec<f64> {
+    let a = &e.arms[arm];
+    if rng.random_bool(0.6) {
+        // A tool pose over the table, mostly pointing down, solved by IK.
+        let p = DVec3::new(
+            rng.random_range(0.10..0.50),
+            rng.random_range(-0.38..0.38),
+            rng.random_range(0.0..0.34),
+        );
+        let tilt = DMat4::from_quat(DQuat::from_euler(
+            glam::EulerRot::XYZ,
+            rng.random_range(-0.15..0.15),
+            rng.random_range(-0.15..0.15),
+            0.0,
+        ));
+        // Finger travel within a quarter turn either way of the ready pose's,
+        // which lies across the camera's line of sight, as the tasks use it.
+        let ready_y = e.tcp(arm, seed_q).y_axis;
+        let ready_yaw = ready_y.y.atan2(ready_y.x);
+        let yaw = ready_yaw + rng.random_range(-PI / 2.0..PI / 2.0);
+        let target = tcp_pointing_down(p, yaw) * tilt;
+        if let Some(mut q) = solve_tcp(e, arm, &target, seed_q) {
+            let noise = Normal::new(0.0, 0.04).expect("positive sigma");
+            for (j, v) in q.iter_mut().enumerate() {
+                *v = (*v + noise.sample(rng)).clamp(a.limits[j].lower, a.limits[j].upper);
+            }
+            return q;
+        }
+    }
+    (0..a.joint_names.len())
+        .map(|j| {
+            let c = a.collection_centre_rad[j];
+            let h = a.collection_half_range_rad[j];
+            rng.random_range(c - h..c + h).clamp(a.limits[j].lower, a.limits[j].upper)
+        })
+        .collect()
+}
+
+fn sample_gripper(max_opening_m: f64, rng: &mut ChaCha8Rng) -> f64 {
+    match rng.random_range(0..10) {
+        0..4 => max_opening_m,
+        4..6 => 0.0,
+        _ => rng.random_range(0.0..max_opening_m),
+    }
+}
+
+/// A random joint vector of `e` within limits with nothing below the table.
+pub fn random_configuration(e: &Embodiment, ready: &[f64], rng: &mut ChaCha8Rng) -> Vec<f64> {
+    let mut q = ready.to_vec();
+    for _ in 0..50 {
+        for arm in 0..e.arms.len() {
+            let o = e.arm_offset(arm);
+            let n = e.arms[arm].joint_names.len();
+            let qa = sample_arm(e, arm, ready, rng);
+            q[o..o + n].copy_from_slice(&qa);
+            q[o + n] = sample_gripper(e.arms[arm].gripper.max_opening_m, rng);
+        }
+        let above = e.keypoints_world(&q).iter().all(|p| p.z >= -0.005)
+            && (0..e.arms.len()).all(|a| e.tcp(a, &q).w_axis.z >= -0.01);
+        if above {
+            return q;
+        }
+    }
+    ready.to_vec()
+}
+
+fn distractor(rng: &mut ChaCha8Rng) -> Vec<SceneObject> {
+    let p = DVec3::new(rng.random_range(0.2..0.45), rng.random_range(-0.25..0.25), 0.0);
+    match rng.random_range(0..3) {
+        0 => vec![SceneObject {
+            name: "cube".into(),
+            shape: Shape::Cuboid {
+                half_extents_m: [0.02; 3],
+            },
+            position_m: p + DVec3::Z * 0.02,
+            rotation: DQuat::from_rotation_z(rng.random_range(-1.0..1.0)),
+            mass_kg: 0.08,
+            friction: 0.7,
+            color: [172, 52, 48],
+        }],
+        1 => vec![SceneObject {
+            name: "ball".into(),
+            shape: Shape::Ball { radius_m: 0.07 },
+            position_m: p + DVec3::Z * 0.07,
+            rotation: DQuat::IDENTITY,
+            mass_kg: 0.15,
+            friction: 0.8,
+            color: [206, 150, 72],
+        }],
+        _ => Vec::new(),
+    }
+}
+
+fn csv_field(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v}")
+    } else {
+        String::new()
+    }
+}
+
+/// Collects `options.samples` samples of `e` into `out`: `train.csv`,
+/// `test.csv` (features then joints), `train_keypoints.csv` and
+/// `test_keypoints.csv` (projected keypoints), `frames/{train,test}_NNNNN.png`
+/// (row `k` of a CSV is frame `k` of the same split) and `collection.json`.
+pub fn collect(
+    e: &Embodiment,
+    ready: &[f64],
+    options: &CollectOptions,
+    out: &Path,
+    progress: &ProgressBar,
+) -> Result<(), AdapterError> {
+    let camera = e
+        .camera(&options.view)
+        .ok_or_else(|| AdapterError::Config(format!("{} has no {} camera", e.name, options.view)))?
+        .clone();
+    if options.samples < 2 {
+        return Err(AdapterError::Config("collect at least 2 samples".into()));
+    }
+    fs::create_dir_all(out.join("frames"))?;
+    let detector = marker_detector(e);
+    progress.set_length(options.samples as u64);
+    let mut order: Vec<usize> = (0..options.samples).collect();
+    order.shuffle(&mut ChaCha8Rng::seed_from_u64(options.seed ^ 0x7e57));
+    let n_test = ((options.samples as f64 * options.test_fraction).round() as usize)
+        .clamp(1, options.samples - 1);
+    let mut is_test = vec![false; options.samples];
+    for &i in &order[..n_test] {
+        is_test[i] = true;
+    }
+    // Row k of a split's CSV is that split's frame k.
+    let mut next = [0usize; 2];
+    let split: Vec<(&str, usize)> = is_test
+        .iter()
+        .map(|&t| {
+            let k = next[t as usize];
+            next[t as usize] += 1;
+            (if t { "test" } else { "train" }, k)
+        })
+        .collect();
+    let samples: Vec<Result<Sample, AdapterError>> = (0..options.samples)
+        .into_par_iter()
+        .map(|i| {
+            let mut rng = ChaCha8Rng::seed_from_u64(options.seed.wrapping_mul(1_000_003) ^ i as u64);
+            let q = random_configuration(e, ready, &mut rng);
+            let scene = SceneState {
+                objects: distractor(&mut rng),
+                zone: None,
+                joints: q.clone(),
+                gripper_closed: vec![false; e.arms.len()],
+                holds: Vec::new(),
+                time_s: 0.0,
+            };
+            let frame = render(e, &scene, &camera, RenderOptions { markers: true });
+            let detected = detector.detect(&frame);
+            if options.save_frames {
+                let (name, k) = split[i];
+                image::save_buffer(
+                    out.join("frames").join(format!("{name}_{k:05}.png")),
+                    &frame.rgb,
+                    frame.width,
+                    frame.height,
+                    image::ExtendedColorType::Rgb8,
+                )
+                .map_err(|err| AdapterError::Io(std::io::Error::other(err.to_string())))?;
+            }
+            progress.inc(1);
+            Ok(Sample {
+                features: features(&detected, &e.skeleton),
+                projected: project_keypoints(e, &camera, &q),
+                detected,
+                joints: q,
+            })
+        })
+        .collect();
+    let samples: Vec<Sample> = samples.into_iter().collect::<Result<_, _>>()?;
+    let header: Vec<String> = feature_names(e).into_iter().chain(e.joint_names()).collect();
+    let kp_header: Vec<String> = e
+        .keypoints
+        .iter()
+        .flat_map(|k| [format!("{}_u", k.name), format!("{}_v", k.name), format!("{}_visible", k.name)])
+        .collect();
+    for name in ["train", "test"] {
+        let mut rows = fs::File::create(out.join(format!("{name}.csv")))?;
+        let mut kps = fs::File::create(out.join(format!("{name}_keypoints.csv")))?;
+        writeln!(rows, "{}", header.join(","))?;
+        writeln!(kps, "{}", kp_header.join(","))?;
+        for (s, _) in samples.iter().zip(&split).filter(|(_, sp)| sp.0 == name) {
+            let fields: Vec<String> = s
+                .features
+                .iter()
+                .map(|v| csv_field(*v as f64))
+                .chain(s.joints.iter().map(|v| csv_field(*v)))
+                .collect();
+            writeln!(rows, "{}", fields.join(","))?;
+            let k: Vec<String> = s
+                .projected
+                .iter()
+                .flat_map(|(p, vis)| [csv_field(p[0]), csv_field(p[1]), (*vis as u8).to_string()])
+                .collect();
+            writeln!(kps, "{}", k.join(","))?;
+        }
+    }
+    let meta = serde_json::json!({
+        "embodiment": e.name,
+        "view": options.view,
+        "samples": options.samples,
+        "train_samples": options.samples - n_test,
+        "test_samples": n_test,
+        "seed": options.seed,
+        "camera": camera,
+        "keypoints": e.keypoints.iter().map(|k| &k.name).collect::<Vec<_>>(),
+        "joints": e.joint_names(),
+    });
+    fs::write(out.join("collection.json"), serde_json::to_string_pretty(&meta)?)?;
+    progress.finish();
+    Ok(())
+}
+
+/// Reads a `train.csv` or `test.csv`: features (empty fields are missing)
+/// and joint targets, split by the header's known joint names.
+pub fn read_csv(path: &Path, joint_names: &[String]) -> Result<(Vec<Vec<f32>>, Vec<Vec<f64>>), AdapterError> {
+    let mut reader = csv::Reader::from_path(path)
+        .map_err(|err| AdapterError::Data(format!("{}: {err}", path.display())))?;
+    let header = reader
+        .headers()
+        .map_err(|err| AdapterError::Data(format!("{}: {err}", path.display())))?
+        .clone();
+    let n_joints = joint_names.len();
+    if header.len() <= n_joints
+        || header.iter().skip(header.len() - n_joints).ne(joint_names.iter().map(String::as_str))
+    {
+        return Err(AdapterError::Data(format!(
+            "{}: the last {} columns must be the joints {:?}",
+            path.display(),
+            n_joints,
+            joint_names
+        )));
+    }
+    let n_features = header.len() - n_joints;
+    let (mut x, mut y) = (Vec::new(), Vec::new());
+    for (line, record) in reader.records().enumerate() {
+        let record = record.map_err(|err| AdapterError::Data(format!("{}: {err}", path.display())))?;
+        let parse = |k: usize| -> Result<f64, AdapterError> {
+            let s = record.get(k).unwrap_or("").trim();
+            if s.is_empty() || s.eq_ignore_ascii_case("nan") {
+                return Ok(f64::NAN);
+            }
+            s.parse().map_err(|_| {
+                AdapterError::Data(format!(
+                    "{} row {}: column {} is not a number: {s:?}",
+                    path.display(),
+                    line + 2,
+                    header.get(k).unwrap_or("?")
+                ))
+            })
+        };
+        if record.len() != header.len() {
+            return Err(AdapterError::Data(format!(
+                "{} row {}: {} fields, header has {}",
+                path.display(),
+                line + 2,
+                record.len(),
+                header.len()
+            )));
+        }
+        x.push((0..n_features).map(|k| parse(k).map(|v| v as f32)).collect::<Result<_, _>>()?);
+        let joints: Vec<f64> = (n_features..header.len()).map(parse).collect::<Result<_, _>>()?;
+        if joints.iter().any(|v| !v.is_finite()) {
+            return Err(AdapterError::Data(format!("{} row {}: a joint value is missing", path.display(), line + 2)));
+        }
+        y.push(joints);
+    }
+    if x.is_empty() {
+        return Err(AdapterError::Data(format!("{}: no rows", path.display())));
+    }
+    Ok((x, y))
+}

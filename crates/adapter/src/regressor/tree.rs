@@ -1,0 +1,335 @@
+//! One regression tree grown best-first on binned features from squared-error
+//! gradients, with histogram subtraction.
+
+use serde::{Deserialize, Serialize};
+
+/// A node of a fitted tree.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Node {
+    /// Feature index a split tests; unused in leaves.
+    pub feature: u16,
+    /// Rows with bin `<= bin` go left.
+    pub bin: u8,
+    /// The same test on raw values: `x <= threshold` goes left.
+    pub threshold: f32,
+    /// Left child index (0 marks a leaf).
+    pub left: u32,
+    /// Right child index.
+    pub right: u32,
+    /// Leaf value (already scaled by the learning rate).
+    pub value: f32,
+}
+
+/// A fitted regression tree.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Tree {
+    /// Nodes; the root is first.
+    pub nodes: Vec<Node>,
+}
+
+impl Tree {
+    /// Prediction for raw feature values.
+    #[inline]
+    pub fn predict(&self, x: &[f32]) -> f32 {
+        let mut i = 0;
+        loop {
+            let n = &self.nodes[i];
+            if n.left == 0 {
+                return n.value;
+            }
+            i = if x[n.feature as usize] <= n.threshold {
+                n.left
+            } else {
+                n.right
+            } as usize;
+        }
+    }
+
+    /// Prediction for a row of bin indices.
+    #[inline]
+    pub fn predict_binned(&self, row: &[u8]) -> f32 {
+        let mut i = 0;
+        loop {
+            let n = &self.nodes[i];
+            if n.left == 0 {
+                return n.value;
+            }
+            i = if row[n.feature as usize] <= n.bin {
+                n.left
+            } else {
+                n.right
+            } as usize;
+        }
+    }
+}
+
+/// Settings of tree growth.
+#[derive(Clone, Copy, Debug)]
+pub struct TreeParams {
+    /// Most leaves per tree.
+    pub max_leaf_nodes: usize,
+    /// Fewest training rows per leaf.
+    pub min_samples_leaf: usize,
+    /// L2 penalty on leaf values.
+    pub l2_regularization: f64,
+    /// Scale of leaf values.
+    pub learning_rate: f64,
+}
+
+#[derive(Clone, Copy, Default)]
+#[repr(C)]
+struct Bin {
+    grad: f64,
+    count: u64,
+}
+
+#[derive(Clone, Copy)]
+struct Split {
+    gain: f64,
+    feature: usize,
+    bin: u8,
+}
+
+struct Leaf {
+    node: usize,
+    start: usize,
+    end: usize,
+    grad: f64,
+    hist: Vec<Bin>,
+    split: Option<Split>,
+}
+
+/// Reusable buffers and the data one output's trees are grown on.
+pub struct Grower<'a> {
+    binned: &'a [u8],
+    features: usize,
+    bins_per_feature: Vec<usize>,
+    thresholds: &'a dyn Fn(usize, u8) -> f32,
+    params: TreeParams,
+    indices: Vec<u32>,
+    scratch: Vec<u32>,
+    pool: Vec<Vec<Bin>>,
+}
+
+const BINS: usize = 256;
+
+impl<'a> Grower<'a> {
+    /// A grower over row-major bins of `rows` training rows.
+    pub fn new(
+        binned: &'a [u8],
+        features: usize,
+        bins_per_feature: Vec<usize>,
+        thresholds: &'a dyn Fn(usize, u8) -> f32,
+        params: TreeParams,
+    ) -> Self {
+        let rows = binned.len() / features;
+        Self {
+            binned,
+            features,
+            bins_per_feature,
+            thresholds,
+            params,
+            indices: (0..rows as u32).collect(),
+            scratch: vec![0; rows],
+            pool: Vec::new(),
+        }
+    }
+
+    fn take_hist(&mut self) -> Vec<Bin> {
+        match self.pool.pop() {
+            Some(mut h) => {
+                h.iter_mut().for_each(|b| *b = Bin::default());
+                h
+            }
+            None => vec![Bin::default(); self.features * BINS],
+        }
+    }
+
+    fn build_hist(&mut self, start: usize, end: usize, grad: &[f64]) -> Vec<Bin> {
+        let mut hist = self.take_hist();
+        let f = self.features;
+        for &i in &self.indices[start..end] {
+            let i = i as usize;
+            let g = grad[i];
+            let row = &self.binned[i * f..(i + 1) * f];
+            for (k, &b) in row.iter().enumerate() {
+                let cell = &mut hist[k * BINS + b as usize];
+                cell.grad += g;
+                cell.count += 1;
+            }
+        }
+        hist
+    }
+
+    fn best_split(&self, hist: &[Bin], grad: f64, count: usize) -> Option<Split> {
+        let p = &self.params;
+        let min = p.min_samples_leaf as u64;
+        if count < 2 * p.min_samples_leaf {
+            return None;
+        }
+        let n = count as f64;
+        let parent = grad * grad / (n + p.l2_regularization);
+        let mut best: Option<Split> = None;
+        for f in 0..self.features {
+            let h = &hist[f * BINS..f * BINS + self.bins_per_feature[f]];
+            let (mut gl, mut nl) = (0.0, 0u64);
+            for (b, cell) in h.iter().enumerate().take(h.len().saturating_sub(1)) {
+                gl += cell.grad;
+                nl += cell.count;
+                if nl < min {
+                    continue;
+                }
+                let nr = count as u64 - nl;
+                if nr < min {
+                    break;
+                }
+                let gr = grad - gl;
+                let gain = gl * gl / (nl as f64 + p.l2_regularization)
+                    + gr * gr / (nr as f64 + p.l2_regularization)
+                    - parent;
+                if gain > 1e-12 && best.is_none_or(|s| gain > s.gain) {
+                    best = Some(Split {
+                        gain,
+                        feature: f,
+                        bin: b as u8,
+                    });
+                }
+            }
+        }
+        best
+    }
+
+    fn leaf_value(&self, grad: f64, count: usize) -> f32 {
+        (-self.params.learning_rate * grad / (count as f64 + self.params.l2_regularization)) as f32
+    }
+
+    /// Grows one tree on `grad` (prediction minus target per training row)
+    /// and adds its leaf values to `raw` (the training predictions).
+    pub fn grow(&mut self, grad: &[f64], raw: &mut [f64]) -> Tree {
+        let rows = self.indices.len();
+        let total: f64 = grad.iter().sum();
+        let hist = self.build_hist(0, rows, grad);
+        let mut nodes = vec![Node {
+            feature: 0,
+            bin: 0,
+            threshold: 0.0,
+            left: 0,
+            right: 0,
+            value: self.leaf_value(total, rows),
+        }];
+        let split = self.best_split(&hist, total, rows);
+        let mut leaves = vec![Leaf {
+            node: 0,
+            start: 0,
+            end: rows,
+            grad: total,
+            hist,
+            split,
+        }];
+        let mut done: Vec<Leaf> = Vec::new();
+        while leaves.len() + done.len() < self.params.max_leaf_nodes {
+            let Some(pick) = leaves
+                .iter()
+                .enumerate()
+                .filter_map(|(i, l)| l.split.map(|s| (i, s.gain)))
+                .max_by(|a, b| a.1.total_cmp(&b.1))
+                .map(|(i, _)| i)
+            else {
+                break;
+            };
+            let leaf = leaves.swap_remove(pick);
+            let s = leaf.split.expect("picked leaves have splits");
+            // Partition the leaf's rows: bin <= s.bin first.
+            let f = self.features;
+            let (mut lo, mut hi) = (leaf.start, leaf.end);
+            let mut left_grad = 0.0;
+            for k in leaf.start..leaf.end {
+                let i = self.indices[k] as usize;
+                if self.binned[i * f + s.feature] <= s.bin {
+                    self.scratch[lo] = i as u32;
+                    lo += 1;
+                    left_grad += grad[i];
+                } else {
+                    hi -= 1;
+                    self.scratch[hi] = i as u32;
+                }
+            }
+            self.indices[leaf.start..leaf.end].copy_from_slice(&self.scratch[leaf.start..leaf.end]);
+            let mid = lo;
+            let right_grad = leaf.grad - left_grad;
+            let (n_left, n_right) = (mid - leaf.start, leaf.end - mid);
+            // Build the smaller child's histogram; the larger is parent minus smaller.
+            let small = if n_left <= n_right {
+                (leaf.start, mid)
+            } else {
+                (mid, leaf.end)
+            };
+            let small_hist = self.build_hist(small.0, small.1, grad);
+            let mut big_hist = leaf.hist;
+            for (b, s) in big_hist.iter_mut().zip(&small_hist) {
+                b.grad -= s.grad;
+                b.count -= s.count;
+            }
+            let (left_hist, right_hist) = if n_left <= n_right {
+                (small_hist, big_hist)
+            } else {
+                (big_hist, small_hist)
+            };
+            let left_node = nodes.len();
+            nodes[leaf.node].feature = s.feature as u16;
+            nodes[leaf.node].bin = s.bin;
+            nodes[leaf.node].threshold = (self.thresholds)(s.feature, s.bin);
+            nodes[leaf.node].left = left_node as u32;
+            nodes[leaf.node].right = left_node as u32 + 1;
+            for (g, n) in [(left_grad, n_left), (right_grad, n_right)] {
+                nodes.push(Node {
+                    feature: 0,
+                    bin: 0,
+                    threshold: 0.0,
+                    left: 0,
+                    right: 0,
+                    value: self.leaf_value(g, n),
+                });
+            }
+            let left_split = self.best_split(&left_hist, left_grad, n_left);
+            let right_split = self.best_split(&right_hist, right_grad, n_right);
+            leaves.push(Leaf {
+                node: left_node,
+                start: leaf.start,
+                end: mid,
+                grad: left_grad,
+                hist: left_hist,
+                split: left_split,
+            });
+            leaves.push(Leaf {
+                node: left_node + 1,
+                start: mid,
+                end: leaf.end,
+                grad: right_grad,
+                hist: right_hist,
+                split: right_split,
+            });
+            // Leaves without a split never change again: free their histograms.
+            let mut k = 0;
+            while k < leaves.len() {
+                if leaves[k].split.is_none() {
+                    let mut l = leaves.swap_remove(k);
+                    self.pool.push(std::mem::take(&mut l.hist));
+                    done.push(l);
+                } else {
+                    k += 1;
+                }
+            }
+        }
+        for mut l in leaves.into_iter().chain(done) {
+            let v = nodes[l.node].value as f64;
+            for &i in &self.indices[l.start..l.end] {
+                raw[i as usize] += v;
+            }
+            if !l.hist.is_empty() {
+                self.pool.push(std::mem::take(&mut l.hist));
+            }
+        }
+        Tree { nodes }
+    }
+}

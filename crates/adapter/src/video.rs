@@ -1,0 +1,53 @@
+//! The adapter applied to a whole video: detect keypoints in every frame,
+//! compute features, regress joints, time them by the frame rate.
+
+use pa_core::{Adapter, AdapterOutput, Error, Result, Trajectory, Video};
+
+use crate::detector::MarkerDetector;
+use crate::features::features;
+use crate::model::AdapterModel;
+
+/// Marker detection plus the trained model.
+pub struct KeypointAdapter {
+    detector: MarkerDetector,
+    model: AdapterModel,
+    skeleton: Vec<pa_core::SkeletonEdge>,
+}
+
+impl KeypointAdapter {
+    /// An adapter for the embodiment `e` with its trained `model`.
+    pub fn new(e: &pa_core::Embodiment, detector: MarkerDetector, model: AdapterModel) -> Result<Self> {
+        if model.embodiment != e.name || model.joint_names != e.joint_names() {
+            return Err(Error::Adapter(format!(
+                "the model was trained for {}, not {}",
+                model.embodiment, e.name
+            )));
+        }
+        Ok(Self {
+            detector,
+            model,
+            skeleton: e.skeleton.clone(),
+        })
+    }
+}
+
+impl Adapter for KeypointAdapter {
+    fn video_to_trajectory(&self, video: &Video) -> Result<AdapterOutput> {
+        if video.frames.is_empty() || video.fps <= 0.0 {
+            return Err(Error::Adapter("the video has no frames or no frame rate".into()));
+        }
+        let keypoints_px: Vec<_> = video.frames.iter().map(|f| self.detector.detect(f)).collect();
+        let positions = keypoints_px
+            .iter()
+            .map(|k| self.model.predict(&features(k, &self.skeleton)))
+            .collect();
+        Ok(AdapterOutput {
+            trajectory: Trajectory {
+                joint_names: self.model.joint_names.clone(),
+                times_s: (0..video.frames.len()).map(|k| k as f64 / video.fps).collect(),
+                positions,
+            },
+            keypoints_px,
+        })
+    }
+}

@@ -1,0 +1,232 @@
+//! Makes the adapter's raw trajectory executable: smoothed, grippers snapped
+//! to open or closed, clamped to the joint limits, started from where the
+//! robot is, and time-scaled so no joint exceeds its velocity or acceleration
+//! limit (times a speed scale).
+
+use pa_core::{Embodiment, JointLimits, Trajectory};
+
+/// How the raw trajectory is conditioned.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ConditioningSettings {
+    /// Width of the centred moving average, in waypoints (1 = none).
+    pub smoothing_window: usize,
+    /// Fraction of the velocity and acceleration limits a trajectory may use.
+    pub speed_scale: f64,
+}
+
+impl Default for ConditioningSettings {
+    fn default() -> Self {
+        Self {
+            smoothing_window: 5,
+            speed_scale: 1.0,
+        }
+    }
+}
+
+/// What the conditioner needs to know about the robot.
+#[derive(Clone, Debug, PartialEq)]
+pub struct JointModel {
+    /// Limits per joint.
+    pub limits: Vec<JointLimits>,
+    /// Indices of gripper joints and their widest opening in metres; these are
+    /// commands to open or close, not positions to track.
+    pub grippers: Vec<(usize, f64)>,
+}
+
+impl JointModel {
+    /// The joint model of an embodiment.
+    pub fn of(e: &Embodiment) -> Self {
+        Self {
+            limits: e.joint_limits(),
+            grippers: e
+                .arms
+                .iter()
+                .enumerate()
+                .map(|(a, arm)| (e.arm_offset(a) + arm.joint_names.len(), arm.gripper.max_opening_m))
+                .collect(),
+        }
+    }
+
+    fn is_gripper(&self, j: usize) -> bool {
+        self.grippers.iter().any(|(g, _)| *g == j)
+    }
+}
+
+/// Largest ratios of speed and acceleration to their limits over the
+/// trajectory's tracked (non-gripper) joints, and where they occur.
+pub fn limit_ratios(t: &Trajectory, model: &JointModel) -> (f64, f64) {
+    let (mut v_max, mut a_max) = (0.0f64, 0.0f64);
+    let n = t.times_s.len();
+    for j in (0..t.joint_names.len()).filter(|j| !model.is_gripper(*j)) {
+        let l = &model.limits[j];
+        for k in 1..n {
+            let dt = t.times_s[k] - t.times_s[k - 1];
+            let v = (t.positions[k][j] - t.positions[k - 1][j]) / dt;
+            v_max = v_max.max(v.abs() / l.velocity);
+            if k + 1 < n {
+                let dt2 = t.times_s[k + 1] - t.times_s[k];
+                let v2 = (t.positions[k + 1][j] - t.positions[k][j]) / dt2;
+                let a = 2.0 * (v2 - v) / (dt + dt2);
+                a_max = a_max.max(a.abs() / l.acceleration);
+            }
+        }
+    }
+    (v_max, a_max)
+}
+
+/// Conditions `raw` for execution from the measured joints `start`.
+/// Returns the trajectory and a note per correction made.
+pub fn condition(
+    raw: &Trajectory,
+    start: &[f64],
+    model: &JointModel,
+    settings: &ConditioningSettings,
+) -> (Trajectory, Vec<String>) {
+    let mut notes = Vec::new();
+    let n = raw.positions.len();
+    let joints = raw.joint_names.len();
+    let half = settings.smoothing_window / 2;
+    // Centred moving average.
+    let mut positions: Vec<Vec<f64>> = (0..n)
+        .map(|k| {
+            let (lo, hi) = (k.saturating_sub(half), (k + half + 1).min(n));
+            (0..joints)
+                .map(|j| raw.positions[lo..hi].iter().map(|r| r[j]).sum::<f64>() / (hi - lo) as f64)
+                .collect()
+        })
+        .collect();
+    if half > 0 {
+        notes.push(format!("smoothed with a {}-waypoint moving average", 2 * half + 1));
+    }
+    for &(g, max) in &model.grippers {
+        for row in &mut positions {
+            row[g] = if row[g] < max / 2.0 { 0.0 } else { max };
+        }
+    }
+    let mut clamped = 0;
+    for row in &mut positions {
+        for (j, v) in row.iter_mut().enumerate() {
+            let l = &model.limits[j];
+            let c = v.clamp(l.lower, l.upper);
+            if c != *v {
+                clamped += 1;
+                *v = c;
+            }
+        }
+    }
+    if clamped > 0 {
+        notes.push(format!("clamped {clamped} values to the joint limits"));
+    }
+    // Approach from the measured state to the first waypoint.
+    let mut lead_s: f64 = 0.3;
+    if let Some(first) = positions.first() {
+        for j in (0..joints).filter(|j| !model.is_gripper(*j)) {
+            let l = &model.limits[j];
+            let d = (first[j] - start[j]).abs();
+            // A rest-to-rest move needs d / v and 2 sqrt(d / a) at least.
+            let need = (1.5 * d / (l.velocity * settings.speed_scale))
+                .max(2.0 * (d / (l.acceleration * settings.speed_scale)).sqrt());
+            lead_s = lead_s.max(need);
+        }
+    }
+    let mut approach = start.to_vec();
+    for &(g, _) in &model.grippers {
+        approach[g] = positions.first().map_or(start[g], |r| r[g]);
+    }
+    let mut out = Trajectory {
+        joint_names: raw.joint_names.clone(),
+        times_s: std::iter::once(0.0)
+            .chain(raw.times_s.iter().map(|t| t - raw.times_s[0] + lead_s))
+            .collect(),
+        positions: std::iter::once(approach).chain(positions).collect(),
+    };
+    // Uniform time scaling: speed falls as 1/s, acceleration as 1/s^2.
+    let limited = JointModel {
+        limits: model
+            .limits
+            .iter()
+            .map(|l| JointLimits {
+                velocity: l.velocity * settings.speed_scale,
+                acceleration: l.acceleration * settings.speed_scale,
+                ..*l
+            })
+            .collect(),
+        grippers: model.grippers.clone(),
+    };
+    let (v, a) = limit_ratios(&out, &limited);
+    let s = v.max(a.sqrt()).max(1.0) * 1.0001;
+    if s > 1.0001 {
+        out.times_s.iter_mut().for_each(|t| *t *= s);
+        notes.push(format!("slowed down {s:.2}x to respect velocity and acceleration limits"));
+    }
+    (out, notes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn model() -> JointModel {
+        JointModel {
+            limits: vec![
+                JointLimits {
+                    lower: -1.0,
+                    upper: 1.0,
+                    velocity: 1.0,
+                    acceleration: 4.0,
+                },
+                JointLimits {
+                    lower: 0.0,
+                    upper: 0.1,
+                    velocity: 0.2,
+                    acceleration: 2.0,
+                },
+            ],
+            grippers: vec![(1, 0.1)],
+        }
+    }
+
+    #[test]
+    fn conditioned_trajectories_respect_every_limit() {
+        // A jerky trajectory that overshoots the position limit and moves too fast.
+        let raw = Trajectory {
+            joint_names: vec!["j".into(), "g".into()],
+            times_s: (0..20).map(|k| k as f64 * 0.05).collect(),
+            positions: (0..20)
+                .map(|k| vec![if k % 2 == 0 { 1.5 } else { -0.5 } * (k as f64 / 10.0), if k < 10 { 0.08 } else { 0.01 }])
+                .collect(),
+        };
+        let (t, notes) = condition(&raw, &[0.0, 0.1], &model(), &ConditioningSettings::default());
+        t.validate().unwrap();
+        assert!(t.positions.iter().all(|r| (-1.0..=1.0).contains(&r[0])));
+        let (v, a) = limit_ratios(&t, &model());
+        assert!(v <= 1.0 && a <= 1.0, "v {v} a {a}");
+        assert!(notes.iter().any(|n| n.contains("slowed")));
+        // The gripper is snapped to open or closed.
+        assert!(t.positions.iter().all(|r| r[1] == 0.0 || r[1] == 0.1));
+        assert_eq!(t.positions.last().unwrap()[1], 0.0);
+        // It starts where the robot is.
+        assert_eq!(t.positions[0][0], 0.0);
+    }
+
+    #[test]
+    fn speed_scale_slows_the_same_motion() {
+        let raw = Trajectory {
+            joint_names: vec!["j".into(), "g".into()],
+            times_s: (0..10).map(|k| k as f64 * 0.1).collect(),
+            positions: (0..10).map(|k| vec![k as f64 * 0.09, 0.1]).collect(),
+        };
+        let full = condition(&raw, &[0.0, 0.1], &model(), &ConditioningSettings::default()).0;
+        let quarter = condition(
+            &raw,
+            &[0.0, 0.1],
+            &model(),
+            &ConditioningSettings {
+                speed_scale: 0.25,
+                ..Default::default()
+            },
+        )
+        .0;
+        assert!(quarter.duration_s() > 2.0 * full.duration_s());
+    }
+}

@@ -1,0 +1,143 @@
+//! The run record: a folder per run, written as the run goes, so a crash
+//! loses nothing already done. `journal.jsonl` gets one line per event.
+
+use std::fs::{self, File, OpenOptions};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use pa_core::{Image, Video};
+use serde::Serialize;
+
+/// Why the record could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// File system.
+    #[error("run record: {0}")]
+    Io(#[from] std::io::Error),
+    /// JSON encoding.
+    #[error("run record: {0}")]
+    Json(#[from] serde_json::Error),
+    /// PNG or MP4 encoding.
+    #[error("run record: {0}")]
+    Media(String),
+}
+
+/// An open run folder.
+pub struct RunRecord {
+    dir: PathBuf,
+    journal: File,
+    started: std::time::Instant,
+}
+
+/// A name safe for a folder: lowercase letters, digits and underscores.
+pub fn slug(text: &str) -> String {
+    let s: String = text
+        .to_lowercase()
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .collect();
+    s.split('_').filter(|p| !p.is_empty()).collect::<Vec<_>>().join("_")
+}
+
+impl RunRecord {
+    /// Creates `root/<UTC timestamp>-<name>/` (with a suffix if it exists).
+    pub fn create(root: &Path, name: &str) -> Result<Self, RecordError> {
+        let stamp = chrono::Utc::now().format("%Y%m%dT%H%M%SZ");
+        let base = format!("{stamp}-{}", slug(name));
+        let mut dir = root.join(&base);
+        let mut k = 1;
+        while dir.exists() {
+            k += 1;
+            dir = root.join(format!("{base}-{k}"));
+        }
+        fs::create_dir_all(&dir)?;
+        let journal = OpenOptions::new().create(true).append(true).open(dir.join("journal.jsonl"))?;
+        Ok(Self {
+            dir,
+            journal,
+            started: std::time::Instant::now(),
+        })
+    }
+
+    /// The run folder.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// Appends one event to the journal and flushes it.
+    pub fn event(&mut self, kind: &str, data: serde_json::Value) -> Result<(), RecordError> {
+        let line = serde_json::json!({
+            "t_s": (self.started.elapsed().as_secs_f64() * 1000.0).round() / 1000.0,
+            "utc": chrono::Utc::now().to_rfc3339(),
+            "event": kind,
+            "data": data,
+        });
+        writeln!(self.journal, "{}", serde_json::to_string(&line)?)?;
+        self.journal.flush()?;
+        Ok(())
+    }
+
+    fn path(&self, rel: &str) -> Result<PathBuf, RecordError> {
+        let p = self.dir.join(rel);
+        if let Some(parent) = p.parent() {
+            fs::create_dir_all(parent)?;
+        }
+        Ok(p)
+    }
+
+    /// Writes pretty JSON to `rel` inside the run folder.
+    pub fn write_json<T: Serialize>(&self, rel: &str, value: &T) -> Result<(), RecordError> {
+        fs::write(self.path(rel)?, serde_json::to_string_pretty(value)?)?;
+        Ok(())
+    }
+
+    /// Writes text to `rel`.
+    pub fn write_text(&self, rel: &str, text: &str) -> Result<(), RecordError> {
+        fs::write(self.path(rel)?, text)?;
+        Ok(())
+    }
+
+    /// Writes an image as PNG to `rel`.
+    pub fn write_png(&self, rel: &str, image: &Image) -> Result<(), RecordError> {
+        image::save_buffer(
+            self.path(rel)?,
+            &image.rgb,
+            image.width,
+            image.height,
+            image::ExtendedColorType::Rgb8,
+        )
+        .map_err(|e| RecordError::Media(e.to_string()))
+    }
+
+    /// Writes a video as H.264 MP4 to `rel`.
+    pub fn write_video(&self, rel: &str, video: &Video) -> Result<(), RecordError> {
+        pa_video::write_mp4(video, &self.path(rel)?).map_err(|e| RecordError::Media(e.to_string()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn slugs_are_folder_safe() {
+        assert_eq!(slug("Pick the cube!"), "pick_the_cube");
+        assert_eq!(slug("  grasp / lift  "), "grasp_lift");
+    }
+
+    #[test]
+    fn journal_lines_are_appended_as_json() {
+        let root = tempfile::tempdir().unwrap();
+        let mut r = RunRecord::create(root.path(), "a task").unwrap();
+        r.event("one", serde_json::json!({"k": 1})).unwrap();
+        r.event("two", serde_json::json!(null)).unwrap();
+        let text = fs::read_to_string(r.dir().join("journal.jsonl")).unwrap();
+        let lines: Vec<serde_json::Value> = text.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+        assert_eq!(lines.len(), 2);
+        assert_eq!(lines[0]["event"], "one");
+        assert_eq!(lines[0]["data"]["k"], 1);
+        // A second record with the same name gets its own folder.
+        let r2 = RunRecord::create(root.path(), "a task").unwrap();
+        assert_ne!(r.dir(), r2.dir());
+    }
+}

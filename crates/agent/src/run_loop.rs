@@ -1,0 +1,350 @@
+//! The Perceive -> Plan -> Reason -> Act loop with the paper's attempt
+//! accounting: an attempt runs the plan's subtasks in turn; a `retry` or
+//! `replan` verdict (or a video that cannot be used) ends the attempt and
+//! starts the next; `abort` ends the run; at most `max_attempts` attempts.
+
+use pa_core::{
+    Adapter, Embodiment, Plan, Reasoner, Robot, Subtask, Verdict, VerdictKind,
+    Verifier, VideoRequest, WorldModel,
+};
+use serde::{Deserialize, Serialize};
+
+use crate::conditioning::{condition, ConditioningSettings, JointModel};
+use crate::record::{slug, RecordError, RunRecord};
+
+/// The stages the loop drives, as trait objects.
+pub struct Stages<'a> {
+    /// Plans, prompts and judges.
+    pub reasoner: &'a mut dyn Reasoner,
+    /// Imagines videos.
+    pub world_model: &'a mut dyn WorldModel,
+    /// Turns videos into trajectories.
+    pub adapter: &'a dyn Adapter,
+    /// Checks trajectories before execution.
+    pub verifier: &'a dyn Verifier,
+    /// Executes them.
+    pub robot: &'a mut dyn Robot,
+}
+
+/// Settings of one run.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct LoopSettings {
+    /// Most attempts at the task (the paper uses 10).
+    pub max_attempts: usize,
+    /// Seed from which each video request's seed is derived.
+    pub seed: u64,
+    /// Smoothing and speed scale of trajectories.
+    #[serde(skip)]
+    pub conditioning: ConditioningSettings,
+}
+
+impl Default for LoopSettings {
+    fn default() -> Self {
+        Self {
+            max_attempts: 10,
+            seed: 0,
+            conditioning: ConditioningSettings::default(),
+        }
+    }
+}
+
+/// One subtask tried within an attempt.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StepRecord {
+    /// Attempt number, from 1.
+    pub attempt: usize,
+    /// Subtask name.
+    pub subtask: String,
+    /// The monitor's verdict (or the loop's, when a stage failed).
+    pub verdict: VerdictKind,
+    /// Why.
+    pub reason: String,
+    /// Whether the robot moved.
+    pub executed: bool,
+    /// Folder of this step inside the run folder.
+    pub folder: String,
+    /// Wall time of the step, seconds.
+    pub wall_time_s: f64,
+}
+
+/// How a run ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Ending {
+    /// Every subtask of the plan was judged done.
+    PlanCompleted,
+    /// The monitor said the task cannot be done.
+    Aborted,
+    /// The attempt budget ran out.
+    OutOfAttempts,
+    /// A stage failed in a way the loop cannot recover from.
+    Error,
+}
+
+/// What `summary.json` holds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunSummary {
+    /// Task identifier.
+    pub task: String,
+    /// The instruction given.
+    pub instruction: String,
+    /// Embodiment name.
+    pub embodiment: String,
+    /// Run seed.
+    pub seed: u64,
+    /// Whether the task was achieved (the simulator's success check where
+    /// there is one, else the monitor's judgement).
+    pub success: bool,
+    /// Attempts used (the attempt in which the run ended).
+    pub attempts: usize,
+    /// Whether the task succeeded in its first attempt.
+    pub first_attempt_success: bool,
+    /// Trajectories executed on the robot.
+    pub executions: usize,
+    /// How the run ended.
+    pub ending: Ending,
+    /// Error message when `ending` is `error`.
+    pub error: Option<String>,
+    /// Every subtask tried, in order.
+    pub history: Vec<StepRecord>,
+    /// Wall time of the run, seconds.
+    pub wall_time_s: f64,
+}
+
+/// Names and ground truth the record needs beyond the stages.
+pub struct RunContext<'a> {
+    /// Task identifier for the record.
+    pub task: String,
+    /// The embodiment being driven.
+    pub embodiment: &'a Embodiment,
+    /// Ground-truth success, available in simulation only.
+    pub success_check: Option<&'a dyn Fn() -> bool>,
+}
+
+enum StepOutcome {
+    Judged(Verdict, bool),
+    Fatal(String),
+}
+
+/// Runs `instruction` to its end, writing everything into `record`.
+pub fn run_task(
+    stages: Stages<'_>,
+    settings: &LoopSettings,
+    context: RunContext<'_>,
+    instruction: &str,
+    record: &mut RunRecord,
+) -> Result<RunSummary, RecordError> {
+    let started = std::time::Instant::now();
+    let Stages {
+        reasoner,
+        world_model,
+        adapter,
+        verifier,
+        robot,
+    } = stages;
+    let model = JointModel::of(context.embodiment);
+    record.event(
+        "run_started",
+        serde_json::json!({
+            "instruction": instruction,
+            "reasoner": reasoner.name(),
+            "world_model": world_model.name(),
+            "robot": robot.name(),
+            "seed": settings.seed,
+            "max_attempts": settings.max_attempts,
+        }),
+    )?;
+    let mut history: Vec<StepRecord> = Vec::new();
+    let mut executions = 0;
+    let mut attempt = 1;
+    let mut plans = 0;
+    let mut fatal: Option<String> = None;
+
+    let mut make_plan = |reasoner: &mut dyn Reasoner,
+                         robot: &mut dyn Robot,
+                         record: &mut RunRecord|
+     -> Result<Result<Plan, String>, RecordError> {
+        let plan = robot
+            .observe()
+            .and_then(|now| reasoner.plan(instruction, &now))
+            .map_err(|e| e.to_string());
+        if let Ok(p) = &plan {
+            plans += 1;
+            record.write_json("plan.json", p)?;
+            record.write_json(&format!("plans/plan_{plans:02}.json"), p)?;
+            record.event("plan", serde_json::to_value(p)?)?;
+        }
+        Ok(plan)
+    };
+
+    let mut plan = match make_plan(reasoner, robot, record)? {
+        Ok(p) => p,
+        Err(e) => {
+            fatal = Some(format!("planning failed: {e}"));
+            Plan::default()
+        }
+    };
+    let mut next = 0;
+    let mut ending = Ending::Error;
+    while fatal.is_none() {
+        if next >= plan.subtasks.len() {
+            ending = Ending::PlanCompleted;
+            break;
+        }
+        let subtask = plan.subtasks[next].clone();
+        let folder = format!("attempt_{attempt:02}/step_{}_{}", next + 1, slug(&subtask.name));
+        let t0 = std::time::Instant::now();
+        let outcome = run_step(
+            reasoner, world_model, adapter, verifier, robot, &model, settings, instruction,
+            &subtask, attempt, &folder, record,
+        )?;
+        let (verdict, executed) = match outcome {
+            StepOutcome::Judged(v, e) => (v, e),
+            StepOutcome::Fatal(e) => {
+                fatal = Some(e);
+                break;
+            }
+        };
+        executions += executed as usize;
+        record.write_json(&format!("{folder}/verdict.json"), &verdict)?;
+        record.event(
+            "verdict",
+            serde_json::json!({"attempt": attempt, "subtask": subtask.name, "verdict": verdict}),
+        )?;
+        history.push(StepRecord {
+            attempt,
+            subtask: subtask.name.clone(),
+            verdict: verdict.kind,
+            reason: verdict.reason.clone(),
+            executed,
+            folder: folder.clone(),
+            wall_time_s: t0.elapsed().as_secs_f64(),
+        });
+        match verdict.kind {
+            VerdictKind::Continue => next += 1,
+            VerdictKind::Abort => {
+                ending = Ending::Aborted;
+                break;
+            }
+            VerdictKind::Retry | VerdictKind::Replan => {
+                if attempt >= settings.max_attempts {
+                    ending = Ending::OutOfAttempts;
+                    break;
+                }
+                attempt += 1;
+                if verdict.kind == VerdictKind::Replan {
+                    match make_plan(reasoner, robot, record)? {
+                        Ok(p) => plan = p,
+                        Err(e) => fatal = Some(format!("replanning failed: {e}")),
+                    }
+                    next = 0;
+                }
+            }
+        }
+    }
+    let plan_done = ending == Ending::PlanCompleted;
+    let success = match context.success_check {
+        Some(check) => check(),
+        None => plan_done,
+    };
+    let summary = RunSummary {
+        task: context.task,
+        instruction: instruction.to_string(),
+        embodiment: context.embodiment.name.clone(),
+        seed: settings.seed,
+        success,
+        attempts: attempt,
+        first_attempt_success: success && attempt == 1,
+        executions,
+        ending,
+        error: fatal,
+        history,
+        wall_time_s: started.elapsed().as_secs_f64(),
+    };
+    record.write_json("summary.json", &summary)?;
+    record.event(
+        "run_finished",
+        serde_json::json!({"success": summary.success, "attempts": summary.attempts, "ending": summary.ending}),
+    )?;
+    Ok(summary)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_step(
+    reasoner: &mut dyn Reasoner,
+    world_model: &mut dyn WorldModel,
+    adapter: &dyn Adapter,
+    verifier: &dyn Verifier,
+    robot: &mut dyn Robot,
+    model: &JointModel,
+    settings: &LoopSettings,
+    instruction: &str,
+    subtask: &Subtask,
+    attempt: usize,
+    folder: &str,
+    record: &mut RunRecord,
+) -> Result<StepOutcome, RecordError> {
+    let before = match robot.observe() {
+        Ok(o) => o,
+        Err(e) => return Ok(StepOutcome::Fatal(format!("observing the robot failed: {e}"))),
+    };
+    record.write_png(&format!("{folder}/before.png"), &before.image)?;
+    record.event("perceive", serde_json::json!({"attempt": attempt, "subtask": subtask.name, "joints": before.joints}))?;
+    let prompt = match reasoner.video_prompt(instruction, subtask, &before) {
+        Ok(p) => p,
+        Err(e) => return Ok(StepOutcome::Fatal(format!("writing the video prompt failed: {e}"))),
+    };
+    record.write_text(&format!("{folder}/prompt.txt"), &prompt)?;
+    record.event("prompt", serde_json::json!({"attempt": attempt, "prompt": prompt}))?;
+    let retry = |reason: String| Ok(StepOutcome::Judged(Verdict::new(VerdictKind::Retry, reason), false));
+    let request = VideoRequest {
+        prompt,
+        subtask: subtask.clone(),
+        first_frame: before.image.clone(),
+        seed: settings.seed.wrapping_mul(1_000_003).wrapping_add(record_seed(attempt, subtask)),
+    };
+    let video = match world_model.generate(&request) {
+        Ok(v) => v,
+        Err(e) => return retry(format!("the world model failed: {e}")),
+    };
+    record.write_video(&format!("{folder}/video.mp4"), &video)?;
+    record.event("video", serde_json::json!({"attempt": attempt, "frames": video.frames.len(), "fps": video.fps}))?;
+    let read = match adapter.video_to_trajectory(&video) {
+        Ok(r) => r,
+        Err(e) => return retry(format!("the adapter failed: {e}")),
+    };
+    record.write_json(&format!("{folder}/keypoints.json"), &read.keypoints_px)?;
+    let (trajectory, notes) = condition(&read.trajectory, &before.joints.positions, model, &settings.conditioning);
+    record.write_json(
+        &format!("{folder}/trajectory.json"),
+        &serde_json::json!({"regressed": read.trajectory, "conditioned": trajectory, "conditioning": notes}),
+    )?;
+    let report = verifier.check(&trajectory);
+    record.write_json(&format!("{folder}/verifier.json"), &report)?;
+    record.event("verify", serde_json::to_value(&report)?)?;
+    if !report.accepted {
+        return retry(format!("the verifier refused the trajectory: {}", report.findings.join("; ")));
+    }
+    let execution = match robot.execute(&trajectory) {
+        Ok(x) => x,
+        Err(e) => return Ok(StepOutcome::Fatal(format!("execution failed: {e}"))),
+    };
+    record.write_json(&format!("{folder}/executed.json"), &execution)?;
+    record.event("act", serde_json::json!({"attempt": attempt, "events": execution.events, "duration_s": execution.executed.duration_s()}))?;
+    let after = match robot.observe() {
+        Ok(o) => o,
+        Err(e) => return Ok(StepOutcome::Fatal(format!("observing the robot failed: {e}"))),
+    };
+    record.write_png(&format!("{folder}/after.png"), &after.image)?;
+    match reasoner.judge(instruction, subtask, &before, &after) {
+        Ok(v) => Ok(StepOutcome::Judged(v, true)),
+        Err(e) => Ok(StepOutcome::Fatal(format!("judging the attempt failed: {e}"))),
+    }
+}
+
+/// A seed component that differs per attempt and subtask.
+fn record_seed(attempt: usize, subtask: &Subtask) -> u64 {
+    let h = subtask.name.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x1000_0000_01b3));
+    h ^ (attempt as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)
+}
+

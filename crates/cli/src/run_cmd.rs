@@ -1,0 +1,139 @@
+//! `physical-agent run`: one task in the embedded world, end to end.
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use pa_agent::{run_task, ConditioningSettings, JointModel, LimitsVerifier, LoopSettings, RunContext, RunRecord, Stages};
+use pa_sim::render::RenderOptions;
+use pa_sim::robot::lock;
+use pa_sim::{DemoNoise, ImaginationWorldModel, OracleReasoner, SimRobot};
+
+use crate::{adapter_cmd, registry};
+
+/// Arguments of `run`.
+#[derive(Args)]
+pub struct RunArgs {
+    /// The instruction, or a task id (see `physical-agent tasks`).
+    #[arg(long)]
+    task: String,
+    /// Seed of the scene and of the imagined videos.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Folder under which the run folder is created.
+    #[arg(long, default_value = "runs")]
+    out: PathBuf,
+    /// Imperfection of the imagined videos (0 = perfect demonstrations).
+    #[arg(long, default_value_t = 1.0)]
+    noise: f64,
+    /// Most attempts at the task.
+    #[arg(long, default_value_t = 10)]
+    max_attempts: usize,
+    /// Fraction of the joint speed and acceleration limits to use.
+    #[arg(long, default_value_t = 1.0)]
+    speed_scale: f64,
+    /// Embodiment.
+    #[arg(long, default_value = pa_sim::ur3::NAME)]
+    embodiment: String,
+    /// Camera view.
+    #[arg(long, default_value = "third-person")]
+    view: String,
+    /// Folder of cached adapters and their data.
+    #[arg(long, env = "PHYSICAL_AGENT_DATA", default_value = "data")]
+    data: PathBuf,
+    /// Samples to collect when the adapter must be trained first.
+    #[arg(long, default_value_t = 10_000)]
+    adapter_samples: usize,
+}
+
+/// Runs the task and prints the run folder's path last.
+pub fn run(args: RunArgs) -> Result<()> {
+    if !(args.noise >= 0.0 && args.noise.is_finite()) {
+        bail!("--noise must be a non-negative number, got {}", args.noise);
+    }
+    if !(args.speed_scale > 0.0 && args.speed_scale <= 1.0) {
+        bail!("--speed-scale must be in (0, 1], got {}", args.speed_scale);
+    }
+    if args.max_attempts == 0 {
+        bail!("--max-attempts must be at least 1");
+    }
+    let task = registry::task(&args.task)?;
+    let e = registry::embodiment(&args.embodiment)?;
+    let camera = e
+        .camera(&args.view)
+        .with_context(|| format!("{} has no \"{}\" camera", e.name, args.view))?
+        .clone();
+    let model = adapter_cmd::cached_model(&args.data, &e, &args.view, args.adapter_samples)?;
+    let adapter = pa_adapter::KeypointAdapter::new(&e, pa_adapter::marker_detector(&e), model)?;
+
+    let world = pa_sim::shared_world(task, args.seed);
+    lock(&world)?.settle(30);
+    let mut robot = SimRobot::new(world.clone(), camera.clone(), RenderOptions::default());
+    let mut reasoner = OracleReasoner::new(world.clone());
+    let mut world_model = ImaginationWorldModel::new(world.clone(), camera, DemoNoise { level: args.noise });
+    let verifier = LimitsVerifier::new(JointModel::of(&e), args.speed_scale);
+    let settings = LoopSettings {
+        max_attempts: args.max_attempts,
+        seed: args.seed,
+        conditioning: ConditioningSettings {
+            speed_scale: args.speed_scale,
+            ..Default::default()
+        },
+    };
+    let mut record = RunRecord::create(&args.out, task.id())?;
+    record.write_json(
+        "config.json",
+        &serde_json::json!({
+            "task": task.id(),
+            "instruction": task.instruction(),
+            "requested": args.task,
+            "seed": args.seed,
+            "noise": args.noise,
+            "max_attempts": args.max_attempts,
+            "speed_scale": args.speed_scale,
+            "embodiment": e.name,
+            "view": args.view,
+            "reasoner": "oracle",
+            "world_model": "imagination",
+            "robot": "simulated",
+            "adapter": adapter_cmd::cache_dir(&args.data, &e, &args.view).join("model.json"),
+        }),
+    )?;
+    let success_world = world.clone();
+    let success = move || {
+        lock(&success_world)
+            .map(|w| task.success(&w.snapshot()))
+            .unwrap_or(false)
+    };
+    eprintln!("running \"{}\" (seed {}) ...", task.instruction(), args.seed);
+    let summary = run_task(
+        Stages {
+            reasoner: &mut reasoner,
+            world_model: &mut world_model,
+            adapter: &adapter,
+            verifier: &verifier,
+            robot: &mut robot,
+        },
+        &settings,
+        RunContext {
+            task: task.id().to_string(),
+            embodiment: &e,
+            success_check: Some(&success),
+        },
+        task.instruction(),
+        &mut record,
+    )?;
+    for s in &summary.history {
+        println!("attempt {:>2}  {:<36} {:<8} {}", s.attempt, s.subtask, s.verdict.as_str(), s.reason);
+    }
+    println!(
+        "{}: {} after {} attempt(s), {} execution(s), {:.1} s",
+        task.id(),
+        if summary.success { "success" } else { "failure" },
+        summary.attempts,
+        summary.executions,
+        summary.wall_time_s
+    );
+    println!("{}", record.dir().display());
+    Ok(())
+}
