@@ -90,7 +90,8 @@ fn sample_arm(e: &Embodiment, arm: usize, seed_q: &[f64], rng: &mut ChaCha8Rng) 
         let p = DVec3::new(
             rng.random_range(0.10..0.50),
             rng.random_range(-0.38..0.38),
-            rng.random_range(0.0..0.34),
+            // Denser near the table, where grasps happen.
+            0.34 * rng.random_range(0.0f64..1.0).powf(1.5),
         );
         let tilt = DMat4::from_quat(DQuat::from_euler(
             glam::EulerRot::XYZ,
@@ -149,24 +150,41 @@ pub fn random_configuration(e: &Embodiment, ready: &[f64], rng: &mut ChaCha8Rng)
     ready.to_vec()
 }
 
-fn distractor(rng: &mut ChaCha8Rng) -> Vec<SceneObject> {
+fn cube(position_m: DVec3, rotation: DQuat) -> SceneObject {
+    SceneObject {
+        name: "cube".into(),
+        shape: Shape::Cuboid {
+            half_extents_m: [pa_sim::tasks::CUBE_HALF_M; 3],
+        },
+        position_m,
+        rotation,
+        mass_kg: 0.08,
+        friction: 0.7,
+        color: [172, 52, 48],
+    }
+}
+
+/// Objects for a sample: sometimes a cube held in one gripper (its opening
+/// set to the cube's width), sometimes an object on the table that may hide
+/// part of the robot, sometimes nothing.
+fn scene_objects(e: &Embodiment, q: &mut [f64], rng: &mut ChaCha8Rng) -> Vec<SceneObject> {
     let p = DVec3::new(rng.random_range(0.2..0.45), rng.random_range(-0.25..0.25), 0.0);
-    match rng.random_range(0..3) {
-        0 => vec![SceneObject {
-            name: "cube".into(),
-            shape: Shape::Cuboid {
-                half_extents_m: [0.02; 3],
-            },
-            position_m: p + DVec3::Z * 0.02,
-            rotation: DQuat::from_rotation_z(rng.random_range(-1.0..1.0)),
-            mass_kg: 0.08,
-            friction: 0.7,
-            color: [172, 52, 48],
-        }],
-        1 => vec![SceneObject {
+    match rng.random_range(0..8) {
+        0 | 1 => {
+            let arm = rng.random_range(0..e.arms.len());
+            let g = e.arm_offset(arm) + e.arms[arm].joint_names.len();
+            q[g] = 2.0 * pa_sim::tasks::CUBE_HALF_M;
+            let tcp = e.tcp(arm, q);
+            let (_, rotation, position) = tcp.to_scale_rotation_translation();
+            vec![cube(position, rotation)]
+        }
+        2 | 3 => vec![cube(p + DVec3::Z * 0.02, DQuat::from_rotation_z(rng.random_range(-1.0..1.0)))],
+        4 | 5 => vec![SceneObject {
             name: "ball".into(),
-            shape: Shape::Ball { radius_m: 0.07 },
-            position_m: p + DVec3::Z * 0.07,
+            shape: Shape::Ball {
+                radius_m: pa_sim::tasks::BALL_RADIUS_M,
+            },
+            position_m: p + DVec3::Z * pa_sim::tasks::BALL_RADIUS_M,
             rotation: DQuat::IDENTITY,
             mass_kg: 0.15,
             friction: 0.8,
@@ -227,9 +245,10 @@ pub fn collect(
         .into_par_iter()
         .map(|i| {
             let mut rng = ChaCha8Rng::seed_from_u64(options.seed.wrapping_mul(1_000_003) ^ i as u64);
-            let q = random_configuration(e, ready, &mut rng);
+            let mut q = random_configuration(e, ready, &mut rng);
+            let objects = scene_objects(e, &mut q, &mut rng);
             let scene = SceneState {
-                objects: distractor(&mut rng),
+                objects,
                 zone: None,
                 joints: q.clone(),
                 gripper_closed: vec![false; e.arms.len()],

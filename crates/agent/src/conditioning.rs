@@ -5,6 +5,11 @@
 
 use pa_core::{Embodiment, JointLimits, Trajectory};
 
+/// A gripper is commanded closed where the imagined opening is below this
+/// fraction of its widest: a gripper closed on an object stops at the
+/// object's width, so "closed" does not mean near zero.
+pub const GRIPPER_CLOSED_BELOW: f64 = 0.7;
+
 /// How the raw trajectory is conditioned.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ConditioningSettings {
@@ -100,7 +105,7 @@ pub fn condition(
     }
     for &(g, max) in &model.grippers {
         for row in &mut positions {
-            row[g] = if row[g] < max / 2.0 { 0.0 } else { max };
+            row[g] = if row[g] < GRIPPER_CLOSED_BELOW * max { 0.0 } else { max };
         }
     }
     let mut clamped = 0;

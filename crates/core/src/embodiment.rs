@@ -19,6 +19,10 @@ pub struct GripperDescription {
     pub finger_length_m: f64,
     /// Distance from the flange to the grasp centre along the tool axis, metres.
     pub tcp_offset_m: f64,
+    /// Thickness of each finger along the closing direction, metres.
+    pub finger_thickness_m: f64,
+    /// Width of each finger across the closing direction, metres.
+    pub finger_width_m: f64,
     /// Opening and closing speed, metres per second.
     pub speed_m_per_s: f64,
 }
@@ -51,7 +55,7 @@ pub enum KeypointSite {
     /// Origin of DH frame `k` of the arm (0 is the base), which lies on the
     /// axis of joint `k + 1`.
     Frame(usize),
-    /// The tip of the gripper's first finger, which moves with the opening.
+    /// The outer face of the first finger's tip, which moves with the opening.
     Fingertip,
 }
 
@@ -172,10 +176,11 @@ impl Embodiment {
                 KeypointSite::Fingertip => {
                     let arm = &self.arms[k.arm];
                     let flange = frames[k.arm].last().expect("chain has links");
+                    let g = &arm.gripper;
                     flange.transform_point3(DVec3::new(
                         0.0,
-                        self.gripper_opening(k.arm, q) / 2.0,
-                        arm.gripper.finger_length_m,
+                        self.gripper_opening(k.arm, q) / 2.0 + g.finger_thickness_m,
+                        g.finger_length_m,
                     ))
                 }
             })

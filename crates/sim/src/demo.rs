@@ -12,7 +12,7 @@ use rand_distr::{Distribution, Normal};
 
 use crate::ik::{solve_tcp, tcp_pointing_down};
 use crate::scene::SceneState;
-use crate::tasks::{nearest_quarter_turn, Step, BALL_RADIUS_M};
+use crate::tasks::{nearest_quarter_turn, Step, BALL_RADIUS_M, CUBE_HALF_M};
 
 /// How imperfect the imagined demonstrations are. Level 0 is a perfect
 /// demonstration; level 1 (the default) is what we take for a good video model.
@@ -142,14 +142,21 @@ impl<'a> Builder<'a> {
     }
 
     fn set_arm(&mut self, arm: usize, target: &DMat4) -> Result<(), String> {
-        let q = solve_tcp(self.e, arm, target, &self.q).ok_or_else(|| {
+        // From the current pose first; from the arm's ready pose if that fails
+        // (after a fumble the arm can sit where the solver gets stuck).
+        let mut ready = self.q.clone();
+        let o = self.e.arm_offset(arm);
+        let centre = &self.e.arms[arm].collection_centre_rad;
+        ready[o..o + centre.len()].copy_from_slice(centre);
+        let q = solve_tcp(self.e, arm, target, &self.q)
+            .or_else(|| solve_tcp(self.e, arm, target, &ready))
+            .ok_or_else(|| {
             format!(
                 "no inverse kinematics solution for the {} arm at {:?}",
                 self.e.arms[arm].name,
                 origin(target)
             )
         })?;
-        let o = self.e.arm_offset(arm);
         self.q[o..o + q.len()].copy_from_slice(&q);
         Ok(())
     }
@@ -250,10 +257,10 @@ pub fn demonstrate(
         Step::LiftCube => {
             let cube = object("cube")?;
             let arm = arm_for(e, cube.position_m.y);
-            let now = e.tcp(arm, &b.q);
-            let mut up = now;
-            let lift = b.jitter_position(DVec3::Z * 0.17);
-            up.w_axis += lift.extend(0.0);
+            let mut up = e.tcp(arm, &b.q);
+            let p = origin(&up);
+            let goal = DVec3::new(p.x.clamp(0.25, 0.38), p.y, CUBE_HALF_M + 0.17);
+            up.w_axis = b.jitter_position(goal).extend(1.0);
             b.move_tcp(arm, up, 1.2)?;
             b.push_segment(0.3);
         }
@@ -289,7 +296,7 @@ pub fn demonstrate(
             let ball = object("ball")?;
             let c = ball.position_m;
             // Closed fingers press the ball from the robot's left and right.
-            let contact = BALL_RADIUS_M + super::world::FINGER_WIDTH_M / 2.0 + 0.004;
+            let contact = BALL_RADIUS_M + e.arms[0].gripper.finger_width_m / 2.0 + 0.004;
             let miss = b.maybe_miss();
             let centre = b.jitter_position(c + miss * 0.7);
             let side = |s: f64, extra: f64, lift: f64| {
@@ -307,10 +314,14 @@ pub fn demonstrate(
             b.push_segment(0.3);
         }
         Step::LiftBall => {
-            let lift = b.jitter_position(DVec3::Z * 0.21);
+            // Raise the grippers' midpoint, drawing it back over the middle
+            // of the workspace, and keep each gripper's offset from it.
             let mut targets = [e.tcp(0, &b.q), e.tcp(1, &b.q)];
+            let mid = (origin(&targets[0]) + origin(&targets[1])) / 2.0;
+            let goal = DVec3::new(mid.x.clamp(0.28, 0.36), mid.y, BALL_RADIUS_M + 0.21);
+            let shift = b.jitter_position(goal) - mid;
             for t in &mut targets {
-                t.w_axis += lift.extend(0.0);
+                t.w_axis += shift.extend(0.0);
             }
             b.move_both(targets, 1.5)?;
             b.push_segment(0.3);

@@ -10,7 +10,7 @@ use pa_core::kinematics::origin;
 use pa_core::{Embodiment, Image, PinholeCamera};
 
 use crate::scene::{SceneState, Shape, TABLE_X_RANGE_M, TABLE_Y_RANGE_M};
-use crate::world::{FINGER_THICKNESS_M, FINGER_WIDTH_M, LINK_RADIUS_M, PALM_DEPTH_M};
+use crate::world::{finger_pose, LINK_RADIUS_M, PALM_DEPTH_M};
 
 /// Radius of a joint marker, metres (larger than the links, like a joint housing).
 pub const JOINT_MARKER_RADIUS_M: f64 = 0.03;
@@ -197,7 +197,7 @@ fn scene_mesh(e: &Embodiment, scene: &SceneState, options: RenderOptions) -> Mes
         }
         let flange = *frames.last().expect("arm has links");
         let g = &arm.gripper;
-        let half_span = g.max_opening_m / 2.0 + FINGER_THICKNESS_M;
+        let half_span = g.max_opening_m / 2.0 + g.finger_thickness_m;
         m.cuboid(
             &(flange * DMat4::from_translation(DVec3::new(0.0, 0.0, PALM_DEPTH_M / 2.0))),
             [0.02, half_span, PALM_DEPTH_M / 2.0],
@@ -205,15 +205,10 @@ fn scene_mesh(e: &Embodiment, scene: &SceneState, options: RenderOptions) -> Mes
         );
         let opening = e.gripper_opening(a, q);
         let half_len = (g.finger_length_m - PALM_DEPTH_M) / 2.0;
-        for sign in [1.0, -1.0] {
-            let centre = DVec3::new(
-                0.0,
-                sign * (opening / 2.0 + FINGER_THICKNESS_M / 2.0),
-                PALM_DEPTH_M + half_len,
-            );
+        for side in 0..2 {
             m.cuboid(
-                &(flange * DMat4::from_translation(centre)),
-                [FINGER_WIDTH_M / 2.0, FINGER_THICKNESS_M / 2.0, half_len],
+                &finger_pose(&flange, g, opening, side),
+                [g.finger_width_m / 2.0, g.finger_thickness_m / 2.0, half_len],
                 palette::GRIPPER,
             );
         }

@@ -63,6 +63,8 @@ fn arm(side: &str, base_y_m: f64) -> ArmDescription {
             max_opening_m: 0.10,
             finger_length_m: 0.10,
             tcp_offset_m: 0.08,
+            finger_thickness_m: 0.012,
+            finger_width_m: 0.03,
             speed_m_per_s: 0.25,
         },
     }

@@ -5,6 +5,7 @@
 
 use glam::{DMat4, DVec3, Vec3};
 use pa_core::kinematics::origin;
+use pa_core::embodiment::GripperDescription;
 use pa_core::Embodiment;
 use rapier3d::prelude::*;
 
@@ -14,10 +15,6 @@ use crate::scene::{Hold, SceneObject, SceneState, Shape, TABLE_X_RANGE_M, TABLE_
 pub const STEP_S: f64 = 1.0 / 120.0;
 /// Radius of the arm link capsules, metres.
 pub const LINK_RADIUS_M: f64 = 0.022;
-/// Thickness of each finger, metres.
-pub const FINGER_THICKNESS_M: f64 = 0.012;
-/// Width of each finger across the closing direction, metres.
-pub const FINGER_WIDTH_M: f64 = 0.02;
 /// Height of the palm along the tool axis, metres.
 pub const PALM_DEPTH_M: f64 = 0.03;
 
@@ -53,11 +50,12 @@ fn object_collider(o: &SceneObject) -> ColliderBuilder {
     builder.mass(o.mass_kg as f32).friction(o.friction as f32)
 }
 
-/// Pose of finger `side` (0 at +y, 1 at -y of the tool frame) for an opening.
-fn finger_pose(flange: &DMat4, opening_m: f64, finger_length_m: f64, side: usize) -> DMat4 {
+/// Pose of the centre of finger `side` (0 at +y, 1 at -y of the tool frame)
+/// for an opening.
+pub fn finger_pose(flange: &DMat4, g: &GripperDescription, opening_m: f64, side: usize) -> DMat4 {
     let sign = if side == 0 { 1.0 } else { -1.0 };
-    let y = sign * (opening_m / 2.0 + FINGER_THICKNESS_M / 2.0);
-    let z = PALM_DEPTH_M + (finger_length_m - PALM_DEPTH_M) / 2.0;
+    let y = sign * (opening_m / 2.0 + g.finger_thickness_m / 2.0);
+    let z = PALM_DEPTH_M + (g.finger_length_m - PALM_DEPTH_M) / 2.0;
     *flange * DMat4::from_translation(DVec3::new(0.0, y, z))
 }
 
@@ -138,7 +136,7 @@ impl SimWorld {
             })
             .collect();
         let flange = *frames.last().expect("arm has links");
-        let half_span = (arm.gripper.max_opening_m / 2.0 + FINGER_THICKNESS_M) as f32;
+        let half_span = (arm.gripper.max_opening_m / 2.0 + arm.gripper.finger_thickness_m) as f32;
         let palm =
             physics.insert_body(RigidBodyBuilder::kinematic_position_based().pose(to_pose(&flange)));
         physics.insert_collider(
@@ -149,13 +147,13 @@ impl SimWorld {
         let opening = e.gripper_opening(a, q);
         let half_finger = ((arm.gripper.finger_length_m - PALM_DEPTH_M) / 2.0) as f32;
         let fingers = [0, 1].map(|side| {
-            let pose = finger_pose(&flange, opening, arm.gripper.finger_length_m, side);
+            let pose = finger_pose(&flange, &arm.gripper, opening, side);
             let body =
                 physics.insert_body(RigidBodyBuilder::kinematic_position_based().pose(to_pose(&pose)));
             physics.insert_collider(
                 ColliderBuilder::cuboid(
-                    (FINGER_WIDTH_M / 2.0) as f32,
-                    (FINGER_THICKNESS_M / 2.0) as f32,
+                    (arm.gripper.finger_width_m / 2.0) as f32,
+                    (arm.gripper.finger_thickness_m / 2.0) as f32,
                     half_finger,
                 )
                 .friction(1.0),
@@ -321,10 +319,16 @@ impl SimWorld {
                 if width > arm.gripper.max_opening_m - 0.005 || self.state.held_by_arms(i) > 0 {
                     continue;
                 }
+                // The object's centre lies between the finger pads: within the
+                // opening, overlapping the pads' width, and along their length.
+                let g = &arm.gripper;
                 let p = tcp_inv.transform_point3(positions[i]);
-                let between = p.x.abs() <= FINGER_WIDTH_M / 2.0 + 0.015
+                let pad_top = g.tcp_offset_m - PALM_DEPTH_M;
+                let pad_tip = g.finger_length_m - g.tcp_offset_m;
+                let between = p.x.abs() <= g.finger_width_m / 2.0 + width / 2.0
                     && p.y.abs() <= opening / 2.0
-                    && p.z.abs() <= 0.035;
+                    && p.z >= -pad_top
+                    && p.z <= pad_tip + width / 4.0;
                 if between && opening <= width + 0.006 {
                     let object_in_tcp = tcp_inv * self.pose_of(i);
                     self.state.holds.push(Hold::Single {
@@ -404,7 +408,7 @@ impl SimWorld {
             self.physics.bodies[bodies.palm].set_next_kinematic_position(to_pose(&flange));
             let opening = e.gripper_opening(a, q);
             for (side, h) in bodies.fingers.iter().enumerate() {
-                let pose = finger_pose(&flange, opening, arm.gripper.finger_length_m, side);
+                let pose = finger_pose(&flange, &arm.gripper, opening, side);
                 self.physics.bodies[*h].set_next_kinematic_position(to_pose(&pose));
             }
         }
