@@ -85,7 +85,7 @@ pub fn project_keypoints(e: &Embodiment, camera: &PinholeCamera, q: &[f64]) -> V
 
 fn sample_arm(e: &Embodiment, arm: usize, seed_q: &[f64], rng: &mut ChaCha8Rng) -> Vec<f64> {
     let a = &e.arms[arm];
-    if rng.random_bool(0.6) {
+    if rng.random_bool(0.75) {
         // A tool pose over the table, mostly pointing down, solved by IK.
         let p = DVec3::new(
             rng.random_range(0.10..0.50),

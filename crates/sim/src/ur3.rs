@@ -57,7 +57,7 @@ fn arm(side: &str, base_y_m: f64) -> ArmDescription {
         world_from_base,
         limits: ur3_limits(),
         collection_centre_rad: READY_POSE_RAD.to_vec(),
-        collection_half_range_rad: vec![1.1, 0.7, 0.8, 1.0, 0.6, 1.2],
+        collection_half_range_rad: vec![0.9, 0.6, 0.7, 0.7, 0.5, 1.2],
         gripper: GripperDescription {
             joint_name: format!("{side}_gripper"),
             max_opening_m: 0.10,
@@ -70,12 +70,17 @@ fn arm(side: &str, base_y_m: f64) -> ArmDescription {
     }
 }
 
+/// Width and height of the camera frames, pixels. Markers a few pixels
+/// across limit how well the wrist angles can be read: at 256 px the wrist
+/// joints' test error was 0.11-0.12 rad, at 384 px it is lower.
+pub const FRAME_SIZE_PX: u32 = 384;
+
 /// The third-person camera: across the table from the robots, looking down at
 /// the workspace.
 pub fn third_person_camera() -> PinholeCamera {
     PinholeCamera::looking_at(
-        256,
-        256,
+        FRAME_SIZE_PX,
+        FRAME_SIZE_PX,
         58f64.to_radians(),
         DVec3::new(0.95, 0.0, 0.62),
         DVec3::new(0.18, 0.0, 0.16),
