@@ -63,7 +63,9 @@ mod tests {
         let kp: Vec<Option<[f64; 2]>> = (0..14).map(|i| Some([i as f64, 2.0 * i as f64])).collect();
         let f = features(&kp, &e.skeleton);
         assert_eq!(f.len(), 40);
+        // The arm's root in image coordinates, its children relative to their parents.
         assert_eq!(&f[..4], &[0.0, 0.0, 1.0, 2.0]);
+        assert_eq!(&f[14..16], &[7.0, 14.0]);
         // Consecutive keypoints are (1, 2) apart: length sqrt(5).
         assert!((f[28] - 5f32.sqrt()).abs() < 1e-6);
     }
@@ -74,9 +76,12 @@ mod tests {
         let mut kp: Vec<Option<[f64; 2]>> = (0..14).map(|i| Some([i as f64, 0.0])).collect();
         kp[2] = None;
         let f = features(&kp, &e.skeleton);
-        assert!(f[4].is_nan() && f[5].is_nan());
+        // Keypoint 2's coordinates, and keypoint 3's (given relative to 2).
+        assert!(f[4].is_nan() && f[5].is_nan() && f[6].is_nan() && f[7].is_nan());
         // Edges 1-2 and 2-3 touch keypoint 2.
         assert!(f[29].is_nan() && f[30].is_nan());
-        assert_eq!(f.iter().filter(|v| v.is_nan()).count(), 4);
+        assert_eq!(f.iter().filter(|v| v.is_nan()).count(), 6);
+        // Everything else is there: keypoint 4 relative to 3 is (1, 0).
+        assert_eq!(&f[8..10], &[1.0, 0.0]);
     }
 }

@@ -271,12 +271,14 @@ pub fn demonstrate(
             let c = cube.position_m;
             let goal = zone.centre_m.extend(c.z);
             let dir = (goal - c).normalize_or(DVec3::X);
-            let yaw = nearest_quarter_turn(dir.y.atan2(dir.x) + std::f64::consts::FRAC_PI_2, b.tcp_yaw(arm));
+            // Finger travel along the push: the closed fingers meet the cube with
+            // the full width of their pads.
+            let yaw = nearest_quarter_turn(dir.y.atan2(dir.x), b.tcp_yaw(arm));
             let behind = 0.02 + 0.035;
             let miss = b.maybe_miss() * 0.6;
             let start = b.jitter_position(c - dir * behind + miss);
             let end = b.jitter_position(goal - dir * (behind - 0.01) + miss);
-            let tcp_height = 0.035;
+            let tcp_height = 0.03;
             if !scene.gripper_closed[arm] {
                 b.gripper(arm, true, 0.5);
             }

@@ -126,6 +126,27 @@ impl Mesh {
     }
 }
 
+impl Mesh {
+    /// A marker as a disc facing the camera, pushed toward it by its radius:
+    /// the disc lies on the ray through the keypoint, so its centre projects
+    /// exactly where the keypoint does, and the links meeting at the joint
+    /// never hide it (only what is really in front does).
+    fn marker_disc(&mut self, centre: DVec3, radius: f64, eye: DVec3, color: [u8; 3]) {
+        let to_eye = (eye - centre).normalize();
+        let c = centre + to_eye * radius;
+        let u = to_eye.any_orthonormal_vector();
+        let v = to_eye.cross(u);
+        let segments = 16;
+        let rim = |i: usize| {
+            let t = i as f64 / segments as f64 * std::f64::consts::TAU;
+            c + (u * t.cos() + v * t.sin()) * radius
+        };
+        for i in 0..segments {
+            self.tri(c, rim(i), rim(i + 1), color, true);
+        }
+    }
+}
+
 fn shade(tri: &[DVec3; 3], color: [u8; 3], unlit: bool, eye: DVec3) -> (f32, f32, f32) {
     let c = color.map(|v| v as f32 / 255.0);
     if unlit {
@@ -167,7 +188,17 @@ mod palette {
     pub const GRIPPER: [u8; 3] = [70, 74, 84];
 }
 
-fn scene_mesh(e: &Embodiment, scene: &SceneState, options: RenderOptions) -> Mesh {
+/// The scene in three layers, drawn in this order.
+struct Layers {
+    /// Table, zone and objects.
+    surroundings: Mesh,
+    /// Links, pedestals and grippers.
+    robot: Mesh,
+    /// Keypoint markers.
+    markers: Mesh,
+}
+
+fn scene_layers(e: &Embodiment, scene: &SceneState, options: RenderOptions, eye: DVec3) -> Layers {
     let mut m = Mesh::default();
     let (x0, x1) = TABLE_X_RANGE_M;
     let (y0, y1) = TABLE_Y_RANGE_M;
@@ -187,11 +218,13 @@ fn scene_mesh(e: &Embodiment, scene: &SceneState, options: RenderOptions) -> Mes
             Shape::Ball { radius_m } => m.sphere(o.position_m, radius_m, o.color, false),
         }
     }
+    let surroundings = std::mem::take(&mut m);
     let q = &scene.joints;
     for (a, arm) in e.arms.iter().enumerate() {
         let frames = arm.chain.frames(arm.world_from_base, e.arm_joints(a, q));
         let base = origin(&frames[0]);
-        m.cylinder(base - DVec3::Z * 0.001, base + DVec3::Z * 0.06, 0.045, palette::BASE);
+        // The pedestal from the table top up to the arm's base.
+        m.cylinder(DVec3::new(base.x, base.y, 0.0), base, 0.05, palette::BASE);
         for w in frames.windows(2) {
             m.cylinder(origin(&w[0]), origin(&w[1]), LINK_RADIUS_M, palette::LINK);
         }
@@ -213,6 +246,7 @@ fn scene_mesh(e: &Embodiment, scene: &SceneState, options: RenderOptions) -> Mes
             );
         }
     }
+    let robot = std::mem::take(&mut m);
     if options.markers {
         let n = e.keypoints.len();
         for (k, (kp, p)) in e.keypoints.iter().zip(e.keypoints_world(q)).enumerate() {
@@ -220,10 +254,14 @@ fn scene_mesh(e: &Embodiment, scene: &SceneState, options: RenderOptions) -> Mes
                 KeypointSite::Frame(_) => JOINT_MARKER_RADIUS_M,
                 KeypointSite::Fingertip => FINGERTIP_MARKER_RADIUS_M,
             };
-            m.sphere(p, r, marker_color(k, n), true);
+            m.marker_disc(p, r, eye, marker_color(k, n));
         }
     }
-    m
+    Layers {
+        surroundings,
+        robot,
+        markers: m,
+    }
 }
 
 /// Draws the scene as the camera sees it.
@@ -233,9 +271,9 @@ pub fn render(
     camera: &PinholeCamera,
     options: RenderOptions,
 ) -> Image {
-    let mesh = scene_mesh(e, scene, options);
-    let (w, h) = (camera.width_px as usize, camera.height_px as usize);
     let eye = origin(&camera.world_from_camera);
+    let layers = scene_layers(e, scene, options, eye);
+    let (w, h) = (camera.width_px as usize, camera.height_px as usize);
     let camera_from_world = camera.world_from_camera.inverse();
     let clip = |p: DVec3| -> Option<[f32; 4]> {
         let c = camera_from_world.transform_point3(p);
@@ -246,22 +284,35 @@ pub fn render(
         let y = ((h as f64 - 2.0 * camera.cy_px) * c.z - 2.0 * camera.fy_px * c.y) / h as f64;
         Some([x as f32, y as f32, (c.z * c.z / 100.0) as f32, c.z as f32])
     };
-    let mut vertices = Vec::with_capacity(mesh.triangles.len() * 3);
-    for (tri, color, unlit) in &mesh.triangles {
-        let Some(cs) = tri.iter().map(|p| clip(*p)).collect::<Option<Vec<_>>>() else {
-            continue;
-        };
-        let shaded = shade(tri, *color, *unlit, eye);
-        vertices.extend(cs.into_iter().map(|c| (c, shaded)));
-    }
+    let vertices = |mesh: &Mesh| {
+        let mut out = Vec::with_capacity(mesh.triangles.len() * 3);
+        for (tri, color, unlit) in &mesh.triangles {
+            let Some(cs) = tri.iter().map(|p| clip(*p)).collect::<Option<Vec<_>>>() else {
+                continue;
+            };
+            let shaded = shade(tri, *color, *unlit, eye);
+            out.extend(cs.into_iter().map(|c| (c, shaded)));
+        }
+        out
+    };
     let bg = ((BACKGROUND[0] as u32) << 16) | ((BACKGROUND[1] as u32) << 8) | BACKGROUND[2] as u32;
     let mut color = Buffer2d::new([w, h], bg);
     let mut depth = Buffer2d::new([w, h], f32::INFINITY);
-    Flat.draw::<rasterizer::Triangles<_, rasterizer::BackfaceCullingDisabled>, _>(
-        &vertices,
-        &mut color,
-        Some(&mut depth),
-    );
+    let draw = |mesh: &Mesh, color: &mut Buffer2d<u32>, depth: &mut Buffer2d<f32>| {
+        Flat.draw::<rasterizer::Triangles<_, rasterizer::BackfaceCullingDisabled>, _>(
+            &vertices(mesh),
+            color,
+            Some(depth),
+        );
+    };
+    draw(&layers.surroundings, &mut color, &mut depth);
+    // Markers are tested against the surroundings only: the robot's own
+    // links do not hide them (a trained pose model finds a joint behind the
+    // arm it belongs to), but the table and the objects do.
+    let mut surroundings_depth = Buffer2d::new([w, h], f32::INFINITY);
+    surroundings_depth.as_mut().copy_from_slice(depth.as_ref());
+    draw(&layers.robot, &mut color, &mut depth);
+    draw(&layers.markers, &mut color, &mut surroundings_depth);
     let rgb = color
         .as_ref()
         .iter()

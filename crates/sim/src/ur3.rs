@@ -10,6 +10,9 @@ use pa_core::{ArmDescription, DhChain, Embodiment, JointLimits, Keypoint, Pinhol
 /// Name of this embodiment on the command line and in records.
 pub const NAME: &str = "ur3-bimanual";
 
+/// Height of the pedestal each arm stands on, above the table top, metres.
+pub const PEDESTAL_HEIGHT_M: f64 = 0.05;
+
 /// Lateral distance of each arm base from the table's centre line, metres.
 pub const BASE_OFFSET_Y_M: f64 = 0.25;
 
@@ -49,7 +52,8 @@ fn arm(side: &str, base_y_m: f64) -> ArmDescription {
     // The UR DH frames stretch the arm along -x of its base at q = 0; the
     // mount turns each base half a turn so q = 0 reaches over the table (+x).
     let world_from_base =
-        DMat4::from_translation(DVec3::new(0.0, base_y_m, 0.0)) * DMat4::from_rotation_z(PI);
+        DMat4::from_translation(DVec3::new(0.0, base_y_m, PEDESTAL_HEIGHT_M))
+        * DMat4::from_rotation_z(PI);
     ArmDescription {
         name: side.to_string(),
         joint_names: UR_JOINTS.iter().map(|j| format!("{side}_{j}")).collect(),

@@ -156,7 +156,7 @@ impl SimWorld {
                     (arm.gripper.finger_thickness_m / 2.0) as f32,
                     half_finger,
                 )
-                .friction(1.0),
+                .friction(0.5),
                 Some(body),
             );
             body
