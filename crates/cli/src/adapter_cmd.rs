@@ -4,6 +4,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
+use pa_adapter::regressor::GbmParams;
 use pa_adapter::{AdapterModel, CollectOptions, TrainMetrics};
 use pa_core::Embodiment;
 
@@ -42,7 +43,7 @@ fn collect_for(e: &Embodiment, view: &str, samples: usize, seed: u64, out: &Path
 }
 
 /// Trains on `data` and writes the model to `out` and metrics.json beside it.
-pub fn train(data: &Path, out: &Path) -> Result<()> {
+pub fn train(data: &Path, out: &Path, max_bins: usize) -> Result<()> {
     let meta: serde_json::Value = serde_json::from_slice(
         &std::fs::read(data.join("collection.json"))
             .with_context(|| format!("{} is not a collection (no collection.json)", data.display()))?,
@@ -51,15 +52,19 @@ pub fn train(data: &Path, out: &Path) -> Result<()> {
     let name = meta["embodiment"].as_str().unwrap_or(pa_sim::ur3::NAME);
     let view = meta["view"].as_str().unwrap_or("third-person");
     let e = registry::embodiment(name)?;
-    let metrics = train_for(&e, view, data, out)?;
+    let params = GbmParams {
+        max_bins,
+        ..Default::default()
+    };
+    let metrics = train_for(&e, view, data, out, params)?;
     print!("{}", metrics.table());
     println!("model written to {}", out.display());
     Ok(())
 }
 
-fn train_for(e: &Embodiment, view: &str, data: &Path, out: &Path) -> Result<TrainMetrics> {
+fn train_for(e: &Embodiment, view: &str, data: &Path, out: &Path, params: GbmParams) -> Result<TrainMetrics> {
     eprintln!("training the adapter on {} ...", data.display());
-    let (model, metrics) = pa_adapter::train(e, view, data, Default::default())
+    let (model, metrics) = pa_adapter::train(e, view, data, params)
         .with_context(|| format!("training on {}", data.display()))?;
     model.save(out)?;
     let metrics_path = out.with_file_name("metrics.json");
@@ -93,7 +98,7 @@ pub fn cached_model(root: &Path, e: &Embodiment, view: &str, samples: usize) -> 
         );
         collect_for(e, view, samples, 0, &data, true)?;
     }
-    let metrics = train_for(e, view, &data, &model_path)?;
+    let metrics = train_for(e, view, &data, &model_path, GbmParams::default())?;
     eprint!("{}", metrics.table());
     AdapterModel::load(&model_path).map_err(Into::into)
 }

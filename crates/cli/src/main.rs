@@ -61,6 +61,9 @@ enum AdapterCommand {
         /// Model file to write; metrics.json goes beside it.
         #[arg(long)]
         out: PathBuf,
+        /// Most histogram bins per feature (2 to 255).
+        #[arg(long, default_value_t = 255, value_parser = clap::value_parser!(u16).range(2..=255))]
+        max_bins: u16,
     },
 }
 
@@ -87,7 +90,11 @@ fn main() -> ExitCode {
             out,
             no_frames,
         }) => adapter_cmd::collect(&embodiment, &view, samples, seed, &out, !no_frames),
-        Command::Adapter(AdapterCommand::Train { data, out }) => adapter_cmd::train(&data, &out),
+        Command::Adapter(AdapterCommand::Train {
+            data,
+            out,
+            max_bins,
+        }) => adapter_cmd::train(&data, &out, max_bins as usize),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -15,19 +15,20 @@ pub struct BinMapper {
 }
 
 impl BinMapper {
-    /// Fits edges from the columns of `rows` (all rows the same length).
-    pub fn fit(rows: &[Vec<f32>], feature_count: usize) -> Self {
+    /// Fits at most `max_bins` (2 to [`MAX_BINS`]) bins per column of `rows`.
+    pub fn fit(rows: &[Vec<f32>], feature_count: usize, max_bins: usize) -> Self {
+        let max_bins = max_bins.clamp(2, MAX_BINS);
         let edges = (0..feature_count)
             .map(|f| {
                 let mut v: Vec<f32> = rows.iter().map(|r| r[f]).filter(|x| x.is_finite()).collect();
                 v.sort_by(f32::total_cmp);
                 v.dedup();
-                if v.len() <= MAX_BINS {
+                if v.len() <= max_bins {
                     v.windows(2).map(|w| w[0] + (w[1] - w[0]) / 2.0).collect()
                 } else {
-                    let mut e: Vec<f32> = (1..MAX_BINS)
+                    let mut e: Vec<f32> = (1..max_bins)
                         .map(|k| {
-                            let i = k * v.len() / MAX_BINS;
+                            let i = k * v.len() / max_bins;
                             v[i - 1] + (v[i] - v[i - 1]) / 2.0
                         })
                         .collect();
@@ -73,7 +74,7 @@ mod tests {
     #[test]
     fn bins_respect_edges() {
         let rows: Vec<Vec<f32>> = (0..1000).map(|i| vec![i as f32, (i % 3) as f32]).collect();
-        let m = BinMapper::fit(&rows, 2);
+        let m = BinMapper::fit(&rows, 2, MAX_BINS);
         assert!(m.edges[0].len() <= MAX_BINS - 1);
         assert_eq!(m.edges[1], vec![0.5, 1.5]);
         for r in &rows {

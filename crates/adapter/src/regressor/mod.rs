@@ -34,6 +34,8 @@ pub struct GbmParams {
     pub min_samples_leaf: usize,
     /// L2 penalty on leaf values.
     pub l2_regularization: f64,
+    /// Most bins per feature (at most 255).
+    pub max_bins: usize,
     /// Stop when the validation loss stalls.
     pub early_stopping: bool,
     /// Fraction of rows held out for early stopping.
@@ -54,6 +56,7 @@ impl Default for GbmParams {
             max_leaf_nodes: 31,
             min_samples_leaf: 20,
             l2_regularization: 0.0,
+            max_bins: 255,
             early_stopping: true,
             validation_fraction: 0.1,
             n_iter_no_change: 10,
@@ -142,10 +145,10 @@ fn fit_output(
     };
     let mut scores = vec![val_loss(&raw_val)];
     let mut trees = Vec::new();
-    let mut grad = vec![0.0; y_train.len()];
+    let mut grad = vec![0.0f32; y_train.len()];
     for _ in 0..params.max_iter {
         for ((g, p), y) in grad.iter_mut().zip(&raw).zip(y_train) {
-            *g = p - y;
+            *g = (p - y) as f32;
         }
         let tree = grower.grow(&grad, &mut raw);
         if tree.nodes.len() == 1 && tree.nodes[0].value.abs() < 1e-12 {
@@ -188,7 +191,7 @@ impl MultiOutputGbm {
         let (val_idx, train_idx) = order.split_at(n_val);
         let pick = |idx: &[usize]| idx.iter().map(|&i| x[i].clone()).collect::<Vec<_>>();
         let (x_train, x_val) = (pick(train_idx), pick(val_idx));
-        let bins = BinMapper::fit(&x_train, features);
+        let bins = BinMapper::fit(&x_train, features, params.max_bins);
         let train_binned = bins.transform(&x_train);
         let val_binned = bins.transform(&x_val);
         let fitted = (0..outputs)

@@ -76,11 +76,13 @@ pub struct TreeParams {
     pub learning_rate: f64,
 }
 
+/// One histogram cell: eight bytes, so a feature's 256 cells span 2 KiB and
+/// a whole histogram stays in the L2 cache.
 #[derive(Clone, Copy, Default)]
 #[repr(C)]
 struct Bin {
-    grad: f64,
-    count: u64,
+    grad: f32,
+    count: u32,
 }
 
 #[derive(Clone, Copy)]
@@ -109,6 +111,8 @@ pub struct Grower<'a> {
     indices: Vec<u32>,
     scratch: Vec<u32>,
     pool: Vec<Vec<Bin>>,
+    /// `1 / (n + l2)` for every row count `n`: split gains without divisions.
+    inverse_counts: Vec<f64>,
 }
 
 const BINS: usize = 256;
@@ -132,6 +136,9 @@ impl<'a> Grower<'a> {
             indices: (0..rows as u32).collect(),
             scratch: vec![0; rows],
             pool: Vec::new(),
+            inverse_counts: (0..=rows)
+                .map(|n| 1.0 / (n as f64 + params.l2_regularization).max(f64::MIN_POSITIVE))
+                .collect(),
         }
     }
 
@@ -145,53 +152,71 @@ impl<'a> Grower<'a> {
         }
     }
 
-    fn build_hist(&mut self, start: usize, end: usize, grad: &[f64]) -> Vec<Bin> {
+    fn build_hist(&mut self, start: usize, end: usize, grad: &[f32]) -> Vec<Bin> {
         let mut hist = self.take_hist();
         let f = self.features;
-        for &i in &self.indices[start..end] {
-            let i = i as usize;
+        let mut add = |i: usize| {
             let g = grad[i];
             let row = &self.binned[i * f..(i + 1) * f];
-            for (k, &b) in row.iter().enumerate() {
-                let cell = &mut hist[k * BINS + b as usize];
+            for (cells, &b) in hist.chunks_exact_mut(BINS).zip(row) {
+                let cell = &mut cells[b as usize];
                 cell.grad += g;
                 cell.count += 1;
             }
+        };
+        if end - start == self.indices.len() {
+            // The root: every row, in memory order.
+            (0..end).for_each(&mut add);
+        } else {
+            self.indices[start..end].iter().for_each(|&i| add(i as usize));
         }
         hist
     }
 
     fn best_split(&self, hist: &[Bin], grad: f64, count: usize) -> Option<Split> {
-        let p = &self.params;
-        let min = p.min_samples_leaf as u64;
-        if count < 2 * p.min_samples_leaf {
+        let min = self.params.min_samples_leaf as u32;
+        if count < 2 * self.params.min_samples_leaf {
             return None;
         }
-        let n = count as f64;
-        let parent = grad * grad / (n + p.l2_regularization);
+        let total = count as u32;
+        let inv = &self.inverse_counts;
+        let parent = grad * grad * inv[count];
         let mut best: Option<Split> = None;
-        for f in 0..self.features {
-            let h = &hist[f * BINS..f * BINS + self.bins_per_feature[f]];
-            let (mut gl, mut nl) = (0.0, 0u64);
-            for (b, cell) in h.iter().enumerate().take(h.len().saturating_sub(1)) {
-                gl += cell.grad;
-                nl += cell.count;
-                if nl < min {
-                    continue;
+        let mut best_gain = 1e-12;
+        // Four features at a time: their running sums are independent chains,
+        // so the additions overlap instead of waiting on each other. Cells past
+        // a feature's last bin are empty, and a split there leaves no row on
+        // the right, so scanning every feature to the same end is safe.
+        const LANES: usize = 4;
+        let widest = self.bins_per_feature.iter().copied().max().unwrap_or(1);
+        for first in (0..self.features).step_by(LANES) {
+            let lanes = LANES.min(self.features - first);
+            let mut gl = [0.0f64; LANES];
+            let mut nl = [0u32; LANES];
+            let mut lane_best = [(f64::NEG_INFINITY, 0usize); LANES];
+            for b in 0..widest - 1 {
+                for l in 0..lanes {
+                    let cell = hist[(first + l) * BINS + b];
+                    gl[l] += cell.grad as f64;
+                    nl[l] += cell.count;
+                    let nr = total - nl[l];
+                    let gr = grad - gl[l];
+                    let gain = gl[l] * gl[l] * inv[nl[l] as usize] + gr * gr * inv[nr as usize];
+                    let valid = nl[l] >= min && nr >= min;
+                    let gain = if valid { gain } else { f64::NEG_INFINITY };
+                    if gain > lane_best[l].0 {
+                        lane_best[l] = (gain, b);
+                    }
                 }
-                let nr = count as u64 - nl;
-                if nr < min {
-                    break;
-                }
-                let gr = grad - gl;
-                let gain = gl * gl / (nl as f64 + p.l2_regularization)
-                    + gr * gr / (nr as f64 + p.l2_regularization)
-                    - parent;
-                if gain > 1e-12 && best.is_none_or(|s| gain > s.gain) {
+            }
+            for (l, (gain, b)) in lane_best.iter().enumerate().take(lanes) {
+                let gain = gain - parent;
+                if gain > best_gain {
+                    best_gain = gain;
                     best = Some(Split {
                         gain,
-                        feature: f,
-                        bin: b as u8,
+                        feature: first + l,
+                        bin: *b as u8,
                     });
                 }
             }
@@ -205,9 +230,9 @@ impl<'a> Grower<'a> {
 
     /// Grows one tree on `grad` (prediction minus target per training row)
     /// and adds its leaf values to `raw` (the training predictions).
-    pub fn grow(&mut self, grad: &[f64], raw: &mut [f64]) -> Tree {
+    pub fn grow(&mut self, grad: &[f32], raw: &mut [f64]) -> Tree {
         let rows = self.indices.len();
-        let total: f64 = grad.iter().sum();
+        let total: f64 = grad.iter().map(|g| *g as f64).sum();
         let hist = self.build_hist(0, rows, grad);
         let mut nodes = vec![Node {
             feature: 0,
@@ -248,7 +273,7 @@ impl<'a> Grower<'a> {
                 if self.binned[i * f + s.feature] <= s.bin {
                     self.scratch[lo] = i as u32;
                     lo += 1;
-                    left_grad += grad[i];
+                    left_grad += grad[i] as f64;
                 } else {
                     hi -= 1;
                     self.scratch[hi] = i as u32;

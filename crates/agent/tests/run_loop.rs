@@ -1,0 +1,328 @@
+//! The loop's handling of each verdict and of failing stages, with scripted
+//! fakes of every stage, and the run record it leaves.
+
+use std::collections::VecDeque;
+use std::sync::{Arc, Mutex};
+
+use pa_agent::*;
+use pa_core::embodiment::GripperDescription;
+use pa_core::*;
+
+/// Verdicts to give, in order, and a log of what the loop asked.
+#[derive(Default)]
+struct Script {
+    verdicts: VecDeque<VerdictKind>,
+    plans: usize,
+    judged: Vec<String>,
+    executed: usize,
+    fail_video_at: Vec<usize>,
+    videos: usize,
+}
+
+type Shared = Arc<Mutex<Script>>;
+
+struct FakeReasoner(Shared);
+impl Reasoner for FakeReasoner {
+    fn name(&self) -> String {
+        "fake".into()
+    }
+    fn plan(&mut self, instruction: &str, _now: &Observation) -> Result<Plan> {
+        self.0.lock().unwrap().plans += 1;
+        Ok(Plan {
+            instruction: instruction.into(),
+            subtasks: ["reach", "grasp"]
+                .map(|n| Subtask {
+                    name: n.into(),
+                    description: format!("{n} it"),
+                })
+                .to_vec(),
+        })
+    }
+    fn video_prompt(&mut self, _i: &str, subtask: &Subtask, _now: &Observation) -> Result<String> {
+        Ok(format!("a robot does: {}", subtask.description))
+    }
+    fn judge(&mut self, _i: &str, subtask: &Subtask, _b: &Observation, _a: &Observation) -> Result<Verdict> {
+        let mut s = self.0.lock().unwrap();
+        s.judged.push(subtask.name.clone());
+        let kind = s.verdicts.pop_front().unwrap_or(VerdictKind::Continue);
+        Ok(Verdict::new(kind, format!("scripted {}", kind.as_str())))
+    }
+}
+
+struct FakeWorldModel(Shared);
+impl WorldModel for FakeWorldModel {
+    fn name(&self) -> String {
+        "fake".into()
+    }
+    fn generate(&mut self, _r: &VideoRequest) -> Result<Video> {
+        let mut s = self.0.lock().unwrap();
+        s.videos += 1;
+        if s.fail_video_at.contains(&s.videos) {
+            return Err(Error::WorldModel("service unavailable".into()));
+        }
+        Ok(Video {
+            frames: vec![Image::filled(16, 16, [10, 20, 30]); 4],
+            fps: 16.0,
+        })
+    }
+}
+
+/// Regresses a small motion, or an impossible one when `wild` is set.
+struct FakeAdapter {
+    wild: bool,
+}
+impl Adapter for FakeAdapter {
+    fn video_to_trajectory(&self, video: &Video) -> Result<AdapterOutput> {
+        let n = video.frames.len();
+        let value = if self.wild { f64::NAN } else { 0.1 };
+        Ok(AdapterOutput {
+            keypoints_px: vec![vec![Some([1.0, 2.0]), None]; n],
+            trajectory: Trajectory {
+                joint_names: vec!["j".into(), "g".into()],
+                times_s: (0..n).map(|k| k as f64 / video.fps).collect(),
+                positions: (0..n).map(|k| vec![value * k as f64, 0.0]).collect(),
+            },
+        })
+    }
+}
+
+struct FakeRobot(Shared);
+impl Robot for FakeRobot {
+    fn name(&self) -> String {
+        "fake".into()
+    }
+    fn joint_names(&self) -> Vec<String> {
+        vec!["j".into(), "g".into()]
+    }
+    fn observe(&mut self) -> Result<Observation> {
+        Ok(Observation {
+            image: Image::filled(16, 16, [200, 0, 0]),
+            joints: JointState {
+                names: self.joint_names(),
+                positions: vec![0.0, 0.1],
+            },
+        })
+    }
+    fn execute(&mut self, t: &Trajectory) -> Result<ExecutionReport> {
+        self.0.lock().unwrap().executed += 1;
+        Ok(ExecutionReport {
+            executed: t.clone(),
+            events: vec![],
+        })
+    }
+}
+
+fn embodiment() -> Embodiment {
+    Embodiment {
+        name: "fake-arm".into(),
+        arms: vec![ArmDescription {
+            name: "only".into(),
+            joint_names: vec!["j".into()],
+            chain: DhChain {
+                links: vec![DhLink {
+                    d_m: 0.0,
+                    a_m: 0.3,
+                    alpha_rad: 0.0,
+                    theta_offset_rad: 0.0,
+                }],
+            },
+            world_from_base: glam::DMat4::IDENTITY,
+            limits: vec![JointLimits {
+                lower: -1.0,
+                upper: 1.0,
+                velocity: 1.0,
+                acceleration: 10.0,
+            }],
+            collection_centre_rad: vec![0.0],
+            collection_half_range_rad: vec![1.0],
+            gripper: GripperDescription {
+                joint_name: "g".into(),
+                max_opening_m: 0.1,
+                finger_length_m: 0.1,
+                tcp_offset_m: 0.08,
+                finger_thickness_m: 0.01,
+                finger_width_m: 0.02,
+                speed_m_per_s: 0.2,
+            },
+        }],
+        keypoints: vec![],
+        skeleton: vec![],
+        cameras: vec![],
+    }
+}
+
+struct Outcome {
+    summary: RunSummary,
+    script: Shared,
+    dir: std::path::PathBuf,
+    _root: tempfile::TempDir,
+}
+
+fn run(verdicts: &[VerdictKind], fail_video_at: &[usize], wild: bool, max_attempts: usize) -> Outcome {
+    let script: Shared = Arc::new(Mutex::new(Script {
+        verdicts: verdicts.iter().copied().collect(),
+        fail_video_at: fail_video_at.to_vec(),
+        ..Default::default()
+    }));
+    let e = embodiment();
+    let root = tempfile::tempdir().unwrap();
+    let mut record = RunRecord::create(root.path(), "fake task").unwrap();
+    let verifier = LimitsVerifier::new(JointModel::of(&e), 1.0);
+    let summary = run_task(
+        Stages {
+            reasoner: &mut FakeReasoner(script.clone()),
+            world_model: &mut FakeWorldModel(script.clone()),
+            adapter: &FakeAdapter { wild },
+            verifier: &verifier,
+            robot: &mut FakeRobot(script.clone()),
+        },
+        &LoopSettings {
+            max_attempts,
+            seed: 7,
+            ..Default::default()
+        },
+        RunContext {
+            task: "fake".into(),
+            embodiment: &e,
+            success_check: None,
+        },
+        "do the fake task",
+        &mut record,
+    )
+    .unwrap();
+    Outcome {
+        summary,
+        script,
+        dir: record.dir().to_path_buf(),
+        _root: root,
+    }
+}
+
+use VerdictKind::*;
+
+#[test]
+fn continue_moves_through_the_plan_in_one_attempt() {
+    let o = run(&[Continue, Continue], &[], false, 10);
+    let s = &o.summary;
+    assert!(s.success && s.first_attempt_success);
+    assert_eq!((s.attempts, s.executions), (1, 2));
+    assert_eq!(s.ending, Ending::PlanCompleted);
+    assert_eq!(o.script.lock().unwrap().judged, ["reach", "grasp"]);
+}
+
+#[test]
+fn retry_repeats_the_same_subtask_in_a_new_attempt() {
+    let o = run(&[Continue, Retry, Continue], &[], false, 10);
+    let s = &o.summary;
+    assert!(s.success && !s.first_attempt_success);
+    assert_eq!(s.attempts, 2);
+    assert_eq!(o.script.lock().unwrap().judged, ["reach", "grasp", "grasp"]);
+    assert_eq!(o.script.lock().unwrap().plans, 1);
+    let attempts: Vec<usize> = s.history.iter().map(|h| h.attempt).collect();
+    assert_eq!(attempts, [1, 1, 2]);
+}
+
+#[test]
+fn replan_asks_for_a_new_plan_and_starts_it_from_the_top() {
+    let o = run(&[Continue, Replan, Continue, Continue], &[], false, 10);
+    assert!(o.summary.success);
+    assert_eq!(o.summary.attempts, 2);
+    let s = o.script.lock().unwrap();
+    assert_eq!(s.plans, 2);
+    assert_eq!(s.judged, ["reach", "grasp", "reach", "grasp"]);
+    assert!(o.dir.join("plans/plan_02.json").exists());
+}
+
+#[test]
+fn abort_ends_the_run_at_once() {
+    let o = run(&[Abort, Continue], &[], false, 10);
+    assert!(!o.summary.success);
+    assert_eq!(o.summary.ending, Ending::Aborted);
+    assert_eq!(o.summary.executions, 1);
+    assert_eq!(o.script.lock().unwrap().judged.len(), 1);
+}
+
+#[test]
+fn the_attempt_budget_is_never_exceeded() {
+    let o = run(&[Retry; 20], &[], false, 3);
+    assert!(!o.summary.success);
+    assert_eq!(o.summary.ending, Ending::OutOfAttempts);
+    assert_eq!(o.summary.attempts, 3);
+    assert_eq!(o.summary.executions, 3);
+}
+
+#[test]
+fn a_failed_video_costs_an_attempt_but_moves_nothing() {
+    let o = run(&[Continue, Continue], &[1], false, 10);
+    let s = &o.summary;
+    assert!(s.success);
+    assert_eq!(s.attempts, 2);
+    assert_eq!(s.executions, 2);
+    assert!(!s.history[0].executed);
+    assert!(s.history[0].reason.contains("service unavailable"));
+}
+
+#[test]
+fn a_trajectory_the_verifier_refuses_is_never_executed() {
+    let o = run(&[], &[], true, 2);
+    assert_eq!(o.script.lock().unwrap().executed, 0);
+    assert!(!o.summary.success);
+    assert!(o.summary.history.iter().all(|h| !h.executed && h.reason.contains("verifier")));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(o.dir.join("attempt_01/step_1_reach/verifier.json")).unwrap()).unwrap();
+    assert_eq!(report["accepted"], false);
+}
+
+#[test]
+fn the_run_record_holds_every_step() {
+    let o = run(&[Retry, Continue, Continue], &[], false, 10);
+    let d = &o.dir;
+    for f in ["plan.json", "journal.jsonl", "summary.json"] {
+        assert!(d.join(f).exists(), "{f} missing");
+    }
+    for step in ["attempt_01/step_1_reach", "attempt_02/step_1_reach", "attempt_02/step_2_grasp"] {
+        for f in [
+            "prompt.txt",
+            "video.mp4",
+            "keypoints.json",
+            "trajectory.json",
+            "verifier.json",
+            "executed.json",
+            "before.png",
+            "after.png",
+            "verdict.json",
+        ] {
+            assert!(d.join(step).join(f).exists(), "{step}/{f} missing");
+        }
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["task"], "fake");
+    assert_eq!(summary["embodiment"], "fake-arm");
+    assert_eq!(summary["seed"], 7);
+    assert_eq!(summary["success"], true);
+    assert_eq!(summary["attempts"], 2);
+    assert_eq!(summary["first_attempt_success"], false);
+    let history = summary["history"].as_array().unwrap();
+    assert_eq!(history.len(), 3);
+    assert_eq!(history[0]["subtask"], "reach");
+    assert_eq!(history[0]["verdict"], "retry");
+    assert_eq!(history[0]["reason"], "scripted retry");
+    let prompt = std::fs::read_to_string(d.join("attempt_01/step_1_reach/prompt.txt")).unwrap();
+    assert_eq!(prompt, "a robot does: reach it");
+    let journal = std::fs::read_to_string(d.join("journal.jsonl")).unwrap();
+    let events: Vec<String> = journal
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["event"].as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(events.first().unwrap(), "run_started");
+    assert_eq!(events.last().unwrap(), "run_finished");
+    assert_eq!(events.iter().filter(|e| *e == "verdict").count(), 3);
+    let traj: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("attempt_01/step_1_reach/trajectory.json")).unwrap()).unwrap();
+    // The conditioned trajectory starts from where the robot is.
+    assert_eq!(traj["conditioned"]["positions"][0][0], 0.0);
+    // The MP4 plays back as H.264 with the video's frames.
+    let video = pa_video::read_mp4(&d.join("attempt_01/step_1_reach/video.mp4")).unwrap();
+    assert_eq!(video.frames.len(), 4);
+}
