@@ -73,7 +73,11 @@ pub fn marker_detector(e: &Embodiment) -> MarkerDetector {
 }
 
 /// Projects every keypoint of joint vector `q` through `camera`.
-pub fn project_keypoints(e: &Embodiment, camera: &PinholeCamera, q: &[f64]) -> Vec<([f64; 2], bool)> {
+pub fn project_keypoints(
+    e: &Embodiment,
+    camera: &PinholeCamera,
+    q: &[f64],
+) -> Vec<([f64; 2], bool)> {
     e.keypoints_world(q)
         .into_iter()
         .map(|p| match camera.project(p) {
@@ -117,7 +121,8 @@ fn sample_arm(e: &Embodiment, arm: usize, seed_q: &[f64], rng: &mut ChaCha8Rng) 
         .map(|j| {
             let c = a.collection_centre_rad[j];
             let h = a.collection_half_range_rad[j];
-            rng.random_range(c - h..c + h).clamp(a.limits[j].lower, a.limits[j].upper)
+            rng.random_range(c - h..c + h)
+                .clamp(a.limits[j].lower, a.limits[j].upper)
         })
         .collect()
 }
@@ -168,7 +173,11 @@ fn cube(position_m: DVec3, rotation: DQuat) -> SceneObject {
 /// set to the cube's width), sometimes an object on the table that may hide
 /// part of the robot, sometimes nothing.
 fn scene_objects(e: &Embodiment, q: &mut [f64], rng: &mut ChaCha8Rng) -> Vec<SceneObject> {
-    let p = DVec3::new(rng.random_range(0.2..0.45), rng.random_range(-0.25..0.25), 0.0);
+    let p = DVec3::new(
+        rng.random_range(0.2..0.45),
+        rng.random_range(-0.25..0.25),
+        0.0,
+    );
     match rng.random_range(0..8) {
         0 | 1 => {
             let arm = rng.random_range(0..e.arms.len());
@@ -178,7 +187,10 @@ fn scene_objects(e: &Embodiment, q: &mut [f64], rng: &mut ChaCha8Rng) -> Vec<Sce
             let (_, rotation, position) = tcp.to_scale_rotation_translation();
             vec![cube(position, rotation)]
         }
-        2 | 3 => vec![cube(p + DVec3::Z * 0.02, DQuat::from_rotation_z(rng.random_range(-1.0..1.0)))],
+        2 | 3 => vec![cube(
+            p + DVec3::Z * 0.02,
+            DQuat::from_rotation_z(rng.random_range(-1.0..1.0)),
+        )],
         4 | 5 => vec![SceneObject {
             name: "ball".into(),
             shape: Shape::Ball {
@@ -244,7 +256,8 @@ pub fn collect(
     let samples: Vec<Result<Sample, AdapterError>> = (0..options.samples)
         .into_par_iter()
         .map(|i| {
-            let mut rng = ChaCha8Rng::seed_from_u64(options.seed.wrapping_mul(1_000_003) ^ i as u64);
+            let mut rng =
+                ChaCha8Rng::seed_from_u64(options.seed.wrapping_mul(1_000_003) ^ i as u64);
             let mut q = random_configuration(e, ready, &mut rng);
             let objects = scene_objects(e, &mut q, &mut rng);
             let scene = SceneState {
@@ -278,11 +291,20 @@ pub fn collect(
         })
         .collect();
     let samples: Vec<Sample> = samples.into_iter().collect::<Result<_, _>>()?;
-    let header: Vec<String> = feature_names(e).into_iter().chain(e.joint_names()).collect();
+    let header: Vec<String> = feature_names(e)
+        .into_iter()
+        .chain(e.joint_names())
+        .collect();
     let kp_header: Vec<String> = e
         .keypoints
         .iter()
-        .flat_map(|k| [format!("{}_u", k.name), format!("{}_v", k.name), format!("{}_visible", k.name)])
+        .flat_map(|k| {
+            [
+                format!("{}_u", k.name),
+                format!("{}_v", k.name),
+                format!("{}_visible", k.name),
+            ]
+        })
         .collect();
     for name in ["train", "test"] {
         let mut rows = fs::File::create(out.join(format!("{name}.csv")))?;
@@ -316,14 +338,20 @@ pub fn collect(
         "keypoints": e.keypoints.iter().map(|k| &k.name).collect::<Vec<_>>(),
         "joints": e.joint_names(),
     });
-    fs::write(out.join("collection.json"), serde_json::to_string_pretty(&meta)?)?;
+    fs::write(
+        out.join("collection.json"),
+        serde_json::to_string_pretty(&meta)?,
+    )?;
     progress.finish();
     Ok(())
 }
 
+/// Feature rows (NaN where missing) and joint rows of a collection's CSV.
+pub type CsvRows = (Vec<Vec<f32>>, Vec<Vec<f64>>);
+
 /// Reads a `train.csv` or `test.csv`: features (empty fields are missing)
 /// and joint targets, split by the header's known joint names.
-pub fn read_csv(path: &Path, joint_names: &[String]) -> Result<(Vec<Vec<f32>>, Vec<Vec<f64>>), AdapterError> {
+pub fn read_csv(path: &Path, joint_names: &[String]) -> Result<CsvRows, AdapterError> {
     let mut reader = csv::Reader::from_path(path)
         .map_err(|err| AdapterError::Data(format!("{}: {err}", path.display())))?;
     let header = reader
@@ -332,7 +360,10 @@ pub fn read_csv(path: &Path, joint_names: &[String]) -> Result<(Vec<Vec<f32>>, V
         .clone();
     let n_joints = joint_names.len();
     if header.len() <= n_joints
-        || header.iter().skip(header.len() - n_joints).ne(joint_names.iter().map(String::as_str))
+        || header
+            .iter()
+            .skip(header.len() - n_joints)
+            .ne(joint_names.iter().map(String::as_str))
     {
         return Err(AdapterError::Data(format!(
             "{}: the last {} columns must be the joints {:?}",
@@ -344,7 +375,8 @@ pub fn read_csv(path: &Path, joint_names: &[String]) -> Result<(Vec<Vec<f32>>, V
     let n_features = header.len() - n_joints;
     let (mut x, mut y) = (Vec::new(), Vec::new());
     for (line, record) in reader.records().enumerate() {
-        let record = record.map_err(|err| AdapterError::Data(format!("{}: {err}", path.display())))?;
+        let record =
+            record.map_err(|err| AdapterError::Data(format!("{}: {err}", path.display())))?;
         let parse = |k: usize| -> Result<f64, AdapterError> {
             let s = record.get(k).unwrap_or("").trim();
             if s.is_empty() || s.eq_ignore_ascii_case("nan") {
@@ -368,10 +400,20 @@ pub fn read_csv(path: &Path, joint_names: &[String]) -> Result<(Vec<Vec<f32>>, V
                 header.len()
             )));
         }
-        x.push((0..n_features).map(|k| parse(k).map(|v| v as f32)).collect::<Result<_, _>>()?);
-        let joints: Vec<f64> = (n_features..header.len()).map(parse).collect::<Result<_, _>>()?;
+        x.push(
+            (0..n_features)
+                .map(|k| parse(k).map(|v| v as f32))
+                .collect::<Result<_, _>>()?,
+        );
+        let joints: Vec<f64> = (n_features..header.len())
+            .map(parse)
+            .collect::<Result<_, _>>()?;
         if joints.iter().any(|v| !v.is_finite()) {
-            return Err(AdapterError::Data(format!("{} row {}: a joint value is missing", path.display(), line + 2)));
+            return Err(AdapterError::Data(format!(
+                "{} row {}: a joint value is missing",
+                path.display(),
+                line + 2
+            )));
         }
         y.push(joints);
     }

@@ -39,9 +39,10 @@ impl MarkerDetector {
             if hi < 255 - self.tolerance || lo > self.tolerance {
                 continue;
             }
-            let found = self.colors.iter().position(|c| {
-                (0..3).all(|k| (px[k] as i16 - c[k] as i16).abs() <= tol)
-            });
+            let found = self
+                .colors
+                .iter()
+                .position(|c| (0..3).all(|k| (px[k] as i16 - c[k] as i16).abs() <= tol));
             if let Some(k) = found {
                 let s = &mut sums[k];
                 s.0 += (p % w) as f64 + 0.5;

@@ -12,7 +12,10 @@ pub fn feature_names(e: &Embodiment) -> Vec<String> {
         .flat_map(|k| [format!("{}_x", k.name), format!("{}_y", k.name)])
         .collect();
     names.extend(e.skeleton.iter().map(|s| {
-        format!("{}__{}_length", e.keypoints[s.from].name, e.keypoints[s.to].name)
+        format!(
+            "{}__{}_length",
+            e.keypoints[s.from].name, e.keypoints[s.to].name
+        )
     }));
     names
 }
@@ -23,13 +26,15 @@ pub fn feature_names(e: &Embodiment) -> Vec<String> {
 /// A keypoint that is the far end of a skeleton edge is given relative to
 /// the edge's near end (its parent); a keypoint with no parent in image
 /// coordinates. The relative form hands the regressor each link's image
-/// direction directly, which a tree ensemble cannot form from absolute
-/// coordinates; on the embedded bimanual UR3 it cut the wrist and gripper
-/// errors severalfold (see `ARCHITECTURE.md`).
+/// direction, which a tree ensemble cannot form from absolute coordinates;
+/// see `ARCHITECTURE.md` for what it changed on the bimanual UR3.
 pub fn features(keypoints: &[Option<[f64; 2]>], skeleton: &[SkeletonEdge]) -> Vec<f32> {
     let mut out = Vec::with_capacity(keypoints.len() * 2 + skeleton.len());
     for (k, point) in keypoints.iter().enumerate() {
-        let parent = skeleton.iter().find(|s| s.to == k).map(|s| keypoints[s.from]);
+        let parent = skeleton
+            .iter()
+            .find(|s| s.to == k)
+            .map(|s| keypoints[s.from]);
         let xy = match (point, parent) {
             (Some(p), None) => Some(*p),
             (Some(p), Some(Some(q))) => Some([p[0] - q[0], p[1] - q[1]]),

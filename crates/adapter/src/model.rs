@@ -49,8 +49,9 @@ impl AdapterModel {
     pub fn load(path: &Path) -> Result<Self, AdapterError> {
         let bytes = std::fs::read(path)
             .map_err(|err| AdapterError::Data(format!("{}: {err}", path.display())))?;
-        let model: Self = serde_json::from_slice(&bytes)
-            .map_err(|err| AdapterError::Data(format!("{} is not an adapter model: {err}", path.display())))?;
+        let model: Self = serde_json::from_slice(&bytes).map_err(|err| {
+            AdapterError::Data(format!("{} is not an adapter model: {err}", path.display()))
+        })?;
         if model.regressor.outputs.len() != model.joint_names.len()
             || model.imputer.means.len() != model.feature_names.len()
         {

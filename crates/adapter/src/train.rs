@@ -93,7 +93,11 @@ pub fn train(
             abs_err[k] += (p - t).abs();
         }
     }
-    let grippers: Vec<&str> = e.arms.iter().map(|a| a.gripper.joint_name.as_str()).collect();
+    let grippers: Vec<&str> = e
+        .arms
+        .iter()
+        .map(|a| a.gripper.joint_name.as_str())
+        .collect();
     let iterations = model.regressor.iterations();
     let joints: Vec<JointError> = joint_names
         .iter()
@@ -101,11 +105,20 @@ pub fn train(
         .map(|(k, j)| JointError {
             joint: j.clone(),
             mae: abs_err[k] / yt.len() as f64,
-            unit: if grippers.contains(&j.as_str()) { "m" } else { "rad" }.into(),
+            unit: if grippers.contains(&j.as_str()) {
+                "m"
+            } else {
+                "rad"
+            }
+            .into(),
             iterations: iterations[k],
         })
         .collect();
-    let revolute: Vec<f64> = joints.iter().filter(|j| j.unit == "rad").map(|j| j.mae).collect();
+    let revolute: Vec<f64> = joints
+        .iter()
+        .filter(|j| j.unit == "rad")
+        .map(|j| j.mae)
+        .collect();
     let metrics = TrainMetrics {
         embodiment: e.name.clone(),
         view: view.to_string(),
@@ -134,9 +147,16 @@ impl TrainMetrics {
             "iters"
         );
         for j in &self.joints {
-            s.push_str(&format!("{:<24} {:>7.4} {:<3}{:>5}\n", j.joint, j.mae, j.unit, j.iterations));
+            s.push_str(&format!(
+                "{:<24} {:>7.4} {:<3}{:>5}\n",
+                j.joint, j.mae, j.unit, j.iterations
+            ));
         }
-        let below = self.joints.iter().filter(|j| j.unit == "rad" && j.mae < 0.1).count();
+        let below = self
+            .joints
+            .iter()
+            .filter(|j| j.unit == "rad" && j.mae < 0.1)
+            .count();
         let total = self.joints.iter().filter(|j| j.unit == "rad").count();
         s.push_str(&format!(
             "mean revolute MAE {:.4} rad; {below} of {total} revolute joints below 0.1 rad\n",

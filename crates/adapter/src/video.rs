@@ -16,7 +16,11 @@ pub struct KeypointAdapter {
 
 impl KeypointAdapter {
     /// An adapter for the embodiment `e` with its trained `model`.
-    pub fn new(e: &pa_core::Embodiment, detector: MarkerDetector, model: AdapterModel) -> Result<Self> {
+    pub fn new(
+        e: &pa_core::Embodiment,
+        detector: MarkerDetector,
+        model: AdapterModel,
+    ) -> Result<Self> {
         if model.embodiment != e.name || model.joint_names != e.joint_names() {
             return Err(Error::Adapter(format!(
                 "the model was trained for {}, not {}",
@@ -34,9 +38,15 @@ impl KeypointAdapter {
 impl Adapter for KeypointAdapter {
     fn video_to_trajectory(&self, video: &Video) -> Result<AdapterOutput> {
         if video.frames.is_empty() || video.fps <= 0.0 {
-            return Err(Error::Adapter("the video has no frames or no frame rate".into()));
+            return Err(Error::Adapter(
+                "the video has no frames or no frame rate".into(),
+            ));
         }
-        let keypoints_px: Vec<_> = video.frames.iter().map(|f| self.detector.detect(f)).collect();
+        let keypoints_px: Vec<_> = video
+            .frames
+            .iter()
+            .map(|f| self.detector.detect(f))
+            .collect();
         let positions = keypoints_px
             .iter()
             .map(|k| self.model.predict(&features(k, &self.skeleton)))
@@ -44,7 +54,9 @@ impl Adapter for KeypointAdapter {
         Ok(AdapterOutput {
             trajectory: Trajectory {
                 joint_names: self.model.joint_names.clone(),
-                times_s: (0..video.frames.len()).map(|k| k as f64 / video.fps).collect(),
+                times_s: (0..video.frames.len())
+                    .map(|k| k as f64 / video.fps)
+                    .collect(),
                 positions,
             },
             keypoints_px,

@@ -46,7 +46,10 @@ fn detected_markers_sit_where_the_camera_model_projects_the_keypoints() {
     let median = errors[seen / 2];
     assert!(median < 0.75, "median error {median:.2} px");
     let close = errors.iter().filter(|e| **e < 3.0).count();
-    assert!(close as f64 > 0.8 * seen as f64, "{close} of {seen} within 3 px");
+    assert!(
+        close as f64 > 0.8 * seen as f64,
+        "{close} of {seen} within 3 px"
+    );
 }
 
 #[test]
@@ -55,7 +58,10 @@ fn markers_are_not_found_in_a_frame_rendered_without_them() {
     let camera = e.camera("third-person").unwrap();
     let scene = pa_sim::Task::PickCube.initial_scene(&e, 1);
     let frame = render(&e, &scene, camera, RenderOptions { markers: false });
-    assert!(marker_detector(&e).detect(&frame).iter().all(Option::is_none));
+    assert!(marker_detector(&e)
+        .detect(&frame)
+        .iter()
+        .all(Option::is_none));
 }
 
 #[test]
@@ -72,7 +78,13 @@ fn collection_writes_the_csv_layout_and_training_learns_from_it() {
     let header = std::fs::read_to_string(dir.path().join("train.csv")).unwrap();
     let header: Vec<&str> = header.lines().next().unwrap().split(',').collect();
     assert_eq!(header.len(), 40 + 14);
-    assert_eq!(header[..40], feature_names(&e).iter().map(String::as_str).collect::<Vec<_>>()[..]);
+    assert_eq!(
+        header[..40],
+        feature_names(&e)
+            .iter()
+            .map(String::as_str)
+            .collect::<Vec<_>>()[..]
+    );
     assert_eq!(header[40], "left_shoulder_pan");
     assert_eq!(header[53], "right_gripper");
     let (x, y) = read_csv(&dir.path().join("train.csv"), &e.joint_names()).unwrap();
@@ -82,7 +94,10 @@ fn collection_writes_the_csv_layout_and_training_learns_from_it() {
     assert!(y.iter().all(|r| r.len() == 14));
     // Frames and projected keypoints line up with the rows.
     assert!(dir.path().join("frames/train_00000.png").exists());
-    assert!(dir.path().join(format!("frames/test_{:05}.png", xt.len() - 1)).exists());
+    assert!(dir
+        .path()
+        .join(format!("frames/test_{:05}.png", xt.len() - 1))
+        .exists());
     let kp = std::fs::read_to_string(dir.path().join("test_keypoints.csv")).unwrap();
     assert_eq!(kp.lines().count(), xt.len() + 1);
 
@@ -134,7 +149,10 @@ fn broken_files_give_clear_errors() {
     row[3] = "oops".into();
     std::fs::write(&p, format!("{}\n{}\n", header.join(","), row.join(","))).unwrap();
     let err = read_csv(&p, &e.joint_names()).unwrap_err().to_string();
-    assert!(err.contains("not a number") && err.contains("row 2"), "{err}");
+    assert!(
+        err.contains("not a number") && err.contains("row 2"),
+        "{err}"
+    );
     let m = dir.path().join("model.json");
     std::fs::write(&m, "{not json").unwrap();
     assert!(AdapterModel::load(&m).is_err());

@@ -47,7 +47,12 @@ impl JointModel {
                 .arms
                 .iter()
                 .enumerate()
-                .map(|(a, arm)| (e.arm_offset(a) + arm.joint_names.len(), arm.gripper.max_opening_m))
+                .map(|(a, arm)| {
+                    (
+                        e.arm_offset(a) + arm.joint_names.len(),
+                        arm.gripper.max_opening_m,
+                    )
+                })
                 .collect(),
         }
     }
@@ -101,11 +106,18 @@ pub fn condition(
         })
         .collect();
     if half > 0 {
-        notes.push(format!("smoothed with a {}-waypoint moving average", 2 * half + 1));
+        notes.push(format!(
+            "smoothed with a {}-waypoint moving average",
+            2 * half + 1
+        ));
     }
     for &(g, max) in &model.grippers {
         for row in &mut positions {
-            row[g] = if row[g] < GRIPPER_CLOSED_BELOW * max { 0.0 } else { max };
+            row[g] = if row[g] < GRIPPER_CLOSED_BELOW * max {
+                0.0
+            } else {
+                max
+            };
         }
     }
     let mut clamped = 0;
@@ -162,7 +174,9 @@ pub fn condition(
     let s = v.max(a.sqrt()).max(1.0) * 1.0001;
     if s > 1.0001 {
         out.times_s.iter_mut().for_each(|t| *t *= s);
-        notes.push(format!("slowed down {s:.2}x to respect velocity and acceleration limits"));
+        notes.push(format!(
+            "slowed down {s:.2}x to respect velocity and acceleration limits"
+        ));
     }
     (out, notes)
 }
@@ -198,10 +212,20 @@ mod tests {
             joint_names: vec!["j".into(), "g".into()],
             times_s: (0..20).map(|k| k as f64 * 0.05).collect(),
             positions: (0..20)
-                .map(|k| vec![if k % 2 == 0 { 1.5 } else { -0.5 } * (k as f64 / 10.0), if k < 10 { 0.08 } else { 0.01 }])
+                .map(|k| {
+                    vec![
+                        if k % 2 == 0 { 1.5 } else { -0.5 } * (k as f64 / 10.0),
+                        if k < 10 { 0.08 } else { 0.01 },
+                    ]
+                })
                 .collect(),
         };
-        let (t, notes) = condition(&raw, &[0.0, 0.1], &model(), &ConditioningSettings::default());
+        let (t, notes) = condition(
+            &raw,
+            &[0.0, 0.1],
+            &model(),
+            &ConditioningSettings::default(),
+        );
         t.validate().unwrap();
         assert!(t.positions.iter().all(|r| (-1.0..=1.0).contains(&r[0])));
         let (v, a) = limit_ratios(&t, &model());
@@ -221,7 +245,13 @@ mod tests {
             times_s: (0..10).map(|k| k as f64 * 0.1).collect(),
             positions: (0..10).map(|k| vec![k as f64 * 0.09, 0.1]).collect(),
         };
-        let full = condition(&raw, &[0.0, 0.1], &model(), &ConditioningSettings::default()).0;
+        let full = condition(
+            &raw,
+            &[0.0, 0.1],
+            &model(),
+            &ConditioningSettings::default(),
+        )
+        .0;
         let quarter = condition(
             &raw,
             &[0.0, 0.1],

@@ -36,7 +36,10 @@ pub fn slug(text: &str) -> String {
         .chars()
         .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
         .collect();
-    s.split('_').filter(|p| !p.is_empty()).collect::<Vec<_>>().join("_")
+    s.split('_')
+        .filter(|p| !p.is_empty())
+        .collect::<Vec<_>>()
+        .join("_")
 }
 
 impl RunRecord {
@@ -51,7 +54,10 @@ impl RunRecord {
             dir = root.join(format!("{base}-{k}"));
         }
         fs::create_dir_all(&dir)?;
-        let journal = OpenOptions::new().create(true).append(true).open(dir.join("journal.jsonl"))?;
+        let journal = OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(dir.join("journal.jsonl"))?;
         Ok(Self {
             dir,
             journal,
@@ -132,7 +138,10 @@ mod tests {
         r.event("one", serde_json::json!({"k": 1})).unwrap();
         r.event("two", serde_json::json!(null)).unwrap();
         let text = fs::read_to_string(r.dir().join("journal.jsonl")).unwrap();
-        let lines: Vec<serde_json::Value> = text.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+        let lines: Vec<serde_json::Value> = text
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
         assert_eq!(lines.len(), 2);
         assert_eq!(lines[0]["event"], "one");
         assert_eq!(lines[0]["data"]["k"], 1);

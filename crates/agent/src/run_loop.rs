@@ -4,8 +4,8 @@
 //! starts the next; `abort` ends the run; at most `max_attempts` attempts.
 
 use pa_core::{
-    Adapter, Embodiment, Plan, Reasoner, Robot, Subtask, Verdict, VerdictKind,
-    Verifier, VideoRequest, WorldModel,
+    Adapter, Embodiment, Plan, Reasoner, Robot, Subtask, Verdict, VerdictKind, Verifier,
+    VideoRequest, WorldModel,
 };
 use serde::{Deserialize, Serialize};
 
@@ -192,11 +192,25 @@ pub fn run_task(
             break;
         }
         let subtask = plan.subtasks[next].clone();
-        let folder = format!("attempt_{attempt:02}/step_{}_{}", next + 1, slug(&subtask.name));
+        let folder = format!(
+            "attempt_{attempt:02}/step_{}_{}",
+            next + 1,
+            slug(&subtask.name)
+        );
         let t0 = std::time::Instant::now();
         let outcome = run_step(
-            reasoner, world_model, adapter, verifier, robot, &model, settings, instruction,
-            &subtask, attempt, &folder, record,
+            reasoner,
+            world_model,
+            adapter,
+            verifier,
+            robot,
+            &model,
+            settings,
+            instruction,
+            &subtask,
+            attempt,
+            &folder,
+            record,
         )?;
         let (verdict, executed) = match outcome {
             StepOutcome::Judged(v, e) => (v, e),
@@ -286,35 +300,65 @@ fn run_step(
 ) -> Result<StepOutcome, RecordError> {
     let before = match robot.observe() {
         Ok(o) => o,
-        Err(e) => return Ok(StepOutcome::Fatal(format!("observing the robot failed: {e}"))),
+        Err(e) => {
+            return Ok(StepOutcome::Fatal(format!(
+                "observing the robot failed: {e}"
+            )))
+        }
     };
     record.write_png(&format!("{folder}/before.png"), &before.image)?;
-    record.event("perceive", serde_json::json!({"attempt": attempt, "subtask": subtask.name, "joints": before.joints}))?;
+    record.event(
+        "perceive",
+        serde_json::json!({"attempt": attempt, "subtask": subtask.name, "joints": before.joints}),
+    )?;
     let prompt = match reasoner.video_prompt(instruction, subtask, &before) {
         Ok(p) => p,
-        Err(e) => return Ok(StepOutcome::Fatal(format!("writing the video prompt failed: {e}"))),
+        Err(e) => {
+            return Ok(StepOutcome::Fatal(format!(
+                "writing the video prompt failed: {e}"
+            )))
+        }
     };
     record.write_text(&format!("{folder}/prompt.txt"), &prompt)?;
-    record.event("prompt", serde_json::json!({"attempt": attempt, "prompt": prompt}))?;
-    let retry = |reason: String| Ok(StepOutcome::Judged(Verdict::new(VerdictKind::Retry, reason), false));
+    record.event(
+        "prompt",
+        serde_json::json!({"attempt": attempt, "prompt": prompt}),
+    )?;
+    let retry = |reason: String| {
+        Ok(StepOutcome::Judged(
+            Verdict::new(VerdictKind::Retry, reason),
+            false,
+        ))
+    };
     let request = VideoRequest {
         prompt,
         subtask: subtask.clone(),
         first_frame: before.image.clone(),
-        seed: settings.seed.wrapping_mul(1_000_003).wrapping_add(record_seed(attempt, subtask)),
+        seed: settings
+            .seed
+            .wrapping_mul(1_000_003)
+            .wrapping_add(record_seed(attempt, subtask)),
     };
     let video = match world_model.generate(&request) {
         Ok(v) => v,
         Err(e) => return retry(format!("the world model failed: {e}")),
     };
     record.write_video(&format!("{folder}/video.mp4"), &video)?;
-    record.event("video", serde_json::json!({"attempt": attempt, "frames": video.frames.len(), "fps": video.fps}))?;
+    record.event(
+        "video",
+        serde_json::json!({"attempt": attempt, "frames": video.frames.len(), "fps": video.fps}),
+    )?;
     let read = match adapter.video_to_trajectory(&video) {
         Ok(r) => r,
         Err(e) => return retry(format!("the adapter failed: {e}")),
     };
     record.write_json(&format!("{folder}/keypoints.json"), &read.keypoints_px)?;
-    let (trajectory, notes) = condition(&read.trajectory, &before.joints.positions, model, &settings.conditioning);
+    let (trajectory, notes) = condition(
+        &read.trajectory,
+        &before.joints.positions,
+        model,
+        &settings.conditioning,
+    );
     record.write_json(
         &format!("{folder}/trajectory.json"),
         &serde_json::json!({"regressed": read.trajectory, "conditioned": trajectory, "conditioning": notes}),
@@ -323,7 +367,10 @@ fn run_step(
     record.write_json(&format!("{folder}/verifier.json"), &report)?;
     record.event("verify", serde_json::to_value(&report)?)?;
     if !report.accepted {
-        return retry(format!("the verifier refused the trajectory: {}", report.findings.join("; ")));
+        return retry(format!(
+            "the verifier refused the trajectory: {}",
+            report.findings.join("; ")
+        ));
     }
     let execution = match robot.execute(&trajectory) {
         Ok(x) => x,
@@ -333,18 +380,25 @@ fn run_step(
     record.event("act", serde_json::json!({"attempt": attempt, "events": execution.events, "duration_s": execution.executed.duration_s()}))?;
     let after = match robot.observe() {
         Ok(o) => o,
-        Err(e) => return Ok(StepOutcome::Fatal(format!("observing the robot failed: {e}"))),
+        Err(e) => {
+            return Ok(StepOutcome::Fatal(format!(
+                "observing the robot failed: {e}"
+            )))
+        }
     };
     record.write_png(&format!("{folder}/after.png"), &after.image)?;
     match reasoner.judge(instruction, subtask, &before, &after) {
         Ok(v) => Ok(StepOutcome::Judged(v, true)),
-        Err(e) => Ok(StepOutcome::Fatal(format!("judging the attempt failed: {e}"))),
+        Err(e) => Ok(StepOutcome::Fatal(format!(
+            "judging the attempt failed: {e}"
+        ))),
     }
 }
 
 /// A seed component that differs per attempt and subtask.
 fn record_seed(attempt: usize, subtask: &Subtask) -> u64 {
-    let h = subtask.name.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x1000_0000_01b3));
+    let h = subtask.name.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x1000_0000_01b3)
+    });
     h ^ (attempt as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)
 }
-

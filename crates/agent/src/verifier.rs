@@ -35,7 +35,11 @@ impl Verifier for LimitsVerifier {
         } else {
             for (j, name) in t.joint_names.iter().enumerate() {
                 let l = &self.model.limits[j];
-                let (lo, hi) = t.positions.iter().map(|r| r[j]).fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(v), b.max(v)));
+                let (lo, hi) = t
+                    .positions
+                    .iter()
+                    .map(|r| r[j])
+                    .fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(v), b.max(v)));
                 if lo < l.lower - 1e-9 || hi > l.upper + 1e-9 {
                     findings.push(format!(
                         "{name} ranges over [{lo:.3}, {hi:.3}], outside its limits [{:.3}, {:.3}]",
@@ -45,7 +49,10 @@ impl Verifier for LimitsVerifier {
             }
             let (v, a) = limit_ratios(t, &self.model);
             if v > self.speed_scale + 1e-6 {
-                findings.push(format!("a joint moves at {v:.2} of its velocity limit (allowed {:.2})", self.speed_scale));
+                findings.push(format!(
+                    "a joint moves at {v:.2} of its velocity limit (allowed {:.2})",
+                    self.speed_scale
+                ));
             }
             if a > self.speed_scale + 1e-6 {
                 findings.push(format!(

@@ -41,7 +41,13 @@ impl Reasoner for FakeReasoner {
     fn video_prompt(&mut self, _i: &str, subtask: &Subtask, _now: &Observation) -> Result<String> {
         Ok(format!("a robot does: {}", subtask.description))
     }
-    fn judge(&mut self, _i: &str, subtask: &Subtask, _b: &Observation, _a: &Observation) -> Result<Verdict> {
+    fn judge(
+        &mut self,
+        _i: &str,
+        subtask: &Subtask,
+        _b: &Observation,
+        _a: &Observation,
+    ) -> Result<Verdict> {
         let mut s = self.0.lock().unwrap();
         s.judged.push(subtask.name.clone());
         let kind = s.verdicts.pop_front().unwrap_or(VerdictKind::Continue);
@@ -158,7 +164,12 @@ struct Outcome {
     _root: tempfile::TempDir,
 }
 
-fn run(verdicts: &[VerdictKind], fail_video_at: &[usize], wild: bool, max_attempts: usize) -> Outcome {
+fn run(
+    verdicts: &[VerdictKind],
+    fail_video_at: &[usize],
+    wild: bool,
+    max_attempts: usize,
+) -> Outcome {
     let script: Shared = Arc::new(Mutex::new(Script {
         verdicts: verdicts.iter().copied().collect(),
         fail_video_at: fail_video_at.to_vec(),
@@ -267,9 +278,15 @@ fn a_trajectory_the_verifier_refuses_is_never_executed() {
     let o = run(&[], &[], true, 2);
     assert_eq!(o.script.lock().unwrap().executed, 0);
     assert!(!o.summary.success);
-    assert!(o.summary.history.iter().all(|h| !h.executed && h.reason.contains("verifier")));
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(o.dir.join("attempt_01/step_1_reach/verifier.json")).unwrap()).unwrap();
+    assert!(o
+        .summary
+        .history
+        .iter()
+        .all(|h| !h.executed && h.reason.contains("verifier")));
+    let report: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(o.dir.join("attempt_01/step_1_reach/verifier.json")).unwrap(),
+    )
+    .unwrap();
     assert_eq!(report["accepted"], false);
 }
 
@@ -280,7 +297,11 @@ fn the_run_record_holds_every_step() {
     for f in ["plan.json", "journal.jsonl", "summary.json"] {
         assert!(d.join(f).exists(), "{f} missing");
     }
-    for step in ["attempt_01/step_1_reach", "attempt_02/step_1_reach", "attempt_02/step_2_grasp"] {
+    for step in [
+        "attempt_01/step_1_reach",
+        "attempt_02/step_1_reach",
+        "attempt_02/step_2_grasp",
+    ] {
         for f in [
             "prompt.txt",
             "video.mp4",
@@ -313,13 +334,20 @@ fn the_run_record_holds_every_step() {
     let journal = std::fs::read_to_string(d.join("journal.jsonl")).unwrap();
     let events: Vec<String> = journal
         .lines()
-        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["event"].as_str().unwrap().to_string())
+        .map(|l| {
+            serde_json::from_str::<serde_json::Value>(l).unwrap()["event"]
+                .as_str()
+                .unwrap()
+                .to_string()
+        })
         .collect();
     assert_eq!(events.first().unwrap(), "run_started");
     assert_eq!(events.last().unwrap(), "run_finished");
     assert_eq!(events.iter().filter(|e| *e == "verdict").count(), 3);
-    let traj: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(d.join("attempt_01/step_1_reach/trajectory.json")).unwrap()).unwrap();
+    let traj: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(d.join("attempt_01/step_1_reach/trajectory.json")).unwrap(),
+    )
+    .unwrap();
     // The conditioned trajectory starts from where the robot is.
     assert_eq!(traj["conditioned"]["positions"][0][0], 0.0);
     // The MP4 plays back as H.264 with the video's frames.

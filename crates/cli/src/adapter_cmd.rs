@@ -22,14 +22,31 @@ fn progress(label: &str) -> ProgressBar {
 }
 
 /// Collects a dataset for `embodiment` into `out`.
-pub fn collect(embodiment: &str, view: &str, samples: usize, seed: u64, out: &Path, frames: bool) -> Result<()> {
+pub fn collect(
+    embodiment: &str,
+    view: &str,
+    samples: usize,
+    seed: u64,
+    out: &Path,
+    frames: bool,
+) -> Result<()> {
     let e = registry::embodiment(embodiment)?;
     collect_for(&e, view, samples, seed, out, frames)?;
-    println!("collected {samples} samples for {embodiment} ({view}) in {}", out.display());
+    println!(
+        "collected {samples} samples for {embodiment} ({view}) in {}",
+        out.display()
+    );
     Ok(())
 }
 
-fn collect_for(e: &Embodiment, view: &str, samples: usize, seed: u64, out: &Path, frames: bool) -> Result<()> {
+fn collect_for(
+    e: &Embodiment,
+    view: &str,
+    samples: usize,
+    seed: u64,
+    out: &Path,
+    frames: bool,
+) -> Result<()> {
     let options = CollectOptions {
         samples,
         seed,
@@ -45,8 +62,12 @@ fn collect_for(e: &Embodiment, view: &str, samples: usize, seed: u64, out: &Path
 /// Trains on `data` and writes the model to `out` and metrics.json beside it.
 pub fn train(data: &Path, out: &Path, max_bins: usize) -> Result<()> {
     let meta: serde_json::Value = serde_json::from_slice(
-        &std::fs::read(data.join("collection.json"))
-            .with_context(|| format!("{} is not a collection (no collection.json)", data.display()))?,
+        &std::fs::read(data.join("collection.json")).with_context(|| {
+            format!(
+                "{} is not a collection (no collection.json)",
+                data.display()
+            )
+        })?,
     )
     .with_context(|| format!("reading {}", data.join("collection.json").display()))?;
     let name = meta["embodiment"].as_str().unwrap_or(pa_sim::ur3::NAME);
@@ -62,7 +83,13 @@ pub fn train(data: &Path, out: &Path, max_bins: usize) -> Result<()> {
     Ok(())
 }
 
-fn train_for(e: &Embodiment, view: &str, data: &Path, out: &Path, params: GbmParams) -> Result<TrainMetrics> {
+fn train_for(
+    e: &Embodiment,
+    view: &str,
+    data: &Path,
+    out: &Path,
+    params: GbmParams,
+) -> Result<TrainMetrics> {
     eprintln!("training the adapter on {} ...", data.display());
     let (model, metrics) = pa_adapter::train(e, view, data, params)
         .with_context(|| format!("training on {}", data.display()))?;
@@ -78,13 +105,21 @@ pub fn cache_dir(root: &Path, e: &Embodiment, view: &str) -> PathBuf {
 }
 
 /// The cached adapter model, collected and trained first if missing.
-pub fn cached_model(root: &Path, e: &Embodiment, view: &str, samples: usize) -> Result<AdapterModel> {
+pub fn cached_model(
+    root: &Path,
+    e: &Embodiment,
+    view: &str,
+    samples: usize,
+) -> Result<AdapterModel> {
     let dir = cache_dir(root, e, view);
     let model_path = dir.join("model.json");
     if model_path.exists() {
         match AdapterModel::load(&model_path) {
             Ok(m) if m.embodiment == e.name && m.view == view => return Ok(m),
-            Ok(_) => eprintln!("{} is for another embodiment; retraining", model_path.display()),
+            Ok(_) => eprintln!(
+                "{} is for another embodiment; retraining",
+                model_path.display()
+            ),
             Err(err) => eprintln!("cached adapter unusable ({err}); retraining"),
         }
     }

@@ -8,24 +8,30 @@ use pa_sim::Task;
 pub fn embodiment(name: &str) -> Result<Embodiment> {
     match name {
         pa_sim::ur3::NAME => Ok(pa_sim::ur3::embodiment()),
-        other => Err(anyhow!("unknown embodiment \"{other}\"; known: {}", pa_sim::ur3::NAME)),
+        other => Err(anyhow!(
+            "unknown embodiment \"{other}\"; known: {}",
+            pa_sim::ur3::NAME
+        )),
     }
 }
 
 /// The task named by `text`, or an error listing the known ones.
 pub fn task(text: &str) -> Result<Task> {
-    Task::find(text).ok_or_else(|| {
-        anyhow!(
-            "unknown task \"{text}\"; known tasks:\n{}",
-            task_listing()
-        )
-    })
+    Task::find(text)
+        .ok_or_else(|| anyhow!("unknown task \"{text}\"; known tasks:\n{}", task_listing()))
 }
 
 /// One line per task: id, instruction, success condition.
 pub fn task_listing() -> String {
     Task::ALL
         .iter()
-        .map(|t| format!("  {:<10} \"{}\": {}\n", t.id(), t.instruction(), t.success_condition()))
+        .map(|t| {
+            format!(
+                "  {:<10} \"{}\": {}\n",
+                t.id(),
+                t.instruction(),
+                t.success_condition()
+            )
+        })
         .collect()
 }

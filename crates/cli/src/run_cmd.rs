@@ -4,7 +4,10 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use pa_agent::{run_task, ConditioningSettings, JointModel, LimitsVerifier, LoopSettings, RunContext, RunRecord, Stages};
+use pa_agent::{
+    run_task, ConditioningSettings, JointModel, LimitsVerifier, LoopSettings, RunContext,
+    RunRecord, Stages,
+};
 use pa_sim::render::RenderOptions;
 use pa_sim::robot::lock;
 use pa_sim::{DemoNoise, ImaginationWorldModel, OracleReasoner, SimRobot};
@@ -70,7 +73,8 @@ pub fn run(args: RunArgs) -> Result<()> {
     lock(&world)?.settle(30);
     let mut robot = SimRobot::new(world.clone(), camera.clone(), RenderOptions::default());
     let mut reasoner = OracleReasoner::new(world.clone());
-    let mut world_model = ImaginationWorldModel::new(world.clone(), camera, DemoNoise { level: args.noise });
+    let mut world_model =
+        ImaginationWorldModel::new(world.clone(), camera, DemoNoise { level: args.noise });
     let verifier = LimitsVerifier::new(JointModel::of(&e), args.speed_scale);
     let settings = LoopSettings {
         max_attempts: args.max_attempts,
@@ -105,7 +109,11 @@ pub fn run(args: RunArgs) -> Result<()> {
             .map(|w| task.success(&w.snapshot()))
             .unwrap_or(false)
     };
-    eprintln!("running \"{}\" (seed {}) ...", task.instruction(), args.seed);
+    eprintln!(
+        "running \"{}\" (seed {}) ...",
+        task.instruction(),
+        args.seed
+    );
     let summary = run_task(
         Stages {
             reasoner: &mut reasoner,
@@ -124,12 +132,22 @@ pub fn run(args: RunArgs) -> Result<()> {
         &mut record,
     )?;
     for s in &summary.history {
-        println!("attempt {:>2}  {:<36} {:<8} {}", s.attempt, s.subtask, s.verdict.as_str(), s.reason);
+        println!(
+            "attempt {:>2}  {:<36} {:<8} {}",
+            s.attempt,
+            s.subtask,
+            s.verdict.as_str(),
+            s.reason
+        );
     }
     println!(
         "{}: {} after {} attempt(s), {} execution(s), {:.1} s",
         task.id(),
-        if summary.success { "success" } else { "failure" },
+        if summary.success {
+            "success"
+        } else {
+            "failure"
+        },
         summary.attempts,
         summary.executions,
         summary.wall_time_s

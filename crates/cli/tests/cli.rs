@@ -19,7 +19,10 @@ fn tasks_lists_the_three_tasks() {
 
 #[test]
 fn an_unknown_task_is_refused_with_the_known_ones() {
-    let out = bin().args(["run", "--task", "juggle three eggs"]).output().unwrap();
+    let out = bin()
+        .args(["run", "--task", "juggle three eggs"])
+        .output()
+        .unwrap();
     assert!(!out.status.success());
     let err = String::from_utf8(out.stderr).unwrap();
     assert!(err.contains("unknown task \"juggle three eggs\""), "{err}");
@@ -28,14 +31,34 @@ fn an_unknown_task_is_refused_with_the_known_ones() {
 
 #[test]
 fn bad_flags_are_refused() {
-    let out = bin().args(["run", "--task", "pick the cube", "--noise", "-1"]).output().unwrap();
+    let out = bin()
+        .args(["run", "--task", "pick the cube", "--noise", "-1"])
+        .output()
+        .unwrap();
     assert!(!out.status.success());
-    let out = bin().args(["run", "--task", "pick the cube", "--seed", "many"]).output().unwrap();
+    let out = bin()
+        .args(["run", "--task", "pick the cube", "--seed", "many"])
+        .output()
+        .unwrap();
     assert!(!out.status.success());
-    assert!(String::from_utf8(out.stderr).unwrap().contains("invalid value"));
-    let out = bin().args(["adapter", "collect", "--embodiment", "hal9000", "--out", "x"]).output().unwrap();
+    assert!(String::from_utf8(out.stderr)
+        .unwrap()
+        .contains("invalid value"));
+    let out = bin()
+        .args([
+            "adapter",
+            "collect",
+            "--embodiment",
+            "hal9000",
+            "--out",
+            "x",
+        ])
+        .output()
+        .unwrap();
     assert!(!out.status.success());
-    assert!(String::from_utf8(out.stderr).unwrap().contains("unknown embodiment"));
+    assert!(String::from_utf8(out.stderr)
+        .unwrap()
+        .contains("unknown embodiment"));
 }
 
 #[test]
@@ -45,22 +68,38 @@ fn run_trains_the_adapter_once_and_leaves_a_complete_run_folder() {
     let runs = dir.path().join("runs");
     let run = |seed: &str| {
         let out = bin()
-            .args(["run", "--task", "pick the cube", "--seed", seed, "--max-attempts", "3"])
+            .args([
+                "run",
+                "--task",
+                "pick the cube",
+                "--seed",
+                seed,
+                "--max-attempts",
+                "3",
+            ])
             .args(["--adapter-samples", "800", "--data"])
             .arg(&data)
             .arg("--out")
             .arg(&runs)
             .output()
             .unwrap();
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-        (String::from_utf8(out.stdout).unwrap(), String::from_utf8(out.stderr).unwrap())
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        (
+            String::from_utf8(out.stdout).unwrap(),
+            String::from_utf8(out.stderr).unwrap(),
+        )
     };
     let (stdout, stderr) = run("2");
     assert!(stderr.contains("collecting 800 samples"), "{stderr}");
     let model = data.join("adapters/ur3-bimanual/third-person");
     assert!(model.join("model.json").exists());
     let metrics: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(model.join("metrics.json")).unwrap()).unwrap();
+        serde_json::from_str(&std::fs::read_to_string(model.join("metrics.json")).unwrap())
+            .unwrap();
     assert_eq!(metrics["joints"].as_array().unwrap().len(), 14);
     assert!(metrics["fit_time_s"].as_f64().unwrap() > 0.0);
     assert!(model.join("collection/train.csv").exists());
@@ -72,7 +111,8 @@ fn run_trains_the_adapter_once_and_leaves_a_complete_run_folder() {
         assert!(folder.join(f).exists(), "{f} missing");
     }
     let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(folder.join("summary.json")).unwrap()).unwrap();
+        serde_json::from_str(&std::fs::read_to_string(folder.join("summary.json")).unwrap())
+            .unwrap();
     assert_eq!(summary["task"], "pick_cube");
     assert_eq!(summary["embodiment"], "ur3-bimanual");
     assert_eq!(summary["seed"], 2);
@@ -82,7 +122,15 @@ fn run_trains_the_adapter_once_and_leaves_a_complete_run_folder() {
     let first = &summary["history"][0];
     assert_eq!(first["subtask"], "grasp the cube");
     let step = folder.join(first["folder"].as_str().unwrap());
-    for f in ["prompt.txt", "video.mp4", "keypoints.json", "trajectory.json", "before.png", "after.png", "verdict.json"] {
+    for f in [
+        "prompt.txt",
+        "video.mp4",
+        "keypoints.json",
+        "trajectory.json",
+        "before.png",
+        "after.png",
+        "verdict.json",
+    ] {
         assert!(step.join(f).exists(), "{f} missing in {step:?}");
     }
     let video = pa_video::read_mp4(&step.join("video.mp4")).unwrap();

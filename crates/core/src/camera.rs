@@ -99,9 +99,15 @@ mod tests {
         // A point to the camera's left (+y in the world) lands left of centre,
         // a point above lands above: u = fx * x / z + cx.
         let (l, _) = cam.project(DVec3::new(2.0, 1.0, 0.0)).unwrap();
-        assert!((l - DVec2::new(128.0 - 64.0, 128.0)).length() < 1e-9, "{l:?}");
+        assert!(
+            (l - DVec2::new(128.0 - 64.0, 128.0)).length() < 1e-9,
+            "{l:?}"
+        );
         let (u, _) = cam.project(DVec3::new(2.0, 0.0, 0.5)).unwrap();
-        assert!((u - DVec2::new(128.0, 128.0 - 32.0)).length() < 1e-9, "{u:?}");
+        assert!(
+            (u - DVec2::new(128.0, 128.0 - 32.0)).length() < 1e-9,
+            "{u:?}"
+        );
         // Behind the camera: nothing.
         assert!(cam.project(DVec3::new(-1.0, 0.0, 0.0)).is_none());
     }

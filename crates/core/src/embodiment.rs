@@ -134,7 +134,10 @@ impl Embodiment {
 
     /// Index of the first entry of arm `arm` in the joint vector.
     pub fn arm_offset(&self, arm: usize) -> usize {
-        self.arms[..arm].iter().map(|a| a.joint_names.len() + 1).sum()
+        self.arms[..arm]
+            .iter()
+            .map(|a| a.joint_names.len() + 1)
+            .sum()
     }
 
     /// The arm joints of `arm` taken from a full joint vector.

@@ -135,8 +135,14 @@ mod tests {
     fn ur3_elbow_bent_pose_by_hand() {
         // q2 = -pi/2 points the upper arm straight up: frame 2 sits |a2| above frame 1.
         let chain = DhChain::ur3();
-        let f = chain.frames(DMat4::IDENTITY, &[0.0, -std::f64::consts::FRAC_PI_2, 0.0, 0.0, 0.0, 0.0]);
+        let f = chain.frames(
+            DMat4::IDENTITY,
+            &[0.0, -std::f64::consts::FRAC_PI_2, 0.0, 0.0, 0.0, 0.0],
+        );
         let p2 = origin(&f[2]);
-        assert!((p2 - DVec3::new(0.0, 0.0, 0.1519 + 0.24365)).length() < 1e-12, "{p2:?}");
+        assert!(
+            (p2 - DVec3::new(0.0, 0.0, 0.1519 + 0.24365)).length() < 1e-12,
+            "{p2:?}"
+        );
     }
 }

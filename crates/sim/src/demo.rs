@@ -151,12 +151,12 @@ impl<'a> Builder<'a> {
         let q = solve_tcp(self.e, arm, target, &self.q)
             .or_else(|| solve_tcp(self.e, arm, target, &ready))
             .ok_or_else(|| {
-            format!(
-                "no inverse kinematics solution for the {} arm at {:?}",
-                self.e.arms[arm].name,
-                origin(target)
-            )
-        })?;
+                format!(
+                    "no inverse kinematics solution for the {} arm at {:?}",
+                    self.e.arms[arm].name,
+                    origin(target)
+                )
+            })?;
         self.q[o..o + q.len()].copy_from_slice(&q);
         Ok(())
     }

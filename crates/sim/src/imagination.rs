@@ -54,8 +54,8 @@ impl WorldModel for ImaginationWorldModel {
             (w.embodiment().clone(), w.snapshot())
         };
         let mut rng = ChaCha8Rng::seed_from_u64(request.seed);
-        let script =
-            demonstrate(&embodiment, &scene, step, self.noise, &mut rng).map_err(Error::WorldModel)?;
+        let script = demonstrate(&embodiment, &scene, step, self.noise, &mut rng)
+            .map_err(Error::WorldModel)?;
         let mut clone = SimWorld::new(embodiment, scene);
         let frame_count = (script.duration_s() * VIDEO_FPS).ceil() as usize + 1;
         let mut frames = Vec::with_capacity(frame_count);

@@ -31,8 +31,9 @@ impl OracleReasoner {
     }
 
     fn step_for(subtask: &Subtask) -> Result<Step> {
-        Step::from_name(&subtask.name)
-            .ok_or_else(|| Error::Reasoner(format!("the oracle knows no subtask \"{}\"", subtask.name)))
+        Step::from_name(&subtask.name).ok_or_else(|| {
+            Error::Reasoner(format!("the oracle knows no subtask \"{}\"", subtask.name))
+        })
     }
 }
 
@@ -70,7 +71,12 @@ impl Reasoner for OracleReasoner {
         })
     }
 
-    fn video_prompt(&mut self, _instruction: &str, subtask: &Subtask, _now: &Observation) -> Result<String> {
+    fn video_prompt(
+        &mut self,
+        _instruction: &str,
+        subtask: &Subtask,
+        _now: &Observation,
+    ) -> Result<String> {
         let step = Self::step_for(subtask)?;
         let w = lock(&self.world)?;
         let scene = w.snapshot();
@@ -121,14 +127,20 @@ impl Reasoner for OracleReasoner {
             .object_index(task.object_name())
             .map(|i| scene.held_by_arms(i))
             .unwrap_or(0);
-        let height = object.map(|o| o.position_m.z - o.shape.resting_half_height_m()).unwrap_or(0.0);
+        let height = object
+            .map(|o| o.position_m.z - o.shape.resting_half_height_m())
+            .unwrap_or(0.0);
         if task.step_done(step, &scene) {
             let reason = match step {
                 Step::GraspCube => "the cube is between the closed fingers".to_string(),
                 Step::GraspBall => "the ball is squeezed between both grippers".to_string(),
                 Step::PushCubeToZone => "the cube rests inside the target zone".to_string(),
                 Step::LiftCube | Step::LiftBall => {
-                    format!("the {} is held {:.2} m above the table", task.object_name(), height)
+                    format!(
+                        "the {} is held {:.2} m above the table",
+                        task.object_name(),
+                        height
+                    )
                 }
             };
             return Ok(Verdict::new(VerdictKind::Continue, reason));
@@ -150,7 +162,11 @@ impl Reasoner for OracleReasoner {
                 "the ball slipped from the grippers; it must be grasped again",
             ),
             Step::LiftCube | Step::LiftBall => {
-                let need = if step == Step::LiftCube { CUBE_LIFT_M } else { BALL_LIFT_M };
+                let need = if step == Step::LiftCube {
+                    CUBE_LIFT_M
+                } else {
+                    BALL_LIFT_M
+                };
                 Verdict::new(
                     VerdictKind::Retry,
                     format!(
@@ -168,7 +184,10 @@ impl Reasoner for OracleReasoner {
                 };
                 Verdict::new(
                     VerdictKind::Retry,
-                    format!("the cube is {:.2} m from the zone's centre, not inside it", gap),
+                    format!(
+                        "the cube is {:.2} m from the zone's centre, not inside it",
+                        gap
+                    ),
                 )
             }
         };

@@ -71,11 +71,26 @@ impl Mesh {
         };
         let faces: [[(f64, f64, f64); 4]; 6] = [
             [(1., -1., -1.), (1., 1., -1.), (1., 1., 1.), (1., -1., 1.)],
-            [(-1., -1., -1.), (-1., -1., 1.), (-1., 1., 1.), (-1., 1., -1.)],
+            [
+                (-1., -1., -1.),
+                (-1., -1., 1.),
+                (-1., 1., 1.),
+                (-1., 1., -1.),
+            ],
             [(-1., 1., -1.), (-1., 1., 1.), (1., 1., 1.), (1., 1., -1.)],
-            [(-1., -1., -1.), (1., -1., -1.), (1., -1., 1.), (-1., -1., 1.)],
+            [
+                (-1., -1., -1.),
+                (1., -1., -1.),
+                (1., -1., 1.),
+                (-1., -1., 1.),
+            ],
             [(-1., -1., 1.), (1., -1., 1.), (1., 1., 1.), (-1., 1., 1.)],
-            [(-1., -1., -1.), (-1., 1., -1.), (1., 1., -1.), (1., -1., -1.)],
+            [
+                (-1., -1., -1.),
+                (-1., 1., -1.),
+                (1., 1., -1.),
+                (1., -1., -1.),
+            ],
         ];
         for f in faces {
             let [a, b, c, d] = f.map(|(x, y, z)| corner(x, y, z));
@@ -117,8 +132,12 @@ impl Mesh {
         };
         for i in 0..rings {
             for j in 0..segments {
-                let (p00, p01, p10, p11) =
-                    (point(i, j), point(i, j + 1), point(i + 1, j), point(i + 1, j + 1));
+                let (p00, p01, p10, p11) = (
+                    point(i, j),
+                    point(i, j + 1),
+                    point(i + 1, j),
+                    point(i + 1, j + 1),
+                );
                 self.tri(p00, p10, p11, color, unlit);
                 self.tri(p00, p11, p01, color, unlit);
             }
@@ -210,7 +229,13 @@ fn scene_layers(e: &Embodiment, scene: &SceneState, options: RenderOptions, eye:
     if let Some(z) = scene.zone {
         let (c, h) = (z.centre_m, z.half_extents_m);
         let p = |sx: f64, sy: f64| DVec3::new(c.x + sx * h.x, c.y + sy * h.y, 0.001);
-        m.quad(p(-1., -1.), p(1., -1.), p(1., 1.), p(-1., 1.), palette::ZONE);
+        m.quad(
+            p(-1., -1.),
+            p(1., -1.),
+            p(1., 1.),
+            p(-1., 1.),
+            palette::ZONE,
+        );
     }
     for o in &scene.objects {
         match o.shape {

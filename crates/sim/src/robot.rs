@@ -3,7 +3,9 @@
 
 use std::sync::{Arc, Mutex, MutexGuard};
 
-use pa_core::{Error, ExecutionReport, JointState, Observation, PinholeCamera, Result, Robot, Trajectory};
+use pa_core::{
+    Error, ExecutionReport, JointState, Observation, PinholeCamera, Result, Robot, Trajectory,
+};
 
 use crate::render::{render, RenderOptions};
 use crate::world::{SimWorld, STEP_S};
@@ -91,7 +93,11 @@ impl Robot for SimRobot {
             }
             let command = trajectory.sample(t0 + k as f64 * STEP_S);
             let t = w.time_s();
-            events.extend(w.step(&command).into_iter().map(|e| format!("t={t:.2}s {e}")));
+            events.extend(
+                w.step(&command)
+                    .into_iter()
+                    .map(|e| format!("t={t:.2}s {e}")),
+            );
         }
         Ok(ExecutionReport { executed, events })
     }

@@ -159,7 +159,7 @@ impl Task {
     /// A seeded initial scene: the robot at its ready pose, objects placed at
     /// random within the task's ranges.
     pub fn initial_scene(self, e: &Embodiment, seed: u64) -> SceneState {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed_0f_7a5c);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x005e_ed0f_7a5c);
         let side = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
         let cube = |p: DVec3, yaw: f64| SceneObject {
             name: "cube".into(),

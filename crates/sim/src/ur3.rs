@@ -5,7 +5,9 @@ use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
 use glam::{DMat4, DVec3};
 use pa_core::embodiment::{GripperDescription, KeypointSite, NamedCamera};
-use pa_core::{ArmDescription, DhChain, Embodiment, JointLimits, Keypoint, PinholeCamera, SkeletonEdge};
+use pa_core::{
+    ArmDescription, DhChain, Embodiment, JointLimits, Keypoint, PinholeCamera, SkeletonEdge,
+};
 
 /// Name of this embodiment on the command line and in records.
 pub const NAME: &str = "ur3-bimanual";
@@ -51,8 +53,7 @@ fn ur3_limits() -> Vec<JointLimits> {
 fn arm(side: &str, base_y_m: f64) -> ArmDescription {
     // The UR DH frames stretch the arm along -x of its base at q = 0; the
     // mount turns each base half a turn so q = 0 reaches over the table (+x).
-    let world_from_base =
-        DMat4::from_translation(DVec3::new(0.0, base_y_m, PEDESTAL_HEIGHT_M))
+    let world_from_base = DMat4::from_translation(DVec3::new(0.0, base_y_m, PEDESTAL_HEIGHT_M))
         * DMat4::from_rotation_z(PI);
     ArmDescription {
         name: side.to_string(),

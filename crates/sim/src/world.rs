@@ -4,8 +4,8 @@
 //! the closing fingers and releases it when they open.
 
 use glam::{DMat4, DVec3, Vec3};
-use pa_core::kinematics::origin;
 use pa_core::embodiment::GripperDescription;
+use pa_core::kinematics::origin;
 use pa_core::Embodiment;
 use rapier3d::prelude::*;
 
@@ -137,8 +137,8 @@ impl SimWorld {
             .collect();
         let flange = *frames.last().expect("arm has links");
         let half_span = (arm.gripper.max_opening_m / 2.0 + arm.gripper.finger_thickness_m) as f32;
-        let palm =
-            physics.insert_body(RigidBodyBuilder::kinematic_position_based().pose(to_pose(&flange)));
+        let palm = physics
+            .insert_body(RigidBodyBuilder::kinematic_position_based().pose(to_pose(&flange)));
         physics.insert_collider(
             ColliderBuilder::cuboid(0.02, half_span, (PALM_DEPTH_M / 2.0) as f32)
                 .translation(Vec3::new(0.0, 0.0, (PALM_DEPTH_M / 2.0) as f32)),
@@ -148,8 +148,8 @@ impl SimWorld {
         let half_finger = ((arm.gripper.finger_length_m - PALM_DEPTH_M) / 2.0) as f32;
         let fingers = [0, 1].map(|side| {
             let pose = finger_pose(&flange, &arm.gripper, opening, side);
-            let body =
-                physics.insert_body(RigidBodyBuilder::kinematic_position_based().pose(to_pose(&pose)));
+            let body = physics
+                .insert_body(RigidBodyBuilder::kinematic_position_based().pose(to_pose(&pose)));
             physics.insert_collider(
                 ColliderBuilder::cuboid(
                     (arm.gripper.finger_width_m / 2.0) as f32,
@@ -255,16 +255,19 @@ impl SimWorld {
             let g = self.embodiment.arm_offset(a) + arm.joint_names.len();
             let closed = self.state.gripper_closed[a];
             let held_width = self.state.holds.iter().find_map(|h| match h {
-                Hold::Single { object, arm: ha, .. } if *ha == a => {
-                    Some(self.state.objects[*object].shape.grasp_width_m())
-                }
+                Hold::Single {
+                    object, arm: ha, ..
+                } if *ha == a => Some(self.state.objects[*object].shape.grasp_width_m()),
                 _ => None,
             });
             if !closed {
                 let before = self.state.holds.len();
                 self.state.holds.retain(|h| !h.involves(a));
                 if self.state.holds.len() < before {
-                    events.push(format!("{} gripper opened and released its object", arm.name));
+                    events.push(format!(
+                        "{} gripper opened and released its object",
+                        arm.name
+                    ));
                 }
             }
             let target = if closed {
@@ -389,10 +392,7 @@ impl SimWorld {
 
     fn pose_of(&self, object: usize) -> DMat4 {
         let body = &self.physics.bodies[self.objects[object]];
-        DMat4::from_rotation_translation(
-            body.rotation().as_dquat(),
-            body.translation().as_dvec3(),
-        )
+        DMat4::from_rotation_translation(body.rotation().as_dquat(), body.translation().as_dvec3())
     }
 
     fn place_kinematic_bodies(&mut self) {
@@ -426,7 +426,9 @@ impl SimWorld {
                     ..
                 } => {
                     let mid = (origin(&tcps[0]) + origin(&tcps[1])) / 2.0;
-                    let rot = self.physics.bodies[self.objects[*object]].rotation().as_dquat();
+                    let rot = self.physics.bodies[self.objects[*object]]
+                        .rotation()
+                        .as_dquat();
                     (
                         *object,
                         DMat4::from_rotation_translation(rot, mid + *offset_from_midpoint_m),

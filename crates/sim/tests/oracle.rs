@@ -69,7 +69,10 @@ fn verdict_aborts_when_the_object_left_the_table_and_continues_when_done() {
     scene.objects[0].position_m.x = zone.centre_m.x;
     scene.objects[0].position_m.y = zone.centre_m.y;
     *lock(&world).unwrap() = SimWorld::new(e.clone(), scene.clone());
-    assert_eq!(oracle.judge("push the cube", &push, &o, &o).unwrap().kind, VerdictKind::Continue);
+    assert_eq!(
+        oracle.judge("push the cube", &push, &o, &o).unwrap().kind,
+        VerdictKind::Continue
+    );
     scene.objects[0].position_m = glam::DVec3::new(0.3, 2.0, -1.0);
     *lock(&world).unwrap() = SimWorld::new(e, scene);
     let v = oracle.judge("push the cube", &push, &o, &o).unwrap();
@@ -81,7 +84,9 @@ fn verdict_aborts_when_the_object_left_the_table_and_continues_when_done() {
 fn prompts_name_the_acting_arm_objects_and_constraints() {
     let world = shared_world(Task::PickCube, 4);
     let mut oracle = OracleReasoner::new(world);
-    let p = oracle.video_prompt("pick the cube", &Step::GraspCube.subtask(), &observation()).unwrap();
+    let p = oracle
+        .video_prompt("pick the cube", &Step::GraspCube.subtask(), &observation())
+        .unwrap();
     assert!(p.contains("bimanual UR3"));
     assert!(p.contains("the cube is at"));
     assert!(p.contains("stays still"));

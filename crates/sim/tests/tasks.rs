@@ -27,9 +27,13 @@ fn scripted_success(task: Task, seed: u64) -> SimWorld {
     let e = w.embodiment().clone();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     for step in task.plan(&w.snapshot()) {
-        let script = demonstrate(&e, &w.snapshot(), step, DemoNoise { level: 0.0 }, &mut rng).unwrap();
+        let script =
+            demonstrate(&e, &w.snapshot(), step, DemoNoise { level: 0.0 }, &mut rng).unwrap();
         play(&mut w, &script);
-        assert!(task.step_done(step, &w.snapshot()), "{task:?} seed {seed}: {step:?} not done");
+        assert!(
+            task.step_done(step, &w.snapshot()),
+            "{task:?} seed {seed}: {step:?} not done"
+        );
     }
     w
 }
@@ -63,10 +67,24 @@ fn a_cube_grasp_beside_the_cube_fails_and_lifting_without_it_fails() {
     // Demonstrate on a cube imagined 6 cm away from the real one.
     scene.objects[0].position_m += DVec3::new(0.0, 0.06, 0.0);
     let mut rng = ChaCha8Rng::seed_from_u64(5);
-    let grasp = demonstrate(&e, &scene, Step::GraspCube, DemoNoise { level: 0.0 }, &mut rng).unwrap();
+    let grasp = demonstrate(
+        &e,
+        &scene,
+        Step::GraspCube,
+        DemoNoise { level: 0.0 },
+        &mut rng,
+    )
+    .unwrap();
     play(&mut w, &grasp);
     assert!(!task.step_done(Step::GraspCube, &w.snapshot()));
-    let lift = demonstrate(&e, &w.snapshot(), Step::LiftCube, DemoNoise { level: 0.0 }, &mut rng).unwrap();
+    let lift = demonstrate(
+        &e,
+        &w.snapshot(),
+        Step::LiftCube,
+        DemoNoise { level: 0.0 },
+        &mut rng,
+    )
+    .unwrap();
     play(&mut w, &lift);
     assert!(!task.success(&w.snapshot()));
 }
@@ -82,7 +100,14 @@ fn a_cube_pushed_short_of_the_zone_fails() {
         z.centre_m.x -= 0.12;
     }
     let mut rng = ChaCha8Rng::seed_from_u64(6);
-    let push = demonstrate(&e, &scene, Step::PushCubeToZone, DemoNoise { level: 0.0 }, &mut rng).unwrap();
+    let push = demonstrate(
+        &e,
+        &scene,
+        Step::PushCubeToZone,
+        DemoNoise { level: 0.0 },
+        &mut rng,
+    )
+    .unwrap();
     play(&mut w, &push);
     assert!(!task.success(&w.snapshot()));
 }
@@ -101,7 +126,11 @@ fn releasing_the_cube_drops_it_and_ends_the_pick() {
     assert!(events.iter().any(|e| e.contains("released")), "{events:?}");
     let s = w.snapshot();
     assert!(w.holds().is_empty());
-    assert!(s.objects[0].position_m.z < 0.05, "the cube fell back: {:?}", s.objects[0].position_m);
+    assert!(
+        s.objects[0].position_m.z < 0.05,
+        "the cube fell back: {:?}",
+        s.objects[0].position_m
+    );
     assert!(!task.success(&s));
 }
 
@@ -114,7 +143,10 @@ fn the_ball_needs_both_grippers() {
     // It is wider than one gripper opens.
     assert!(ball.shape.grasp_width_m() > e.arms[0].gripper.max_opening_m);
     let w = scripted_success(task, 8);
-    assert!(w.holds().iter().any(|h| matches!(h, scene::Hold::Both { .. })));
+    assert!(w
+        .holds()
+        .iter()
+        .any(|h| matches!(h, scene::Hold::Both { .. })));
 }
 
 #[test]
@@ -132,7 +164,8 @@ fn the_same_seed_gives_the_same_scene_and_video() {
     let camera = ur3::third_person_camera();
     let video = |seed| {
         let shared = shared_world(Task::PickCube, seed);
-        let mut wm = ImaginationWorldModel::new(shared.clone(), camera.clone(), DemoNoise { level: 1.0 });
+        let mut wm =
+            ImaginationWorldModel::new(shared.clone(), camera.clone(), DemoNoise { level: 1.0 });
         let request = pa_core::VideoRequest {
             prompt: String::new(),
             subtask: Step::GraspCube.subtask(),
@@ -156,4 +189,3 @@ fn tasks_are_found_by_id_and_by_instruction() {
     assert_eq!(Task::find("lift the ball"), Some(Task::LiftBall));
     assert_eq!(Task::find("fold the tissue"), None);
 }
-

@@ -6,7 +6,9 @@ use std::fs::File;
 use std::io::{BufReader, BufWriter};
 use std::path::Path;
 
-use mp4::{AvcConfig, MediaConfig, Mp4Config, Mp4Reader, Mp4Sample, Mp4Writer, TrackConfig, TrackType};
+use mp4::{
+    AvcConfig, MediaConfig, Mp4Config, Mp4Reader, Mp4Sample, Mp4Writer, TrackConfig, TrackType,
+};
 use openh264::decoder::Decoder;
 use openh264::encoder::{BitRate, Encoder, EncoderConfig, FrameRate, FrameType, RateControlMode};
 use openh264::formats::{RgbSliceU8, YUVBuffer, YUVSource};
@@ -67,12 +69,18 @@ pub fn write_mp4(video: &Video, path: &Path) -> Result<(), VideoError> {
         .ok_or_else(|| VideoError::Invalid("a video needs at least one frame".into()))?;
     let (w, h) = (first.width as usize, first.height as usize);
     if w % 2 != 0 || h % 2 != 0 || w == 0 || h == 0 {
-        return Err(VideoError::Invalid(format!("frame size {w}x{h} must be even")));
+        return Err(VideoError::Invalid(format!(
+            "frame size {w}x{h} must be even"
+        )));
     }
-    if video.frames.iter().any(|f| f.width as usize != w || f.height as usize != h) {
+    if video
+        .frames
+        .iter()
+        .any(|f| f.width as usize != w || f.height as usize != h)
+    {
         return Err(VideoError::Invalid("frames differ in size".into()));
     }
-    if !(video.fps > 0.0) {
+    if video.fps.is_nan() || video.fps <= 0.0 {
         return Err(VideoError::Invalid("frame rate must be positive".into()));
     }
     let config = EncoderConfig::new()
@@ -86,7 +94,9 @@ pub fn write_mp4(video: &Video, path: &Path) -> Result<(), VideoError> {
     let (mut sps, mut pps) = (None, None);
     for frame in &video.frames {
         let yuv = YUVBuffer::from_rgb_source(RgbSliceU8::new(&frame.rgb, (w, h)));
-        let bits = encoder.encode(&yuv).map_err(|e| VideoError::Codec(e.to_string()))?;
+        let bits = encoder
+            .encode(&yuv)
+            .map_err(|e| VideoError::Codec(e.to_string()))?;
         let is_sync = matches!(bits.frame_type(), FrameType::IDR | FrameType::I);
         let stream = bits.to_vec();
         let mut avcc = Vec::with_capacity(stream.len());
@@ -157,7 +167,8 @@ pub fn write_mp4(video: &Video, path: &Path) -> Result<(), VideoError> {
 pub fn read_mp4(path: &Path) -> Result<Video, VideoError> {
     let size = std::fs::metadata(path)?.len();
     let container = |e: mp4::Error| VideoError::Container(e.to_string());
-    let mut reader = Mp4Reader::read_header(BufReader::new(File::open(path)?), size).map_err(container)?;
+    let mut reader =
+        Mp4Reader::read_header(BufReader::new(File::open(path)?), size).map_err(container)?;
     let (track_id, sps, pps, fps) = {
         let track = reader
             .tracks()
@@ -197,7 +208,10 @@ pub fn read_mp4(path: &Path) -> Result<Video, VideoError> {
             annex_b.extend_from_slice(&rest[4..4 + n]);
             rest = &rest[4 + n..];
         }
-        if let Some(yuv) = decoder.decode(&annex_b).map_err(|e| VideoError::Codec(e.to_string()))? {
+        if let Some(yuv) = decoder
+            .decode(&annex_b)
+            .map_err(|e| VideoError::Codec(e.to_string()))?
+        {
             let (w, h) = yuv.dimensions();
             let mut rgb = vec![0; w * h * 3];
             yuv.write_rgb8(&mut rgb);
@@ -246,7 +260,12 @@ mod tests {
         assert!((back.fps - 16.0).abs() < 0.01, "{}", back.fps);
         // Lossy, but close: mean absolute error per channel under 6 levels.
         for (a, b) in video.frames.iter().zip(&back.frames) {
-            let err: u64 = a.rgb.iter().zip(&b.rgb).map(|(x, y)| x.abs_diff(*y) as u64).sum();
+            let err: u64 = a
+                .rgb
+                .iter()
+                .zip(&b.rgb)
+                .map(|(x, y)| x.abs_diff(*y) as u64)
+                .sum();
             assert!((err as f64 / a.rgb.len() as f64) < 6.0);
         }
     }
@@ -259,7 +278,10 @@ mod tests {
             fps: 16.0,
         };
         assert!(write_mp4(&odd, &dir.path().join("a.mp4")).is_err());
-        let empty = Video { frames: vec![], fps: 16.0 };
+        let empty = Video {
+            frames: vec![],
+            fps: 16.0,
+        };
         assert!(write_mp4(&empty, &dir.path().join("b.mp4")).is_err());
         assert!(read_mp4(&dir.path().join("missing.mp4")).is_err());
     }

@@ -20,7 +20,11 @@ impl BinMapper {
         let max_bins = max_bins.clamp(2, MAX_BINS);
         let edges = (0..feature_count)
             .map(|f| {
-                let mut v: Vec<f32> = rows.iter().map(|r| r[f]).filter(|x| x.is_finite()).collect();
+                let mut v: Vec<f32> = rows
+                    .iter()
+                    .map(|r| r[f])
+                    .filter(|x| x.is_finite())
+                    .collect();
                 v.sort_by(f32::total_cmp);
                 v.dedup();
                 if v.len() <= max_bins {
@@ -63,7 +67,10 @@ impl BinMapper {
 
     /// The value a split at bin `b` of feature `f` compares against.
     pub fn threshold(&self, f: usize, b: u8) -> f32 {
-        self.edges[f].get(b as usize).copied().unwrap_or(f32::INFINITY)
+        self.edges[f]
+            .get(b as usize)
+            .copied()
+            .unwrap_or(f32::INFINITY)
     }
 }
 
@@ -75,14 +82,14 @@ mod tests {
     fn bins_respect_edges() {
         let rows: Vec<Vec<f32>> = (0..1000).map(|i| vec![i as f32, (i % 3) as f32]).collect();
         let m = BinMapper::fit(&rows, 2, MAX_BINS);
-        assert!(m.edges[0].len() <= MAX_BINS - 1);
+        assert!(m.edges[0].len() < MAX_BINS);
         assert_eq!(m.edges[1], vec![0.5, 1.5]);
         for r in &rows {
-            for f in 0..2 {
-                let b = m.bin(f, r[f]);
-                assert!(r[f] <= m.threshold(f, b));
+            for (f, &x) in r.iter().enumerate() {
+                let b = m.bin(f, x);
+                assert!(x <= m.threshold(f, b));
                 if b > 0 {
-                    assert!(r[f] > m.threshold(f, b - 1));
+                    assert!(x > m.threshold(f, b - 1));
                 }
             }
         }

@@ -174,7 +174,11 @@ impl MultiOutputGbm {
     /// Fits one ensemble per column of `y` on the rows of `x`.
     pub fn fit(x: &[Vec<f32>], y: &[Vec<f64>], params: GbmParams) -> Result<Self, FitError> {
         if x.len() != y.len() || x.is_empty() {
-            return Err(FitError::Shape(format!("{} feature rows, {} target rows", x.len(), y.len())));
+            return Err(FitError::Shape(format!(
+                "{} feature rows, {} target rows",
+                x.len(),
+                y.len()
+            )));
         }
         let features = x[0].len();
         let outputs = y[0].len();
@@ -246,10 +250,17 @@ mod tests {
         let model = MultiOutputGbm::fit(&x, &y, GbmParams::default()).unwrap();
         for o in 0..2 {
             let mean = y.iter().map(|r| r[o]).sum::<f64>() / y.len() as f64;
-            let mae_model: f64 =
-                xt.iter().zip(&yt).map(|(r, t)| (model.predict(r)[o] - t[o]).abs()).sum::<f64>() / 1000.0;
+            let mae_model: f64 = xt
+                .iter()
+                .zip(&yt)
+                .map(|(r, t)| (model.predict(r)[o] - t[o]).abs())
+                .sum::<f64>()
+                / 1000.0;
             let mae_mean: f64 = yt.iter().map(|t| (mean - t[o]).abs()).sum::<f64>() / 1000.0;
-            assert!(mae_model < 0.2 * mae_mean, "output {o}: {mae_model} vs {mae_mean}");
+            assert!(
+                mae_model < 0.2 * mae_mean,
+                "output {o}: {mae_model} vs {mae_mean}"
+            );
         }
         // Early stopping ended some outputs before the cap or all ran to it.
         assert!(model.iterations().iter().all(|&n| n > 10 && n <= 500));
@@ -271,7 +282,11 @@ mod tests {
                 let mut i = 0;
                 while tree.nodes[i].left != 0 {
                     let n = tree.nodes[i];
-                    i = if r[n.feature as usize] <= n.bin { n.left } else { n.right } as usize;
+                    i = if r[n.feature as usize] <= n.bin {
+                        n.left
+                    } else {
+                        n.right
+                    } as usize;
                 }
                 *counts.entry(i).or_insert(0) += 1;
             }

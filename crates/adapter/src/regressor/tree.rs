@@ -168,7 +168,9 @@ impl<'a> Grower<'a> {
             // The root: every row, in memory order.
             (0..end).for_each(&mut add);
         } else {
-            self.indices[start..end].iter().for_each(|&i| add(i as usize));
+            self.indices[start..end]
+                .iter()
+                .for_each(|&i| add(i as usize));
         }
         hist
     }
