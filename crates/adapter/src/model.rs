@@ -54,11 +54,33 @@ impl AdapterModel {
         })?;
         if model.regressor.outputs.len() != model.joint_names.len()
             || model.imputer.means.len() != model.feature_names.len()
+            || model.regressor.bins.feature_count() != model.feature_names.len()
         {
             return Err(AdapterError::Data(format!(
                 "{}: model sizes disagree with its joint and feature names",
                 path.display()
             )));
+        }
+        // Every split must test a real feature and point at real nodes, so a
+        // damaged file cannot make prediction index out of bounds.
+        let features = model.feature_names.len();
+        for output in &model.regressor.outputs {
+            for tree in &output.trees {
+                let n = tree.nodes.len();
+                let sound = n > 0
+                    && tree.nodes.iter().all(|node| {
+                        node.left == 0
+                            || ((node.feature as usize) < features
+                                && (node.left as usize) < n
+                                && (node.right as usize) < n)
+                    });
+                if !sound {
+                    return Err(AdapterError::Data(format!(
+                        "{}: a tree refers to a feature or node that does not exist",
+                        path.display()
+                    )));
+                }
+            }
         }
         Ok(model)
     }

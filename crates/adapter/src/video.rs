@@ -21,10 +21,16 @@ impl KeypointAdapter {
         detector: MarkerDetector,
         model: AdapterModel,
     ) -> Result<Self> {
-        if model.embodiment != e.name || model.joint_names != e.joint_names() {
+        if model.embodiment != e.name
+            || model.joint_names != e.joint_names()
+            || model.feature_names.len() != e.feature_count()
+        {
             return Err(Error::Adapter(format!(
-                "the model was trained for {}, not {}",
-                model.embodiment, e.name
+                "the model was trained for {} with {} features, not {} with {}",
+                model.embodiment,
+                model.feature_names.len(),
+                e.name,
+                e.feature_count()
             )));
         }
         Ok(Self {

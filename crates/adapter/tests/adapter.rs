@@ -158,3 +158,31 @@ fn broken_files_give_clear_errors() {
     assert!(AdapterModel::load(&m).is_err());
     assert!(AdapterModel::load(&dir.path().join("missing.json")).is_err());
 }
+
+#[test]
+fn a_model_file_with_a_bad_tree_is_refused() {
+    let e = pa_sim::ur3::embodiment();
+    let ready = pa_sim::ur3::ready_joints(&e);
+    let dir = tempfile::tempdir().unwrap();
+    let options = CollectOptions {
+        samples: 200,
+        save_frames: false,
+        ..Default::default()
+    };
+    collect(&e, &ready, &options, dir.path(), &ProgressBar::hidden()).unwrap();
+    let params = GbmParams {
+        max_iter: 3,
+        ..Default::default()
+    };
+    let (mut model, _) = train(&e, "third-person", dir.path(), params).unwrap();
+    let node = model.regressor.outputs[0].trees[0]
+        .nodes
+        .iter_mut()
+        .find(|n| n.left != 0)
+        .unwrap();
+    node.feature = 999;
+    let path = dir.path().join("model.json");
+    model.save(&path).unwrap();
+    let err = AdapterModel::load(&path).unwrap_err().to_string();
+    assert!(err.contains("does not exist"), "{err}");
+}

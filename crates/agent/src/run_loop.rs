@@ -170,6 +170,8 @@ pub fn run_task(
             .map_err(|e| e.to_string());
         if let Ok(p) = &plan {
             plans += 1;
+            let names: Vec<&str> = p.subtasks.iter().map(|s| s.name.as_str()).collect();
+            tracing::info!("plan {plans}: {}", names.join(" -> "));
             record.write_json("plan.json", p)?;
             record.write_json(&format!("plans/plan_{plans:02}.json"), p)?;
             record.event("plan", serde_json::to_value(p)?)?;
@@ -220,6 +222,12 @@ pub fn run_task(
             }
         };
         executions += executed as usize;
+        tracing::info!(
+            "attempt {attempt}, {}: {} ({})",
+            subtask.name,
+            verdict.kind.as_str(),
+            verdict.reason
+        );
         record.write_json(&format!("{folder}/verdict.json"), &verdict)?;
         record.event(
             "verdict",
@@ -283,6 +291,30 @@ pub fn run_task(
     Ok(summary)
 }
 
+/// Why a step stopped early.
+enum Stop {
+    /// The loop cannot go on (the robot or the reasoner failed).
+    Fatal(String),
+    /// This attempt failed before the robot moved; the next one may work.
+    Retry(String),
+    /// The record could not be written.
+    Record(RecordError),
+}
+
+impl From<RecordError> for Stop {
+    fn from(e: RecordError) -> Self {
+        Stop::Record(e)
+    }
+}
+
+fn fatal(what: &'static str) -> impl Fn(pa_core::Error) -> Stop {
+    move |e| Stop::Fatal(format!("{what} failed: {e}"))
+}
+
+fn retry(what: &'static str) -> impl Fn(pa_core::Error) -> Stop {
+    move |e| Stop::Retry(format!("{what} failed: {e}"))
+}
+
 #[allow(clippy::too_many_arguments)]
 fn run_step(
     reasoner: &mut dyn Reasoner,
@@ -298,100 +330,84 @@ fn run_step(
     folder: &str,
     record: &mut RunRecord,
 ) -> Result<StepOutcome, RecordError> {
-    let before = match robot.observe() {
-        Ok(o) => o,
-        Err(e) => {
-            return Ok(StepOutcome::Fatal(format!(
-                "observing the robot failed: {e}"
-            )))
+    let mut step = || -> Result<Verdict, Stop> {
+        let before = robot.observe().map_err(fatal("observing the robot"))?;
+        record.write_png(&format!("{folder}/before.png"), &before.image)?;
+        record.event(
+            "perceive",
+            serde_json::json!({"attempt": attempt, "subtask": subtask.name, "joints": before.joints}),
+        )?;
+        let prompt = reasoner
+            .video_prompt(instruction, subtask, &before)
+            .map_err(fatal("writing the video prompt"))?;
+        record.write_text(&format!("{folder}/prompt.txt"), &prompt)?;
+        record.event(
+            "prompt",
+            serde_json::json!({"attempt": attempt, "prompt": prompt}),
+        )?;
+        let request = VideoRequest {
+            prompt,
+            subtask: subtask.clone(),
+            first_frame: before.image.clone(),
+            seed: settings
+                .seed
+                .wrapping_mul(1_000_003)
+                .wrapping_add(record_seed(attempt, subtask)),
+        };
+        let video = world_model
+            .generate(&request)
+            .map_err(retry("the world model"))?;
+        record.write_video(&format!("{folder}/video.mp4"), &video)?;
+        record.event(
+            "video",
+            serde_json::json!({"attempt": attempt, "frames": video.frames.len(), "fps": video.fps}),
+        )?;
+        let read = adapter
+            .video_to_trajectory(&video)
+            .map_err(retry("the adapter"))?;
+        record.write_json(&format!("{folder}/keypoints.json"), &read.keypoints_px)?;
+        let (trajectory, notes) = condition(
+            &read.trajectory,
+            &before.joints.positions,
+            model,
+            &settings.conditioning,
+        );
+        record.write_json(
+            &format!("{folder}/trajectory.json"),
+            &serde_json::json!({"regressed": read.trajectory, "conditioned": trajectory, "conditioning": notes}),
+        )?;
+        let report = verifier.check(&trajectory);
+        record.write_json(&format!("{folder}/verifier.json"), &report)?;
+        record.event(
+            "verify",
+            serde_json::to_value(&report).map_err(RecordError::from)?,
+        )?;
+        if !report.accepted {
+            return Err(Stop::Retry(format!(
+                "the verifier refused the trajectory: {}",
+                report.findings.join("; ")
+            )));
         }
+        let execution = robot.execute(&trajectory).map_err(fatal("execution"))?;
+        record.write_json(&format!("{folder}/executed.json"), &execution)?;
+        record.event(
+            "act",
+            serde_json::json!({"attempt": attempt, "events": execution.events, "duration_s": execution.executed.duration_s()}),
+        )?;
+        let after = robot.observe().map_err(fatal("observing the robot"))?;
+        record.write_png(&format!("{folder}/after.png"), &after.image)?;
+        reasoner
+            .judge(instruction, subtask, &before, &after)
+            .map_err(fatal("judging the attempt"))
     };
-    record.write_png(&format!("{folder}/before.png"), &before.image)?;
-    record.event(
-        "perceive",
-        serde_json::json!({"attempt": attempt, "subtask": subtask.name, "joints": before.joints}),
-    )?;
-    let prompt = match reasoner.video_prompt(instruction, subtask, &before) {
-        Ok(p) => p,
-        Err(e) => {
-            return Ok(StepOutcome::Fatal(format!(
-                "writing the video prompt failed: {e}"
-            )))
-        }
-    };
-    record.write_text(&format!("{folder}/prompt.txt"), &prompt)?;
-    record.event(
-        "prompt",
-        serde_json::json!({"attempt": attempt, "prompt": prompt}),
-    )?;
-    let retry = |reason: String| {
-        Ok(StepOutcome::Judged(
+    match step() {
+        Ok(verdict) => Ok(StepOutcome::Judged(verdict, true)),
+        Err(Stop::Retry(reason)) => Ok(StepOutcome::Judged(
             Verdict::new(VerdictKind::Retry, reason),
             false,
-        ))
-    };
-    let request = VideoRequest {
-        prompt,
-        subtask: subtask.clone(),
-        first_frame: before.image.clone(),
-        seed: settings
-            .seed
-            .wrapping_mul(1_000_003)
-            .wrapping_add(record_seed(attempt, subtask)),
-    };
-    let video = match world_model.generate(&request) {
-        Ok(v) => v,
-        Err(e) => return retry(format!("the world model failed: {e}")),
-    };
-    record.write_video(&format!("{folder}/video.mp4"), &video)?;
-    record.event(
-        "video",
-        serde_json::json!({"attempt": attempt, "frames": video.frames.len(), "fps": video.fps}),
-    )?;
-    let read = match adapter.video_to_trajectory(&video) {
-        Ok(r) => r,
-        Err(e) => return retry(format!("the adapter failed: {e}")),
-    };
-    record.write_json(&format!("{folder}/keypoints.json"), &read.keypoints_px)?;
-    let (trajectory, notes) = condition(
-        &read.trajectory,
-        &before.joints.positions,
-        model,
-        &settings.conditioning,
-    );
-    record.write_json(
-        &format!("{folder}/trajectory.json"),
-        &serde_json::json!({"regressed": read.trajectory, "conditioned": trajectory, "conditioning": notes}),
-    )?;
-    let report = verifier.check(&trajectory);
-    record.write_json(&format!("{folder}/verifier.json"), &report)?;
-    record.event("verify", serde_json::to_value(&report)?)?;
-    if !report.accepted {
-        return retry(format!(
-            "the verifier refused the trajectory: {}",
-            report.findings.join("; ")
-        ));
-    }
-    let execution = match robot.execute(&trajectory) {
-        Ok(x) => x,
-        Err(e) => return Ok(StepOutcome::Fatal(format!("execution failed: {e}"))),
-    };
-    record.write_json(&format!("{folder}/executed.json"), &execution)?;
-    record.event("act", serde_json::json!({"attempt": attempt, "events": execution.events, "duration_s": execution.executed.duration_s()}))?;
-    let after = match robot.observe() {
-        Ok(o) => o,
-        Err(e) => {
-            return Ok(StepOutcome::Fatal(format!(
-                "observing the robot failed: {e}"
-            )))
-        }
-    };
-    record.write_png(&format!("{folder}/after.png"), &after.image)?;
-    match reasoner.judge(instruction, subtask, &before, &after) {
-        Ok(v) => Ok(StepOutcome::Judged(v, true)),
-        Err(e) => Ok(StepOutcome::Fatal(format!(
-            "judging the attempt failed: {e}"
-        ))),
+        )),
+        Err(Stop::Fatal(reason)) => Ok(StepOutcome::Fatal(reason)),
+        Err(Stop::Record(e)) => Err(e),
     }
 }
 

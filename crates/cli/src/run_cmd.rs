@@ -73,8 +73,11 @@ pub fn run(args: RunArgs) -> Result<()> {
     lock(&world)?.settle(30);
     let mut robot = SimRobot::new(world.clone(), camera.clone(), RenderOptions::default());
     let mut reasoner = OracleReasoner::new(world.clone());
-    let mut world_model =
-        ImaginationWorldModel::new(world.clone(), camera, DemoNoise { level: args.noise });
+    let mut world_model = ImaginationWorldModel::new(
+        world.clone(),
+        camera.clone(),
+        DemoNoise { level: args.noise },
+    );
     let verifier = LimitsVerifier::new(JointModel::of(&e), args.speed_scale);
     let settings = LoopSettings {
         max_attempts: args.max_attempts,
@@ -97,6 +100,7 @@ pub fn run(args: RunArgs) -> Result<()> {
             "speed_scale": args.speed_scale,
             "embodiment": e.name,
             "view": args.view,
+            "camera": camera,
             "reasoner": "oracle",
             "world_model": "imagination",
             "robot": "simulated",
