@@ -39,17 +39,24 @@ impl DemoNoise {
     pub const MISS_OFFSET_M: f64 = 0.035;
 }
 
-/// One segment of a script: move to `target` over `duration_s` seconds.
+/// Spacing of the intermediate poses of a straight tool move, metres.
+const STRAIGHT_STEP_M: f64 = 0.01;
+
+/// One segment of a script: move through `via` to `target` over
+/// `duration_s` seconds.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Segment {
     /// Duration, seconds.
     pub duration_s: f64,
+    /// Intermediate joint commands, evenly spaced along the path (they keep
+    /// the tool on a straight line where joint interpolation would curve).
+    pub via: Vec<Vec<f64>>,
     /// Full joint command at the end of the segment.
     pub target: Vec<f64>,
 }
 
-/// A joint-space script: a start command and segments blended with a
-/// minimum-jerk profile.
+/// A joint-space script: a start command and segments, each timed with a
+/// minimum-jerk profile along its path.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Script {
     /// Command at time 0.
@@ -72,10 +79,17 @@ impl Script {
             if t <= s.duration_s {
                 let x = t / s.duration_s;
                 let blend = x * x * x * (10.0 - 15.0 * x + 6.0 * x * x);
-                return from
+                let path: Vec<&Vec<f64>> = std::iter::once(from)
+                    .chain(&s.via)
+                    .chain(std::iter::once(&s.target))
+                    .collect();
+                let u = blend * (path.len() - 1) as f64;
+                let k = (u.floor() as usize).min(path.len() - 2);
+                let a = u - k as f64;
+                return path[k]
                     .iter()
-                    .zip(&s.target)
-                    .map(|(a, b)| a + blend * (b - a))
+                    .zip(path[k + 1])
+                    .map(|(p, q)| p + a * (q - p))
                     .collect();
             }
             t -= s.duration_s;
@@ -134,9 +148,14 @@ impl<'a> Builder<'a> {
     }
 
     fn push_segment(&mut self, duration_s: f64) {
+        self.push_path(Vec::new(), duration_s);
+    }
+
+    fn push_path(&mut self, via: Vec<Vec<f64>>, duration_s: f64) {
         let d = self.jitter_duration(duration_s);
         self.script.segments.push(Segment {
             duration_s: d,
+            via,
             target: self.q.clone(),
         });
     }
@@ -162,15 +181,40 @@ impl<'a> Builder<'a> {
     }
 
     fn move_tcp(&mut self, arm: usize, target: DMat4, duration_s: f64) -> Result<(), String> {
-        self.set_arm(arm, &target)?;
-        self.push_segment(duration_s);
-        Ok(())
+        self.move_straight(&[(arm, target)], duration_s)
     }
 
     fn move_both(&mut self, targets: [DMat4; 2], duration_s: f64) -> Result<(), String> {
-        self.set_arm(0, &targets[0])?;
-        self.set_arm(1, &targets[1])?;
-        self.push_segment(duration_s);
+        self.move_straight(&[(0, targets[0]), (1, targets[1])], duration_s)
+    }
+
+    /// Moves each named arm's tool in a straight line (and its orientation
+    /// by the shortest rotation) to its target, all arms together.
+    fn move_straight(&mut self, targets: &[(usize, DMat4)], duration_s: f64) -> Result<(), String> {
+        let starts: Vec<DMat4> = targets
+            .iter()
+            .map(|(a, _)| self.e.tcp(*a, &self.q))
+            .collect();
+        let longest = targets
+            .iter()
+            .zip(&starts)
+            .map(|((_, t), s)| (origin(t) - origin(s)).length())
+            .fold(0.0, f64::max);
+        let steps = ((longest / STRAIGHT_STEP_M).ceil() as usize).clamp(1, 80);
+        let mut via = Vec::with_capacity(steps - 1);
+        for i in 1..=steps {
+            let f = i as f64 / steps as f64;
+            for ((arm, target), start) in targets.iter().zip(&starts) {
+                let (_, r0, p0) = start.to_scale_rotation_translation();
+                let (_, r1, p1) = target.to_scale_rotation_translation();
+                let pose = DMat4::from_rotation_translation(r0.slerp(r1, f), p0.lerp(p1, f));
+                self.set_arm(*arm, &pose)?;
+            }
+            if i < steps {
+                via.push(self.q.clone());
+            }
+        }
+        self.push_path(via, duration_s);
         Ok(())
     }
 
@@ -291,8 +335,11 @@ pub fn demonstrate(
             let mut through = end;
             through.z = tcp_height;
             b.move_tcp(arm, tcp_pointing_down(through, yaw), 1.6)?;
-            through.z += 0.10;
-            b.move_tcp(arm, tcp_pointing_down(through, yaw), 0.7)?;
+            // Back off before rising, so the fingers do not drag the cube up.
+            let mut away = through - dir * 0.025;
+            b.move_tcp(arm, tcp_pointing_down(away, yaw), 0.4)?;
+            away.z += 0.10;
+            b.move_tcp(arm, tcp_pointing_down(away, yaw), 0.7)?;
         }
         Step::GraspBall => {
             let ball = object("ball")?;

@@ -88,7 +88,10 @@ impl SimWorld {
                         .pose(to_pose(&o.pose()))
                         .linear_damping(0.2)
                         .angular_damping(0.5)
-                        .ccd_enabled(true),
+                        // A sleeping body is not woken by a kinematic finger
+                        // moving into it: it would be pushed only once deeply
+                        // penetrated, and then stick.
+                        .can_sleep(false),
                 );
                 physics.insert_collider(object_collider(o), Some(body));
                 body
