@@ -2,6 +2,7 @@
 //! and train the adapter, list tasks.
 
 mod adapter_cmd;
+mod eval_cmd;
 mod registry;
 mod run_cmd;
 
@@ -28,6 +29,9 @@ enum Command {
     Adapter(AdapterCommand),
     /// Lists the known tasks.
     Tasks,
+    /// The paper's experiments and statistics.
+    #[command(subcommand)]
+    Eval(eval_cmd::EvalCommand),
 }
 
 #[derive(Subcommand)]
@@ -78,6 +82,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run(args) => run_cmd::run(args),
+        Command::Eval(command) => eval_cmd::run(command),
         Command::Tasks => {
             print!("{}", registry::task_listing());
             Ok(())

@@ -1,16 +1,19 @@
 //! `physical-agent run`: one task in the embedded world, end to end.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
+use pa_adapter::AdapterModel;
+use pa_agent::RunSummary;
 use pa_agent::{
     run_task, ConditioningSettings, JointModel, LimitsVerifier, LoopSettings, RunContext,
     RunRecord, Stages,
 };
+use pa_core::Embodiment;
 use pa_sim::render::RenderOptions;
 use pa_sim::robot::lock;
-use pa_sim::{DemoNoise, ImaginationWorldModel, OracleReasoner, SimRobot};
+use pa_sim::{DemoNoise, ImaginationWorldModel, OracleReasoner, SimRobot, Task};
 
 use crate::{adapter_cmd, registry};
 
@@ -62,79 +65,23 @@ pub fn run(args: RunArgs) -> Result<()> {
     }
     let task = registry::task(&args.task)?;
     let e = registry::embodiment(&args.embodiment)?;
-    let camera = e
-        .camera(&args.view)
-        .with_context(|| format!("{} has no \"{}\" camera", e.name, args.view))?
-        .clone();
     let model = adapter_cmd::cached_model(&args.data, &e, &args.view, args.adapter_samples)?;
-    let adapter = pa_adapter::KeypointAdapter::new(&e, pa_adapter::marker_detector(&e), model)?;
-
-    let world = pa_sim::shared_world(task, args.seed);
-    lock(&world)?.settle(30);
-    let mut robot = SimRobot::new(world.clone(), camera.clone(), RenderOptions::default());
-    let mut reasoner = OracleReasoner::new(world.clone());
-    let mut world_model = ImaginationWorldModel::new(
-        world.clone(),
-        camera.clone(),
-        DemoNoise { level: args.noise },
-    );
-    let verifier = LimitsVerifier::new(JointModel::of(&e), args.speed_scale);
-    let settings = LoopSettings {
-        max_attempts: args.max_attempts,
+    let episode = Episode {
+        task,
+        requested: args.task.clone(),
         seed: args.seed,
-        conditioning: ConditioningSettings {
-            speed_scale: args.speed_scale,
-            ..Default::default()
-        },
-    };
-    let mut record = RunRecord::create(&args.out, task.id())?;
-    record.write_json(
-        "config.json",
-        &serde_json::json!({
-            "task": task.id(),
-            "instruction": task.instruction(),
-            "requested": args.task,
-            "seed": args.seed,
-            "noise": args.noise,
-            "max_attempts": args.max_attempts,
-            "speed_scale": args.speed_scale,
-            "embodiment": e.name,
-            "view": args.view,
-            "camera": camera,
-            "reasoner": "oracle",
-            "world_model": "imagination",
-            "robot": "simulated",
-            "adapter": adapter_cmd::cache_dir(&args.data, &e, &args.view).join("model.json"),
-        }),
-    )?;
-    let success_world = world.clone();
-    let success = move || {
-        lock(&success_world)
-            .map(|w| task.success(&w.snapshot()))
-            .unwrap_or(false)
+        noise: args.noise,
+        max_attempts: args.max_attempts,
+        speed_scale: args.speed_scale,
+        view: args.view.clone(),
+        adapter_path: adapter_cmd::cache_dir(&args.data, &e, &args.view).join("model.json"),
     };
     eprintln!(
         "running \"{}\" (seed {}) ...",
         task.instruction(),
         args.seed
     );
-    let summary = run_task(
-        Stages {
-            reasoner: &mut reasoner,
-            world_model: &mut world_model,
-            adapter: &adapter,
-            verifier: &verifier,
-            robot: &mut robot,
-        },
-        &settings,
-        RunContext {
-            task: task.id().to_string(),
-            embodiment: &e,
-            success_check: Some(&success),
-        },
-        task.instruction(),
-        &mut record,
-    )?;
+    let (summary, dir) = run_episode(&episode, &e, model, &args.out)?;
     for s in &summary.history {
         println!(
             "attempt {:>2}  {:<36} {:<8} {}",
@@ -156,6 +103,107 @@ pub fn run(args: RunArgs) -> Result<()> {
         summary.executions,
         summary.wall_time_s
     );
-    println!("{}", record.dir().display());
+    println!("{}", dir.display());
     Ok(())
+}
+
+/// One run of a task in the embedded world.
+#[derive(Clone, Debug)]
+pub struct Episode {
+    /// The task.
+    pub task: Task,
+    /// How the user named it.
+    pub requested: String,
+    /// Seed of the scene and the videos.
+    pub seed: u64,
+    /// Imperfection of the imagined videos.
+    pub noise: f64,
+    /// Most attempts.
+    pub max_attempts: usize,
+    /// Fraction of the speed and acceleration limits.
+    pub speed_scale: f64,
+    /// Camera view.
+    pub view: String,
+    /// Where the adapter model was read from, for the record.
+    pub adapter_path: PathBuf,
+}
+
+/// Runs `episode` with the stand-in models and the simulated robot, writing
+/// its run folder under `out`. Returns the summary and the folder.
+pub fn run_episode(
+    episode: &Episode,
+    e: &Embodiment,
+    model: AdapterModel,
+    out: &Path,
+) -> Result<(RunSummary, PathBuf)> {
+    let task = episode.task;
+    let camera = e
+        .camera(&episode.view)
+        .with_context(|| format!("{} has no \"{}\" camera", e.name, episode.view))?
+        .clone();
+    let adapter = pa_adapter::KeypointAdapter::new(e, pa_adapter::marker_detector(e), model)?;
+    let world = pa_sim::shared_world(task, episode.seed);
+    lock(&world)?.settle(30);
+    let mut robot = SimRobot::new(world.clone(), camera.clone(), RenderOptions::default());
+    let mut reasoner = OracleReasoner::new(world.clone());
+    let mut world_model = ImaginationWorldModel::new(
+        world.clone(),
+        camera.clone(),
+        DemoNoise {
+            level: episode.noise,
+        },
+    );
+    let verifier = LimitsVerifier::new(JointModel::of(e), episode.speed_scale);
+    let settings = LoopSettings {
+        max_attempts: episode.max_attempts,
+        seed: episode.seed,
+        conditioning: ConditioningSettings {
+            speed_scale: episode.speed_scale,
+            ..Default::default()
+        },
+    };
+    let mut record = RunRecord::create(out, task.id())?;
+    record.write_json(
+        "config.json",
+        &serde_json::json!({
+            "task": task.id(),
+            "instruction": task.instruction(),
+            "requested": episode.requested,
+            "seed": episode.seed,
+            "noise": episode.noise,
+            "max_attempts": episode.max_attempts,
+            "speed_scale": episode.speed_scale,
+            "embodiment": e.name,
+            "view": episode.view,
+            "camera": camera,
+            "reasoner": "oracle",
+            "world_model": "imagination",
+            "robot": "simulated",
+            "adapter": episode.adapter_path,
+        }),
+    )?;
+    let success_world = world.clone();
+    let success = move || {
+        lock(&success_world)
+            .map(|w| task.success(&w.snapshot()))
+            .unwrap_or(false)
+    };
+    let summary = run_task(
+        Stages {
+            reasoner: &mut reasoner,
+            world_model: &mut world_model,
+            adapter: &adapter,
+            verifier: &verifier,
+            robot: &mut robot,
+        },
+        &settings,
+        RunContext {
+            task: task.id().to_string(),
+            embodiment: e,
+            success_check: Some(&success),
+        },
+        task.instruction(),
+        &mut record,
+    )?;
+    Ok((summary, record.dir().to_path_buf()))
 }

@@ -140,4 +140,81 @@ fn run_trains_the_adapter_once_and_leaves_a_complete_run_folder() {
     // The second run reuses the cached adapter.
     let (_, stderr) = run("3");
     assert!(!stderr.contains("collecting"), "{stderr}");
+
+    // Experiment 2 on one task, twice: the same results (timings aside), and
+    // the second time every episode is taken from what the first left.
+    let eval_dir = dir.path().join("exp2");
+    let exp2 = || {
+        let out = bin()
+            .args([
+                "eval",
+                "exp2",
+                "--tasks",
+                "push_cube,pick_cube",
+                "--episodes",
+                "2",
+                "--data",
+            ])
+            .arg(&data)
+            .arg("--out")
+            .arg(&eval_dir)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let results: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(eval_dir.join("results.json")).unwrap())
+                .unwrap();
+        (String::from_utf8(out.stdout).unwrap(), results)
+    };
+    let (report, first) = exp2();
+    assert!(report.contains("# Experiment 2"), "{report}");
+    assert!(report.contains("Final success"), "{report}");
+    assert!(
+        report.contains("mean attempts over successes 2.25"),
+        "{report}"
+    );
+    let episodes = first.as_array().unwrap();
+    assert_eq!(episodes.len(), 4);
+    assert!(eval_dir.join("results.csv").exists() && eval_dir.join("report.md").exists());
+    let strip = |v: &serde_json::Value| {
+        let mut v = v.clone();
+        for e in v.as_array_mut().unwrap() {
+            e.as_object_mut().unwrap().remove("wall_time_s");
+        }
+        v
+    };
+    let run_dirs = || walk_count(&eval_dir.join("runs"));
+    let before = run_dirs();
+    let (_, second) = exp2();
+    assert_eq!(strip(&first), strip(&second));
+    assert_eq!(run_dirs(), before, "the second run re-ran episodes");
+}
+
+#[test]
+fn eval_paper_recomputes_the_published_statistics() {
+    let out = bin().args(["eval", "paper"]).output().unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("F(4, 60) = 5.04, p = 0.0014"), "{text}");
+    assert!(text.contains("F(2, 36) = 2.01, p = 0.1485"), "{text}");
+    assert!(text.contains("mean attempts over successes 2.25"), "{text}");
+    assert!(text.contains("mean attempts over successes 2.75"), "{text}");
+}
+
+/// Number of summary.json files below `dir`.
+fn walk_count(dir: &Path) -> usize {
+    let mut n = 0;
+    for entry in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        let p = entry.path();
+        if p.is_dir() {
+            n += walk_count(&p);
+        } else if p.file_name().is_some_and(|f| f == "summary.json") {
+            n += 1;
+        }
+    }
+    n
 }

@@ -1,0 +1,437 @@
+//! `physical-agent eval`: the paper's statistics from its tables, and its two
+//! experiments run on our own agent.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use pa_eval::paper::TrialSummary;
+use pa_eval::stats::{mean_t_interval, one_way_anova, wilson};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::run_cmd::{run_episode, Episode};
+use crate::{adapter_cmd, registry};
+
+/// The eval subcommands.
+#[derive(Subcommand)]
+pub enum EvalCommand {
+    /// Recomputes the paper's ANOVAs, means and Table III from its published tables.
+    Paper {
+        /// Also write the numbers to DIR/paper.json.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Experiment 1: success per task and method over many episodes, one video each.
+    Exp1(ExperimentArgs),
+    /// Experiment 2: iterative trials (up to 10 attempts) per task and embodiment.
+    Exp2(ExperimentArgs),
+}
+
+/// What an experiment runs.
+#[derive(Args, Clone)]
+pub struct ExperimentArgs {
+    /// Comma-separated tasks (ids or instructions); all known tasks by default.
+    #[arg(long)]
+    tasks: Option<String>,
+    /// Comma-separated embodiments.
+    #[arg(long, default_value = pa_sim::ur3::NAME)]
+    embodiments: String,
+    /// Comma-separated camera views.
+    #[arg(long, default_value = "third-person")]
+    views: String,
+    /// Episodes per task, embodiment, view and method (30 for exp1, 1 for exp2
+    /// when not given).
+    #[arg(long)]
+    episodes: Option<usize>,
+    /// Comma-separated methods: `single` (one attempt, as the paper scores
+    /// each video) and `iterative` (up to 10 attempts).
+    #[arg(long)]
+    methods: Option<String>,
+    /// Imperfection of the imagined videos.
+    #[arg(long, default_value_t = 1.0)]
+    noise: f64,
+    /// Output folder (episodes, results, report).
+    #[arg(long)]
+    out: PathBuf,
+    /// Folder of cached adapters.
+    #[arg(long, env = "PHYSICAL_AGENT_DATA", default_value = "data")]
+    data: PathBuf,
+    /// Samples to collect when an adapter must be trained first.
+    #[arg(long, default_value_t = 10_000)]
+    adapter_samples: usize,
+}
+
+/// One episode's outcome, as `results.json` and `results.csv` hold it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeResult {
+    /// Method name.
+    pub method: String,
+    /// Task id.
+    pub task: String,
+    /// Embodiment.
+    pub embodiment: String,
+    /// View.
+    pub view: String,
+    /// Seed.
+    pub seed: u64,
+    /// Whether the task succeeded.
+    pub success: bool,
+    /// Attempts used.
+    pub attempts: usize,
+    /// Success in the first attempt.
+    pub first_attempt_success: bool,
+    /// Trajectories executed.
+    pub executions: usize,
+    /// Wall time, seconds.
+    pub wall_time_s: f64,
+    /// The episode's run folder.
+    pub run_dir: PathBuf,
+}
+
+fn max_attempts(method: &str) -> Result<usize> {
+    match method {
+        "single" => Ok(1),
+        "iterative" => Ok(10),
+        other => bail!("unknown method \"{other}\"; known: single, iterative"),
+    }
+}
+
+fn list(text: &str) -> Vec<String> {
+    text.split(',')
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+        .map(String::from)
+        .collect()
+}
+
+/// Runs the eval subcommand.
+pub fn run(command: EvalCommand) -> Result<()> {
+    match command {
+        EvalCommand::Paper { out } => {
+            let stats = pa_eval::paper::recompute();
+            print!("{}", stats.text());
+            if let Some(dir) = out {
+                std::fs::create_dir_all(&dir)?;
+                std::fs::write(
+                    dir.join("paper.json"),
+                    serde_json::to_string_pretty(&stats)?,
+                )?;
+            }
+            Ok(())
+        }
+        EvalCommand::Exp1(args) => experiment(args, Experiment::One),
+        EvalCommand::Exp2(args) => experiment(args, Experiment::Two),
+    }
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum Experiment {
+    One,
+    Two,
+}
+
+fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
+    let started = std::time::Instant::now();
+    let tasks = match &args.tasks {
+        Some(t) => list(t)
+            .iter()
+            .map(|t| registry::task(t))
+            .collect::<Result<Vec<_>>>()?,
+        None => pa_sim::Task::ALL.to_vec(),
+    };
+    let methods = list(args.methods.as_deref().unwrap_or(match which {
+        Experiment::One => "single,iterative",
+        Experiment::Two => "iterative",
+    }));
+    for m in &methods {
+        max_attempts(m)?;
+    }
+    let episodes = args.episodes.unwrap_or(match which {
+        Experiment::One => 30,
+        Experiment::Two => 1,
+    });
+    if episodes == 0 || tasks.is_empty() || methods.is_empty() {
+        bail!("nothing to run: give at least one task, method and episode");
+    }
+    let mut models = BTreeMap::new();
+    for name in list(&args.embodiments) {
+        let e = registry::embodiment(&name)?;
+        for view in list(&args.views) {
+            let model = adapter_cmd::cached_model(&args.data, &e, &view, args.adapter_samples)?;
+            models.insert((name.clone(), view.clone()), (e.clone(), Arc::new(model)));
+        }
+    }
+    let mut plan = Vec::new();
+    for method in &methods {
+        for (name, view) in models.keys() {
+            for task in &tasks {
+                for k in 0..episodes {
+                    plan.push((
+                        method.clone(),
+                        name.clone(),
+                        view.clone(),
+                        *task,
+                        k as u64 + 1,
+                    ));
+                }
+            }
+        }
+    }
+    let done_dir = args.out.join("episodes");
+    std::fs::create_dir_all(&done_dir)?;
+    let bar = ProgressBar::new(plan.len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{msg:>10} [{bar:40}] {pos}/{len} ({eta} left)")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    bar.set_message("episodes");
+    let results: Vec<Result<EpisodeResult>> = plan
+        .par_iter()
+        .map(|(method, name, view, task, seed)| {
+            let key = format!("{method}__{name}__{view}__{}__{seed}", task.id());
+            let done = done_dir.join(format!("{key}.json"));
+            if let Ok(text) = std::fs::read_to_string(&done) {
+                if let Ok(r) = serde_json::from_str::<EpisodeResult>(&text) {
+                    bar.inc(1);
+                    return Ok(r);
+                }
+            }
+            let (e, model) = &models[&(name.clone(), view.clone())];
+            let episode = Episode {
+                task: *task,
+                requested: task.id().into(),
+                seed: *seed,
+                noise: args.noise,
+                max_attempts: max_attempts(method)?,
+                speed_scale: 1.0,
+                view: view.clone(),
+                adapter_path: adapter_cmd::cache_dir(&args.data, e, view).join("model.json"),
+            };
+            let runs = args.out.join("runs").join(method).join(name).join(view);
+            let (s, dir) = run_episode(&episode, e, (**model).clone(), &runs)?;
+            let r = EpisodeResult {
+                method: method.clone(),
+                task: s.task,
+                embodiment: s.embodiment,
+                view: view.clone(),
+                seed: *seed,
+                success: s.success,
+                attempts: s.attempts,
+                first_attempt_success: s.first_attempt_success,
+                executions: s.executions,
+                wall_time_s: s.wall_time_s,
+                run_dir: dir,
+            };
+            // Written last and whole: a stopped run resumes from here.
+            let tmp = done.with_extension("partial");
+            std::fs::write(&tmp, serde_json::to_string_pretty(&r)?)?;
+            std::fs::rename(&tmp, &done)?;
+            bar.inc(1);
+            Ok(r)
+        })
+        .collect();
+    bar.finish();
+    let results: Vec<EpisodeResult> = results.into_iter().collect::<Result<_>>()?;
+    write_results(&args.out, &results)?;
+    let report = match which {
+        Experiment::One => report_exp1(&results),
+        Experiment::Two => report_exp2(&results),
+    };
+    std::fs::write(args.out.join("report.md"), &report)?;
+    print!("{report}");
+    let wall = started.elapsed().as_secs_f64();
+    println!(
+        "{} episodes in {:.1} s ({:.2} episodes/s); results in {}",
+        results.len(),
+        wall,
+        results.len() as f64 / wall,
+        args.out.display()
+    );
+    Ok(())
+}
+
+fn write_results(out: &Path, results: &[EpisodeResult]) -> Result<()> {
+    std::fs::write(
+        out.join("results.json"),
+        serde_json::to_string_pretty(results)?,
+    )
+    .context("writing results.json")?;
+    let mut csv = String::from(
+        "method,task,embodiment,view,seed,success,attempts,first_attempt_success,executions,wall_time_s,run_dir\n",
+    );
+    for r in results {
+        writeln!(
+            csv,
+            "{},{},{},{},{},{},{},{},{},{:.3},{}",
+            r.method,
+            r.task,
+            r.embodiment,
+            r.view,
+            r.seed,
+            r.success,
+            r.attempts,
+            r.first_attempt_success,
+            r.executions,
+            r.wall_time_s,
+            r.run_dir.display()
+        )?;
+    }
+    std::fs::write(out.join("results.csv"), csv)?;
+    Ok(())
+}
+
+/// Groups results by (method, embodiment, view) and then task, in order.
+fn grouped(
+    results: &[EpisodeResult],
+) -> BTreeMap<(String, String, String), BTreeMap<String, Vec<&EpisodeResult>>> {
+    let mut g: BTreeMap<_, BTreeMap<_, Vec<_>>> = BTreeMap::new();
+    for r in results {
+        g.entry((r.method.clone(), r.embodiment.clone(), r.view.clone()))
+            .or_default()
+            .entry(r.task.clone())
+            .or_default()
+            .push(r);
+    }
+    g
+}
+
+fn report_exp1(results: &[EpisodeResult]) -> String {
+    let mut s = String::from("# Experiment 1: success per task\n\n");
+    s.push_str("Our runs (success rate with 95% Wilson interval):\n\n");
+    let groups = grouped(results);
+    let tasks: Vec<String> = groups
+        .values()
+        .flat_map(|t| t.keys().cloned())
+        .collect::<std::collections::BTreeSet<_>>()
+        .into_iter()
+        .collect();
+    let _ = writeln!(
+        s,
+        "| method | embodiment | view | {} | mean over tasks (95% t CI) |",
+        tasks.join(" | ")
+    );
+    let _ = writeln!(s, "|---|---|---|{}---|", "---|".repeat(tasks.len()));
+    let mut rates_by_method: Vec<Vec<f64>> = Vec::new();
+    for ((method, e, view), by_task) in &groups {
+        let mut cells = Vec::new();
+        let mut rates = Vec::new();
+        for t in &tasks {
+            match by_task.get(t) {
+                Some(eps) => {
+                    let k = eps.iter().filter(|r| r.success).count();
+                    let w = wilson(k, eps.len(), 0.95).expect("episodes > 0");
+                    rates.push(100.0 * w.estimate);
+                    cells.push(format!(
+                        "{:.0}% [{:.0}, {:.0}]",
+                        100.0 * w.estimate,
+                        100.0 * w.lower,
+                        100.0 * w.upper
+                    ));
+                }
+                None => cells.push("-".into()),
+            }
+        }
+        let mean = match mean_t_interval(&rates, 0.95) {
+            Some(i) => format!("{:.1}% [{:.1}, {:.1}]", i.estimate, i.lower, i.upper),
+            None => format!(
+                "{:.1}%",
+                rates.iter().sum::<f64>() / rates.len().max(1) as f64
+            ),
+        };
+        let _ = writeln!(
+            s,
+            "| {method} | {e} | {view} | {} | {mean} |",
+            cells.join(" | ")
+        );
+        rates_by_method.push(rates);
+    }
+    match one_way_anova(&rates_by_method) {
+        Some(a) => {
+            let _ = writeln!(
+                s,
+                "\nOne-way ANOVA of per-task success by configuration: F({}, {}) = {:.2}, p = {:.4}\n",
+                a.df_between, a.df_within, a.f, a.p
+            );
+        }
+        None => s.push_str(
+            "\n(ANOVA needs two configurations or more, with more tasks than configurations.)\n\n",
+        ),
+    }
+    s.push_str("Published rows (Table I of the paper, RLBench2 tasks; not re-run here):\n\n");
+    let _ = writeln!(
+        s,
+        "| method | {} |",
+        pa_eval::published::RLBENCH2_TASKS.join(" | ")
+    );
+    let _ = writeln!(s, "|---|{}", "---|".repeat(13));
+    for (name, row) in pa_eval::published::TABLE_I {
+        let cells: Vec<String> = row.iter().map(|v| format!("{v:.0}%")).collect();
+        let _ = writeln!(s, "| {name} (published) | {} |", cells.join(" | "));
+    }
+    s
+}
+
+fn report_exp2(results: &[EpisodeResult]) -> String {
+    let mut s = String::from("# Experiment 2: iterative trials\n\n");
+    for ((method, e, view), by_task) in grouped(results) {
+        let _ = writeln!(s, "## {method}, {e}, {view}\n");
+        s.push_str("| task | episodes | result (attempt of success per episode, F = failed) |\n|---|---|---|\n");
+        let mut all = Vec::new();
+        let budget = by_task
+            .values()
+            .flatten()
+            .map(|r| r.attempts)
+            .max()
+            .unwrap_or(10)
+            .max(10) as u32;
+        for (task, eps) in &by_task {
+            let cells: Vec<String> = eps
+                .iter()
+                .map(|r| {
+                    if r.success {
+                        format!("S {}", r.attempts)
+                    } else {
+                        "F".into()
+                    }
+                })
+                .collect();
+            let _ = writeln!(s, "| {task} | {} | {} |", eps.len(), cells.join(", "));
+            all.extend(eps.iter().map(|r| r.success.then_some(r.attempts as u32)));
+        }
+        let t = TrialSummary::from_attempts(&e, &all, budget);
+        let _ = writeln!(
+            s,
+            "\nFinal success {}/{}; first-attempt success {}/{}; mean attempts over successes {:.2}\n",
+            t.successes, t.tasks, t.first_attempt_successes, t.tasks, t.mean_attempts_over_successes
+        );
+        s.push_str("Fraction still unsolved after n attempts (Kaplan-Meier, 95% band):\n\n| n | at risk | solved | unsolved | band |\n|---|---|---|---|---|\n");
+        for k in &t.survival {
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {:.2} | [{:.2}, {:.2}] |",
+                k.time, k.at_risk, k.events, k.survival, k.lower, k.upper
+            );
+        }
+        s.push('\n');
+    }
+    s.push_str("Published (Table III of the paper, physical trials, not re-run here):\n\n");
+    for t in pa_eval::paper::recompute().trials {
+        let _ = writeln!(
+            s,
+            "- {}: final success {}/{}, first-attempt {}/{}, mean attempts over successes {:.2}",
+            t.platform,
+            t.successes,
+            t.tasks,
+            t.first_attempt_successes,
+            t.tasks,
+            t.mean_attempts_over_successes
+        );
+    }
+    s
+}

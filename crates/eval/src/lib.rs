@@ -1,0 +1,7 @@
+//! The paper's evaluation: [`stats`] (Wilson and t intervals, one-way ANOVA,
+//! Kaplan-Meier), the [`published`] tables as data, and their recomputation
+//! ([`paper`]).
+
+pub mod paper;
+pub mod published;
+pub mod stats;
