@@ -10,6 +10,8 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use pa_eval::paper::TrialSummary;
+use pa_eval::plots;
+use pa_eval::stats::SurvivalStep;
 use pa_eval::stats::{mean_t_interval, one_way_anova, wilson};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -121,6 +123,27 @@ pub fn run(command: EvalCommand) -> Result<()> {
                     dir.join("paper.json"),
                     serde_json::to_string_pretty(&stats)?,
                 )?;
+                plots::success_with_ci(
+                    &dir.join("published_success_by_method"),
+                    "Published success by method (Table I), mean over 13 tasks, 95% CI",
+                    &stats.method_means,
+                )?;
+                let boxes: Vec<(String, Vec<f64>)> = pa_eval::published::TABLE_II
+                    .iter()
+                    .map(|(n, r)| (n.to_string(), r.to_vec()))
+                    .collect();
+                plots::success_boxes(
+                    &dir.join("published_success_by_platform"),
+                    "Published success by platform (Table II), per task",
+                    &boxes,
+                )?;
+                plots::survival_curves(
+                    &dir.join("published_survival"),
+                    "Published: fraction of tasks unsolved after n attempts (Table III)",
+                    &published_curves(),
+                    10.0,
+                )?;
+                println!("numbers and plots written to {}", dir.display());
             }
             Ok(())
         }
@@ -240,8 +263,14 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
     let results: Vec<EpisodeResult> = results.into_iter().collect::<Result<_>>()?;
     write_results(&args.out, &results)?;
     let report = match which {
-        Experiment::One => report_exp1(&results),
-        Experiment::Two => report_exp2(&results),
+        Experiment::One => {
+            plot_exp1(&args.out, &results)?;
+            report_exp1(&results)
+        }
+        Experiment::Two => {
+            plot_exp2(&args.out, &results)?;
+            report_exp2(&results)
+        }
     };
     std::fs::write(args.out.join("report.md"), &report)?;
     print!("{report}");
@@ -434,4 +463,85 @@ fn report_exp2(results: &[EpisodeResult]) -> String {
         );
     }
     s
+}
+
+/// The paper's Table III curves, labelled as published.
+fn published_curves() -> Vec<(String, Vec<SurvivalStep>)> {
+    pa_eval::paper::recompute()
+        .trials
+        .into_iter()
+        .map(|t| (format!("{} (published)", t.platform), t.survival))
+        .collect()
+}
+
+/// Per configuration, per-task success rates in percent.
+fn rates(results: &[EpisodeResult]) -> Vec<((String, String, String), Vec<f64>)> {
+    grouped(results)
+        .into_iter()
+        .map(|(key, by_task)| {
+            let r = by_task
+                .values()
+                .map(|eps| {
+                    100.0 * eps.iter().filter(|r| r.success).count() as f64 / eps.len() as f64
+                })
+                .collect();
+            (key, r)
+        })
+        .collect()
+}
+
+fn plot_exp1(out: &Path, results: &[EpisodeResult]) -> Result<()> {
+    let per_config = rates(results);
+    let bars: Vec<(String, pa_eval::stats::Interval)> = per_config
+        .iter()
+        .map(|((m, e, v), r)| {
+            let mean = r.iter().sum::<f64>() / r.len().max(1) as f64;
+            let i = mean_t_interval(r, 0.95).unwrap_or(pa_eval::stats::Interval {
+                estimate: mean,
+                lower: mean,
+                upper: mean,
+            });
+            (format!("{m}, {e}, {v}"), i)
+        })
+        .collect();
+    plots::success_with_ci(
+        &out.join("success_by_method"),
+        "Success by configuration, mean over tasks, 95% CI",
+        &bars,
+    )?;
+    let mut by_platform: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+    for ((_, e, v), r) in per_config {
+        by_platform
+            .entry(format!("{e}, {v}"))
+            .or_default()
+            .extend(r);
+    }
+    let boxes: Vec<(String, Vec<f64>)> = by_platform.into_iter().collect();
+    plots::success_boxes(
+        &out.join("success_by_platform"),
+        "Success per task by platform",
+        &boxes,
+    )?;
+    Ok(())
+}
+
+fn plot_exp2(out: &Path, results: &[EpisodeResult]) -> Result<()> {
+    let mut curves = Vec::new();
+    for ((method, e, view), by_task) in grouped(results) {
+        let attempts: Vec<Option<u32>> = by_task
+            .values()
+            .flatten()
+            .map(|r| r.success.then_some(r.attempts as u32))
+            .collect();
+        let t = TrialSummary::from_attempts(&e, &attempts, 10);
+        curves.push((format!("{e}, {view} ({method})"), t.survival));
+    }
+    curves.extend(published_curves());
+    plots::survival_curves(
+        &out.join("survival"),
+        "Fraction of tasks unsolved after n attempts",
+        &curves,
+        10.0,
+    )?;
+    Ok(())
 }

@@ -3,5 +3,6 @@
 //! ([`paper`]).
 
 pub mod paper;
+pub mod plots;
 pub mod published;
 pub mod stats;
