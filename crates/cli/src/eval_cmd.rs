@@ -367,7 +367,13 @@ fn report_exp1(results: &[EpisodeResult]) -> String {
             }
         }
         let mean = match mean_t_interval(&rates, 0.95) {
-            Some(i) => format!("{:.1}% [{:.1}, {:.1}]", i.estimate, i.lower, i.upper),
+            // A t interval on rates can pass 0 or 100; show it within them.
+            Some(i) => format!(
+                "{:.1}% [{:.1}, {:.1}]",
+                i.estimate,
+                i.lower.max(0.0),
+                i.upper.min(100.0)
+            ),
             None => format!(
                 "{:.1}%",
                 rates.iter().sum::<f64>() / rates.len().max(1) as f64

@@ -72,14 +72,20 @@ enum AdapterCommand {
 }
 
 fn main() -> ExitCode {
+    let cli = Cli::parse();
+    // A single run reports each verdict as it comes; experiments run many
+    // episodes at once and show a progress bar instead.
+    let default_filter = match cli.command {
+        Command::Run(_) => "warn,pa_agent=info",
+        _ => "warn",
+    };
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_env("PHYSICAL_AGENT_LOG")
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn,pa_agent=info")),
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default_filter)),
         )
         .with_writer(std::io::stderr)
         .init();
-    let cli = Cli::parse();
     let result = match cli.command {
         Command::Run(args) => run_cmd::run(args),
         Command::Eval(command) => eval_cmd::run(command),
