@@ -4,6 +4,7 @@
 use std::path::Path;
 use std::sync::Once;
 
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -79,22 +80,8 @@ fn draw_success_with_ci<DB: DrawingBackend>(
     title: &str,
     items: &[(String, Interval)],
 ) -> Result<(), String> {
-    let mut chart = ChartBuilder::on(root)
-        .caption(title, ("sans-serif", 24))
-        .margin(20)
-        .x_label_area_size(50)
-        .y_label_area_size(60)
-        .build_cartesian_2d(-0.5f64..items.len() as f64 - 0.5, 0f64..100f64)
-        .map_err(|e| e.to_string())?;
-    chart
-        .configure_mesh()
-        .disable_x_mesh()
-        .x_labels(items.len().max(1))
-        .x_label_formatter(&|x| label_at(x, items.iter().map(|i| &i.0)))
-        .y_desc("success (%)")
-        .label_style(("sans-serif", 16))
-        .draw()
-        .map_err(|e| e.to_string())?;
+    let names: Vec<&String> = items.iter().map(|i| &i.0).collect();
+    let mut chart = percent_by_category(root, title, &names, "success (%)")?;
     for (k, (_, i)) in items.iter().enumerate() {
         let x = k as f64;
         let color = COLORS[k % COLORS.len()];
@@ -132,22 +119,8 @@ fn draw_success_boxes<DB: DrawingBackend>(
     title: &str,
     groups: &[(String, Vec<f64>)],
 ) -> Result<(), String> {
-    let mut chart = ChartBuilder::on(root)
-        .caption(title, ("sans-serif", 24))
-        .margin(20)
-        .x_label_area_size(50)
-        .y_label_area_size(60)
-        .build_cartesian_2d(-0.5f64..groups.len() as f64 - 0.5, 0f64..100f64)
-        .map_err(|e| e.to_string())?;
-    chart
-        .configure_mesh()
-        .disable_x_mesh()
-        .x_labels(groups.len().max(1))
-        .x_label_formatter(&|x| label_at(x, groups.iter().map(|g| &g.0)))
-        .y_desc("success per task (%)")
-        .label_style(("sans-serif", 16))
-        .draw()
-        .map_err(|e| e.to_string())?;
+    let names: Vec<&String> = groups.iter().map(|g| &g.0).collect();
+    let mut chart = percent_by_category(root, title, &names, "success per task (%)")?;
     for (k, (_, values)) in groups.iter().enumerate() {
         let Some(b) = BoxStats::of(values) else {
             continue;
@@ -175,13 +148,42 @@ fn draw_success_boxes<DB: DrawingBackend>(
     Ok(())
 }
 
-/// The label of the category at `x`, blank between categories.
-fn label_at<'a>(x: &f64, mut names: impl Iterator<Item = &'a String>) -> String {
-    let k = x.round();
-    if (x - k).abs() > 1e-6 || k < 0.0 {
-        return String::new();
-    }
-    names.nth(k as usize).cloned().unwrap_or_default()
+/// A chart with one column per named category and 0-100% upward, its axes
+/// drawn.
+fn percent_by_category<'a, DB: DrawingBackend>(
+    root: &'a DrawingArea<DB, Shift>,
+    title: &str,
+    names: &[&String],
+    y_desc: &str,
+) -> Result<ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>, String> {
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 24))
+        .margin(20)
+        .x_label_area_size(50)
+        .y_label_area_size(60)
+        .build_cartesian_2d(-0.5f64..names.len() as f64 - 0.5, 0f64..100f64)
+        .map_err(|e| e.to_string())?;
+    // The label of the category at `x`, blank between categories.
+    let label = |x: &f64| {
+        let k = x.round();
+        if (x - k).abs() > 1e-6 || k < 0.0 {
+            return String::new();
+        }
+        names
+            .get(k as usize)
+            .map(|n| n.to_string())
+            .unwrap_or_default()
+    };
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(names.len().max(1))
+        .x_label_formatter(&label)
+        .y_desc(y_desc)
+        .label_style(("sans-serif", 16))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    Ok(chart)
 }
 
 /// Tukey box-plot numbers: quartiles by linear interpolation, whiskers to
