@@ -40,9 +40,9 @@ pub struct ExperimentArgs {
     /// Comma-separated tasks (ids or instructions); all known tasks by default.
     #[arg(long)]
     tasks: Option<String>,
-    /// Comma-separated embodiments.
-    #[arg(long, default_value = pa_sim::ur3::NAME)]
-    embodiments: String,
+    /// Comma-separated embodiments; all known embodiments by default.
+    #[arg(long)]
+    embodiments: Option<String>,
     /// Comma-separated camera views.
     #[arg(long, default_value = "third-person")]
     views: String,
@@ -182,7 +182,14 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
         bail!("nothing to run: give at least one task, method and episode");
     }
     let mut models = BTreeMap::new();
-    for name in list(&args.embodiments) {
+    let embodiments = match &args.embodiments {
+        Some(e) => list(e),
+        None => registry::EMBODIMENTS
+            .iter()
+            .map(|e| e.to_string())
+            .collect(),
+    };
+    for name in embodiments {
         let e = registry::embodiment(&name)?;
         for view in list(&args.views) {
             let model = adapter_cmd::cached_model(&args.data, &e, &view, args.adapter_samples)?;

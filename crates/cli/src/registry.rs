@@ -4,13 +4,16 @@ use anyhow::{anyhow, Result};
 use pa_core::Embodiment;
 use pa_sim::Task;
 
+/// Names of every embodiment the command line knows.
+pub const EMBODIMENTS: [&str; 1] = [pa_sim::ur3::NAME];
+
 /// The embodiment called `name`.
 pub fn embodiment(name: &str) -> Result<Embodiment> {
     match name {
         pa_sim::ur3::NAME => Ok(pa_sim::ur3::embodiment()),
         other => Err(anyhow!(
             "unknown embodiment \"{other}\"; known: {}",
-            pa_sim::ur3::NAME
+            EMBODIMENTS.join(", ")
         )),
     }
 }
