@@ -51,7 +51,8 @@ pub struct ExperimentArgs {
     #[arg(long)]
     episodes: Option<usize>,
     /// Comma-separated methods: `single` (one attempt, as the paper scores
-    /// each video) and `iterative` (up to 10 attempts).
+    /// each video) and `iterative` (up to 10 attempts), each optionally with
+    /// its own world-model noise, e.g. `single@2`.
     #[arg(long)]
     methods: Option<String>,
     /// Imperfection of the imagined videos.
@@ -95,12 +96,39 @@ pub struct EpisodeResult {
     pub run_dir: PathBuf,
 }
 
-fn max_attempts(method: &str) -> Result<usize> {
-    match method {
-        "single" => Ok(1),
-        "iterative" => Ok(10),
-        other => bail!("unknown method \"{other}\"; known: single, iterative"),
-    }
+/// A method: an attempt budget, and optionally its own world-model noise
+/// (`single`, `iterative`, `single@2`, `iterative@0.5`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Method {
+    max_attempts: usize,
+    noise: Option<f64>,
+}
+
+fn parse_method(name: &str) -> Result<Method> {
+    let (base, noise) = match name.split_once('@') {
+        Some((b, n)) => {
+            let level: f64 = n
+                .parse()
+                .ok()
+                .filter(|v: &f64| v.is_finite() && *v >= 0.0)
+                .with_context(|| {
+                    format!("method \"{name}\": noise \"{n}\" is not a non-negative number")
+                })?;
+            (b, Some(level))
+        }
+        None => (name, None),
+    };
+    let max_attempts = match base {
+        "single" => 1,
+        "iterative" => 10,
+        other => {
+            bail!("unknown method \"{other}\"; known: single, iterative (each optionally @NOISE)")
+        }
+    };
+    Ok(Method {
+        max_attempts,
+        noise,
+    })
 }
 
 fn list(text: &str) -> Vec<String> {
@@ -172,7 +200,7 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
         Experiment::Two => "iterative",
     }));
     for m in &methods {
-        max_attempts(m)?;
+        parse_method(m)?;
     }
     let episodes = args.episodes.unwrap_or(match which {
         Experiment::One => 30,
@@ -237,8 +265,8 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
                 task: *task,
                 requested: task.id().into(),
                 seed: *seed,
-                noise: args.noise,
-                max_attempts: max_attempts(method)?,
+                noise: parse_method(method)?.noise.unwrap_or(args.noise),
+                max_attempts: parse_method(method)?.max_attempts,
                 speed_scale: 1.0,
                 view: view.clone(),
                 adapter_path: adapter_cmd::cache_dir(&args.data, e, view).join("model.json"),
@@ -557,4 +585,29 @@ fn plot_exp2(out: &Path, results: &[EpisodeResult]) -> Result<()> {
         10.0,
     )?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn methods_name_a_budget_and_an_optional_noise() {
+        assert_eq!(
+            parse_method("single").unwrap(),
+            Method {
+                max_attempts: 1,
+                noise: None
+            }
+        );
+        assert_eq!(
+            parse_method("iterative@2.5").unwrap(),
+            Method {
+                max_attempts: 10,
+                noise: Some(2.5)
+            }
+        );
+        assert!(parse_method("single@-1").is_err());
+        assert!(parse_method("greedy").is_err());
+    }
 }
