@@ -69,6 +69,14 @@ impl Robot for SimRobot {
 
     fn execute(&mut self, trajectory: &Trajectory) -> Result<ExecutionReport> {
         trajectory.validate()?;
+        if trajectory
+            .positions
+            .iter()
+            .flatten()
+            .any(|v| !v.is_finite())
+        {
+            return Err(Error::Robot("a joint target is not a finite number".into()));
+        }
         let mut w = lock(&self.world)?;
         let names = w.embodiment().joint_names();
         if trajectory.joint_names != names {

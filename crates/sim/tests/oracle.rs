@@ -92,3 +92,45 @@ fn prompts_name_the_acting_arm_objects_and_constraints() {
     assert!(p.contains("stays still"));
     assert!(p.contains("gravity"));
 }
+
+#[test]
+fn the_simulated_robot_refuses_malformed_trajectories() {
+    use pa_core::{Robot, Trajectory};
+    let world = shared_world(Task::PickCube, 5);
+    let e = ur3::embodiment();
+    let mut robot = SimRobot::new(world, ur3::third_person_camera(), Default::default());
+    let names = e.joint_names();
+    let good = pa_core::Robot::observe(&mut robot)
+        .unwrap()
+        .joints
+        .positions;
+    let mut bad = good.clone();
+    bad[0] = f64::NAN;
+    let nan = Trajectory {
+        joint_names: names.clone(),
+        times_s: vec![0.0, 1.0],
+        positions: vec![good.clone(), bad],
+    };
+    assert!(robot.execute(&nan).is_err());
+    let wrong_names = Trajectory {
+        joint_names: vec!["a".into()],
+        times_s: vec![0.0],
+        positions: vec![vec![0.0]],
+    };
+    assert!(robot.execute(&wrong_names).is_err());
+    // A target far outside the limits is clamped: the arm never passes them.
+    let mut far = good.clone();
+    far[2] = 100.0;
+    let t = Trajectory {
+        joint_names: names,
+        times_s: vec![0.0, 2.0],
+        positions: vec![good, far],
+    };
+    let report = robot.execute(&t).unwrap();
+    let limit = e.joint_limits()[2].upper;
+    assert!(report
+        .executed
+        .positions
+        .iter()
+        .all(|q| q[2] <= limit + 1e-9));
+}
