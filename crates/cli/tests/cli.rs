@@ -7,6 +7,15 @@ fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_physical-agent"))
 }
 
+/// Fails the test, showing the command's standard error, unless it succeeded.
+fn assert_succeeded(out: &std::process::Output) {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 #[test]
 fn tasks_lists_the_three_tasks() {
     let out = bin().arg("tasks").output().unwrap();
@@ -83,11 +92,7 @@ fn run_trains_the_adapter_once_and_leaves_a_complete_run_folder() {
             .arg(&runs)
             .output()
             .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        assert_succeeded(&out);
         (
             String::from_utf8(out.stdout).unwrap(),
             String::from_utf8(out.stderr).unwrap(),
@@ -160,11 +165,7 @@ fn run_trains_the_adapter_once_and_leaves_a_complete_run_folder() {
             .arg(&eval_dir)
             .output()
             .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        assert_succeeded(&out);
         let results: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(eval_dir.join("results.json")).unwrap())
                 .unwrap();
