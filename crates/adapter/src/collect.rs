@@ -13,7 +13,8 @@ use indicatif::ProgressBar;
 use pa_core::{Embodiment, PinholeCamera};
 use pa_sim::ik::{solve_tcp, tcp_pointing_down};
 use pa_sim::render::{render, RenderOptions};
-use pa_sim::scene::{SceneObject, SceneState, Shape};
+use pa_sim::scene::{SceneObject, SceneState};
+use pa_sim::tasks::{ball, cube, BALL_RADIUS_M, CUBE_HALF_M};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -155,20 +156,6 @@ pub fn random_configuration(e: &Embodiment, ready: &[f64], rng: &mut ChaCha8Rng)
     ready.to_vec()
 }
 
-fn cube(position_m: DVec3, rotation: DQuat) -> SceneObject {
-    SceneObject {
-        name: "cube".into(),
-        shape: Shape::Cuboid {
-            half_extents_m: [pa_sim::tasks::CUBE_HALF_M; 3],
-        },
-        position_m,
-        rotation,
-        mass_kg: 0.08,
-        friction: 0.7,
-        color: [172, 52, 48],
-    }
-}
-
 /// Objects for a sample: sometimes a cube held in one gripper (its opening
 /// set to the cube's width), sometimes an object on the table that may hide
 /// part of the robot, sometimes nothing.
@@ -181,8 +168,7 @@ fn scene_objects(e: &Embodiment, q: &mut [f64], rng: &mut ChaCha8Rng) -> Vec<Sce
     match rng.random_range(0..8) {
         0 | 1 => {
             let arm = rng.random_range(0..e.arms.len());
-            let g = e.arm_offset(arm) + e.arms[arm].joint_names.len();
-            q[g] = 2.0 * pa_sim::tasks::CUBE_HALF_M;
+            q[e.gripper_index(arm)] = 2.0 * CUBE_HALF_M;
             let tcp = e.tcp(arm, q);
             let (_, rotation, position) = tcp.to_scale_rotation_translation();
             vec![cube(position, rotation)]
@@ -191,17 +177,7 @@ fn scene_objects(e: &Embodiment, q: &mut [f64], rng: &mut ChaCha8Rng) -> Vec<Sce
             p + DVec3::Z * 0.02,
             DQuat::from_rotation_z(rng.random_range(-1.0..1.0)),
         )],
-        4 | 5 => vec![SceneObject {
-            name: "ball".into(),
-            shape: Shape::Ball {
-                radius_m: pa_sim::tasks::BALL_RADIUS_M,
-            },
-            position_m: p + DVec3::Z * pa_sim::tasks::BALL_RADIUS_M,
-            rotation: DQuat::IDENTITY,
-            mass_kg: 0.15,
-            friction: 0.8,
-            color: [206, 150, 72],
-        }],
+        4 | 5 => vec![ball(p + DVec3::Z * BALL_RADIUS_M)],
         _ => Vec::new(),
     }
 }

@@ -47,12 +47,7 @@ impl JointModel {
                 .arms
                 .iter()
                 .enumerate()
-                .map(|(a, arm)| {
-                    (
-                        e.arm_offset(a) + arm.joint_names.len(),
-                        arm.gripper.max_opening_m,
-                    )
-                })
+                .map(|(a, arm)| (e.gripper_index(a), arm.gripper.max_opening_m))
                 .collect(),
         }
     }

@@ -146,9 +146,14 @@ impl Embodiment {
         &q[o..o + self.arms[arm].joint_names.len()]
     }
 
+    /// Index of the gripper joint of `arm` in the joint vector.
+    pub fn gripper_index(&self, arm: usize) -> usize {
+        self.arm_offset(arm) + self.arms[arm].joint_names.len()
+    }
+
     /// The gripper opening of `arm` taken from a full joint vector, metres.
     pub fn gripper_opening(&self, arm: usize, q: &[f64]) -> f64 {
-        q[self.arm_offset(arm) + self.arms[arm].joint_names.len()]
+        q[self.gripper_index(arm)]
     }
 
     /// The flange frame of `arm` in the world.

@@ -220,7 +220,7 @@ impl<'a> Builder<'a> {
 
     /// Sets a gripper command without adding a segment; says whether it changed.
     fn set_gripper(&mut self, arm: usize, closed: bool) -> bool {
-        let g = self.e.arm_offset(arm) + self.e.arms[arm].joint_names.len();
+        let g = self.e.gripper_index(arm);
         let value = if closed {
             0.0
         } else {
@@ -254,21 +254,6 @@ pub fn arm_for(e: &Embodiment, y_m: f64) -> usize {
         .unwrap_or(0)
 }
 
-/// The commanded joint vector of the scene: measured arm joints, gripper
-/// commands as open or closed.
-pub fn commanded(e: &Embodiment, scene: &SceneState) -> Vec<f64> {
-    let mut q = scene.joints.clone();
-    for (a, arm) in e.arms.iter().enumerate() {
-        let g = e.arm_offset(a) + arm.joint_names.len();
-        q[g] = if scene.gripper_closed[a] {
-            0.0
-        } else {
-            arm.gripper.max_opening_m
-        };
-    }
-    q
-}
-
 /// A demonstration of `step` starting from `scene`.
 pub fn demonstrate(
     e: &Embodiment,
@@ -277,7 +262,7 @@ pub fn demonstrate(
     noise: DemoNoise,
     rng: &mut ChaCha8Rng,
 ) -> Result<Script, String> {
-    let mut b = Builder::new(e, commanded(e, scene), noise, rng);
+    let mut b = Builder::new(e, scene.commanded(e), noise, rng);
     let object = |name: &str| {
         scene
             .object(name)

@@ -123,10 +123,7 @@ impl Reasoner for OracleReasoner {
             return Ok(Verdict::new(VerdictKind::Abort, reason));
         }
         let object = scene.object(task.object_name());
-        let held = scene
-            .object_index(task.object_name())
-            .map(|i| scene.held_by_arms(i))
-            .unwrap_or(0);
+        let held = scene.arms_holding(task.object_name());
         let height = object
             .map(|o| o.position_m.z - o.shape.resting_half_height_m())
             .unwrap_or(0.0);

@@ -4,6 +4,7 @@
 //! the world.
 
 use glam::{DMat4, DQuat, DVec2, DVec3};
+use pa_core::Embodiment;
 use serde::{Deserialize, Serialize};
 
 /// Top surface of the table is at z = 0; these are its bounds, metres.
@@ -148,6 +149,25 @@ pub struct SceneState {
 }
 
 impl SceneState {
+    /// The joint vector that holds the robot where it is: measured arm
+    /// joints, each gripper commanded open or closed as it is now.
+    pub fn commanded(&self, e: &Embodiment) -> Vec<f64> {
+        let mut q = self.joints.clone();
+        for (a, arm) in e.arms.iter().enumerate() {
+            q[e.gripper_index(a)] = if self.gripper_closed[a] {
+                0.0
+            } else {
+                arm.gripper.max_opening_m
+            };
+        }
+        q
+    }
+
+    /// How many arms hold the object called `name` (0 if there is none).
+    pub fn arms_holding(&self, name: &str) -> usize {
+        self.object_index(name).map_or(0, |i| self.held_by_arms(i))
+    }
+
     /// Index of the object called `name`.
     pub fn object_index(&self, name: &str) -> Option<usize> {
         self.objects.iter().position(|o| o.name == name)

@@ -161,17 +161,6 @@ impl Task {
     pub fn initial_scene(self, e: &Embodiment, seed: u64) -> SceneState {
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x005e_ed0f_7a5c);
         let side = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
-        let cube = |p: DVec3, yaw: f64| SceneObject {
-            name: "cube".into(),
-            shape: Shape::Cuboid {
-                half_extents_m: [CUBE_HALF_M; 3],
-            },
-            position_m: p,
-            rotation: DQuat::from_rotation_z(yaw),
-            mass_kg: 0.08,
-            friction: 0.7,
-            color: [172, 52, 48],
-        };
         let (objects, zone) = match self {
             Task::PushCube => {
                 let p = DVec3::new(
@@ -183,7 +172,10 @@ impl Task {
                     centre_m: DVec2::new(p.x + rng.random_range(0.12..0.15), p.y),
                     half_extents_m: DVec2::new(0.05, 0.05),
                 };
-                (vec![cube(p, rng.random_range(-0.3..0.3))], Some(zone))
+                (
+                    vec![cube(p, DQuat::from_rotation_z(rng.random_range(-0.3..0.3)))],
+                    Some(zone),
+                )
             }
             Task::PickCube => {
                 let p = DVec3::new(
@@ -191,7 +183,10 @@ impl Task {
                     side * rng.random_range(0.06..0.18),
                     CUBE_HALF_M,
                 );
-                (vec![cube(p, rng.random_range(-0.6..0.6))], None)
+                (
+                    vec![cube(p, DQuat::from_rotation_z(rng.random_range(-0.6..0.6)))],
+                    None,
+                )
             }
             Task::LiftBall => {
                 let p = DVec3::new(
@@ -199,18 +194,7 @@ impl Task {
                     rng.random_range(-0.03..0.03),
                     BALL_RADIUS_M,
                 );
-                let ball = SceneObject {
-                    name: "ball".into(),
-                    shape: Shape::Ball {
-                        radius_m: BALL_RADIUS_M,
-                    },
-                    position_m: p,
-                    rotation: DQuat::IDENTITY,
-                    mass_kg: 0.15,
-                    friction: 0.8,
-                    color: [206, 150, 72],
-                };
-                (vec![ball], None)
+                (vec![ball(p)], None)
             }
         };
         SceneState {
@@ -268,10 +252,7 @@ impl Task {
 
     /// The subtasks still to do from `scene`, in order.
     pub fn plan(self, scene: &SceneState) -> Vec<Step> {
-        let held = scene
-            .object_index(self.object_name())
-            .map(|i| scene.held_by_arms(i))
-            .unwrap_or(0);
+        let held = scene.arms_holding(self.object_name());
         match self {
             Task::PushCube => vec![Step::PushCubeToZone],
             Task::PickCube if held >= 1 => vec![Step::LiftCube],
@@ -283,15 +264,42 @@ impl Task {
 
     /// Whether `step` has achieved what it should in `scene`.
     pub fn step_done(self, step: Step, scene: &SceneState) -> bool {
-        let held = scene
-            .object_index(self.object_name())
-            .map(|i| scene.held_by_arms(i))
-            .unwrap_or(0);
+        let held = scene.arms_holding(self.object_name());
         match step {
             Step::GraspCube => held >= 1,
             Step::GraspBall => held >= 2,
             Step::PushCubeToZone | Step::LiftCube | Step::LiftBall => self.success(scene),
         }
+    }
+}
+
+/// The tasks' cube (4 cm, red), centred at `position_m`.
+pub fn cube(position_m: DVec3, rotation: DQuat) -> SceneObject {
+    SceneObject {
+        name: "cube".into(),
+        shape: Shape::Cuboid {
+            half_extents_m: [CUBE_HALF_M; 3],
+        },
+        position_m,
+        rotation,
+        mass_kg: 0.08,
+        friction: 0.7,
+        color: [172, 52, 48],
+    }
+}
+
+/// The tasks' ball (14 cm across, orange), centred at `position_m`.
+pub fn ball(position_m: DVec3) -> SceneObject {
+    SceneObject {
+        name: "ball".into(),
+        shape: Shape::Ball {
+            radius_m: BALL_RADIUS_M,
+        },
+        position_m,
+        rotation: DQuat::IDENTITY,
+        mass_kg: 0.15,
+        friction: 0.8,
+        color: [206, 150, 72],
     }
 }
 

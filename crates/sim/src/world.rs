@@ -239,23 +239,14 @@ impl SimWorld {
 
     /// The joint vector that keeps the robot where it is, grippers as commanded.
     pub fn commanded_now(&self) -> Vec<f64> {
-        let mut q = self.state.joints.clone();
-        for (a, arm) in self.embodiment.arms.iter().enumerate() {
-            let g = self.embodiment.arm_offset(a) + arm.joint_names.len();
-            q[g] = if self.state.gripper_closed[a] {
-                0.0
-            } else {
-                arm.gripper.max_opening_m
-            };
-        }
-        q
+        self.state.commanded(&self.embodiment)
     }
 
     fn update_grippers(&mut self) -> Vec<String> {
         let mut events = Vec::new();
         for a in 0..self.embodiment.arms.len() {
             let arm = &self.embodiment.arms[a];
-            let g = self.embodiment.arm_offset(a) + arm.joint_names.len();
+            let g = self.embodiment.gripper_index(a);
             let closed = self.state.gripper_closed[a];
             let held_width = self.state.holds.iter().find_map(|h| match h {
                 Hold::Single {

@@ -120,7 +120,7 @@ fn releasing_the_cube_drops_it_and_ends_the_pick() {
     let mut open = w.commanded_now();
     let e = w.embodiment().clone();
     for (a, arm) in e.arms.iter().enumerate() {
-        open[e.arm_offset(a) + arm.joint_names.len()] = arm.gripper.max_opening_m;
+        open[e.gripper_index(a)] = arm.gripper.max_opening_m;
     }
     let events: Vec<String> = (0..240).flat_map(|_| w.step(&open)).collect();
     assert!(events.iter().any(|e| e.contains("released")), "{events:?}");
