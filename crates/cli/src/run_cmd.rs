@@ -142,7 +142,7 @@ pub fn run_episode(
         .with_context(|| format!("{} has no \"{}\" camera", e.name, episode.view))?
         .clone();
     let adapter = pa_adapter::KeypointAdapter::new(e, pa_adapter::marker_detector(e), model)?;
-    let world = pa_sim::shared_world(task, episode.seed);
+    let world = pa_sim::shared_world(e.clone(), task, episode.seed);
     lock(&world)?.settle(30);
     let mut robot = SimRobot::new(world.clone(), camera.clone(), RenderOptions::default());
     let mut reasoner = OracleReasoner::new(world.clone());

@@ -25,9 +25,8 @@ pub use robot::{SharedWorld, SimRobot};
 pub use tasks::{Step, Task};
 pub use world::SimWorld;
 
-/// A fresh shared simulator for `task` with seed `seed`.
-pub fn shared_world(task: Task, seed: u64) -> SharedWorld {
-    let e = ur3::embodiment();
+/// A fresh shared simulator of embodiment `e` for `task` with seed `seed`.
+pub fn shared_world(e: pa_core::Embodiment, task: Task, seed: u64) -> SharedWorld {
     let scene = task.initial_scene(&e, seed);
     std::sync::Arc::new(std::sync::Mutex::new(SimWorld::new(e, scene)))
 }

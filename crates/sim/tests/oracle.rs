@@ -17,7 +17,7 @@ fn observation() -> Observation {
 
 #[test]
 fn plans_follow_the_scene() {
-    let world = shared_world(Task::PickCube, 1);
+    let world = shared_world(ur3::embodiment(), Task::PickCube, 1);
     let mut oracle = OracleReasoner::new(world.clone());
     let plan = oracle.plan("pick the cube", &observation()).unwrap();
     let names: Vec<&str> = plan.subtasks.iter().map(|s| s.name.as_str()).collect();
@@ -44,7 +44,7 @@ fn plans_follow_the_scene() {
 
 #[test]
 fn verdicts_retry_a_missed_grasp_and_replan_a_lost_object() {
-    let world = shared_world(Task::PickCube, 2);
+    let world = shared_world(ur3::embodiment(), Task::PickCube, 2);
     let mut oracle = OracleReasoner::new(world.clone());
     let o = observation();
     let grasp = Step::GraspCube.subtask();
@@ -57,7 +57,7 @@ fn verdicts_retry_a_missed_grasp_and_replan_a_lost_object() {
 
 #[test]
 fn verdict_aborts_when_the_object_left_the_table_and_continues_when_done() {
-    let world = shared_world(Task::PushCube, 3);
+    let world = shared_world(ur3::embodiment(), Task::PushCube, 3);
     let mut oracle = OracleReasoner::new(world.clone());
     let o = observation();
     let push = Step::PushCubeToZone.subtask();
@@ -82,7 +82,7 @@ fn verdict_aborts_when_the_object_left_the_table_and_continues_when_done() {
 
 #[test]
 fn prompts_name_the_acting_arm_objects_and_constraints() {
-    let world = shared_world(Task::PickCube, 4);
+    let world = shared_world(ur3::embodiment(), Task::PickCube, 4);
     let mut oracle = OracleReasoner::new(world);
     let p = oracle
         .video_prompt("pick the cube", &Step::GraspCube.subtask(), &observation())
@@ -96,7 +96,7 @@ fn prompts_name_the_acting_arm_objects_and_constraints() {
 #[test]
 fn the_simulated_robot_refuses_malformed_trajectories() {
     use pa_core::{Robot, Trajectory};
-    let world = shared_world(Task::PickCube, 5);
+    let world = shared_world(ur3::embodiment(), Task::PickCube, 5);
     let e = ur3::embodiment();
     let mut robot = SimRobot::new(world, ur3::third_person_camera(), Default::default());
     let names = e.joint_names();

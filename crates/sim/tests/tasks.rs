@@ -163,7 +163,7 @@ fn an_object_off_the_table_is_irrecoverable() {
 fn the_same_seed_gives_the_same_scene_and_video() {
     let camera = ur3::third_person_camera();
     let video = |seed| {
-        let shared = shared_world(Task::PickCube, seed);
+        let shared = shared_world(ur3::embodiment(), Task::PickCube, seed);
         let mut wm =
             ImaginationWorldModel::new(shared.clone(), camera.clone(), DemoNoise { level: 1.0 });
         let request = pa_core::VideoRequest {
