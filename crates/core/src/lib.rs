@@ -6,6 +6,7 @@
 //! pixels. No I/O lives here.
 
 pub mod camera;
+pub mod cancel;
 pub mod embodiment;
 pub mod error;
 pub mod image;
@@ -15,13 +16,14 @@ pub mod stages;
 pub mod trajectory;
 
 pub use camera::PinholeCamera;
+pub use cancel::Cancel;
 pub use embodiment::{ArmDescription, Embodiment, Keypoint, SkeletonEdge};
 pub use error::{Error, Result};
 pub use image::{Image, Video};
 pub use kinematics::{DhChain, DhLink};
 pub use plan::{Plan, Subtask, Verdict, VerdictKind};
 pub use stages::{
-    Adapter, AdapterOutput, ExecutionReport, Observation, Reasoner, Robot, VerificationReport,
+    Adapter, AdapterOutput, ExecutionReport, ModelCall, Observation, Reasoner, Robot, VerificationReport,
     Verifier, VideoRequest, WorldModel,
 };
 pub use trajectory::{JointLimits, JointState, Trajectory};

@@ -39,6 +39,10 @@ pub trait Reasoner: Send {
         before: &Observation,
         after: &Observation,
     ) -> Result<Verdict>;
+    /// The model calls made since the last drain, for the run record.
+    fn drain_calls(&mut self) -> Vec<ModelCall> {
+        Vec::new()
+    }
 }
 
 /// What the world model is asked to imagine.
@@ -61,6 +65,32 @@ pub trait WorldModel: Send {
     fn name(&self) -> String;
     /// Generates the video.
     fn generate(&mut self, request: &VideoRequest) -> Result<Video>;
+    /// The model calls made since the last drain, for the run record.
+    fn drain_calls(&mut self) -> Vec<ModelCall> {
+        Vec::new()
+    }
+}
+
+/// One call to a foundation model, as the run record keeps it: what was asked
+/// (images summarised, never a secret), what came back, and how long it took.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ModelCall {
+    /// Provider, e.g. "openai" or "replicate".
+    pub provider: String,
+    /// Model name or id.
+    pub model: String,
+    /// Which use: "plan", "video_prompt", "judge" or "generate".
+    pub purpose: String,
+    /// The request body, with images replaced by their size and digest.
+    pub request: serde_json::Value,
+    /// The answer (text, or the video's source and size).
+    pub answer: serde_json::Value,
+    /// Wall time of the call, seconds.
+    pub latency_s: f64,
+    /// Whether the answer came from the on-disk cache.
+    pub cached: bool,
+    /// Why the call failed, when it did.
+    pub error: Option<String>,
 }
 
 /// The adapter's reading of a video.

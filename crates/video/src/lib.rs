@@ -163,12 +163,20 @@ pub fn write_mp4(video: &Video, path: &Path) -> Result<(), VideoError> {
     Ok(())
 }
 
-/// Reads the first video track of an H.264 MP4 back into frames.
+/// Reads the first video track of an H.264 MP4 file back into frames.
 pub fn read_mp4(path: &Path) -> Result<Video, VideoError> {
     let size = std::fs::metadata(path)?.len();
+    decode_from(BufReader::new(File::open(path)?), size)
+}
+
+/// Decodes an H.264 MP4 held in memory (a downloaded video) into frames.
+pub fn decode_mp4(bytes: &[u8]) -> Result<Video, VideoError> {
+    decode_from(std::io::Cursor::new(bytes), bytes.len() as u64)
+}
+
+fn decode_from<R: std::io::Read + std::io::Seek>(input: R, size: u64) -> Result<Video, VideoError> {
     let container = |e: mp4::Error| VideoError::Container(e.to_string());
-    let mut reader =
-        Mp4Reader::read_header(BufReader::new(File::open(path)?), size).map_err(container)?;
+    let mut reader = Mp4Reader::read_header(input, size).map_err(container)?;
     let (track_id, sps, pps, fps) = {
         let track = reader
             .tracks()
@@ -284,5 +292,16 @@ mod tests {
         };
         assert!(write_mp4(&empty, &dir.path().join("b.mp4")).is_err());
         assert!(read_mp4(&dir.path().join("missing.mp4")).is_err());
+    }
+
+    #[test]
+    fn decodes_from_memory_and_refuses_truncated_bytes() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("v.mp4");
+        write_mp4(&moving_square(6), &path).unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        assert_eq!(decode_mp4(&bytes).unwrap().frames.len(), 6);
+        assert!(decode_mp4(&bytes[..bytes.len() / 2]).is_err());
+        assert!(decode_mp4(b"<html>not a video</html>").is_err());
     }
 }
