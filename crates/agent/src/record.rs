@@ -97,6 +97,17 @@ impl RunRecord {
         Ok(())
     }
 
+    /// Appends one JSON line to `rel` and flushes it.
+    pub fn append_jsonl(&self, rel: &str, value: &serde_json::Value) -> Result<(), RecordError> {
+        let mut f = OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(self.path(rel)?)?;
+        writeln!(f, "{}", serde_json::to_string(value)?)?;
+        f.flush()?;
+        Ok(())
+    }
+
     /// Writes text to `rel`.
     pub fn write_text(&self, rel: &str, text: &str) -> Result<(), RecordError> {
         fs::write(self.path(rel)?, text)?;

@@ -4,8 +4,8 @@
 //! starts the next; `abort` ends the run; at most `max_attempts` attempts.
 
 use pa_core::{
-    Adapter, Embodiment, Plan, Reasoner, Robot, Subtask, Verdict, VerdictKind, Verifier,
-    VideoRequest, WorldModel,
+    Adapter, Cancel, Embodiment, ModelCall, Plan, Reasoner, Robot, Subtask, Verdict, VerdictKind,
+    Verifier, VideoRequest, WorldModel,
 };
 use serde::{Deserialize, Serialize};
 
@@ -36,6 +36,10 @@ pub struct LoopSettings {
     /// Smoothing and speed scale of trajectories.
     #[serde(skip)]
     pub conditioning: ConditioningSettings,
+    /// Set when the user stops the run (Ctrl-C): the loop ends before the
+    /// next step and waiting stages give up.
+    #[serde(skip)]
+    pub cancel: Cancel,
 }
 
 impl Default for LoopSettings {
@@ -44,6 +48,7 @@ impl Default for LoopSettings {
             max_attempts: 10,
             seed: 0,
             conditioning: ConditioningSettings::default(),
+            cancel: Cancel::new(),
         }
     }
 }
@@ -79,6 +84,8 @@ pub enum Ending {
     OutOfAttempts,
     /// A stage failed in a way the loop cannot recover from.
     Error,
+    /// The user stopped the run.
+    Cancelled,
 }
 
 /// What `summary.json` holds.
@@ -168,6 +175,7 @@ pub fn run_task(
             .observe()
             .and_then(|now| reasoner.plan(instruction, &now))
             .map_err(|e| e.to_string());
+        record_calls(record, "plans", reasoner.drain_calls())?;
         if let Ok(p) = &plan {
             plans += 1;
             let names: Vec<&str> = p.subtasks.iter().map(|s| s.name.as_str()).collect();
@@ -189,6 +197,10 @@ pub fn run_task(
     let mut next = 0;
     let mut ending = Ending::Error;
     while fatal.is_none() {
+        if settings.cancel.is_cancelled() {
+            ending = Ending::Cancelled;
+            break;
+        }
         if next >= plan.subtasks.len() {
             ending = Ending::PlanCompleted;
             break;
@@ -214,7 +226,18 @@ pub fn run_task(
             &folder,
             record,
         )?;
+        let mut calls = reasoner.drain_calls();
+        calls.extend(world_model.drain_calls());
+        calls.sort_by(|a, b| a.started_utc.cmp(&b.started_utc));
+        record_calls(record, &folder, calls)?;
         let (verdict, executed) = match outcome {
+            // Stopped before the robot moved: nothing to record as a step.
+            StepOutcome::Judged(_, false) | StepOutcome::Fatal(_)
+                if settings.cancel.is_cancelled() =>
+            {
+                ending = Ending::Cancelled;
+                break;
+            }
             StepOutcome::Judged(v, e) => (v, e),
             StepOutcome::Fatal(e) => {
                 fatal = Some(e);
@@ -289,6 +312,32 @@ pub fn run_task(
         serde_json::json!({"success": summary.success, "attempts": summary.attempts, "ending": summary.ending}),
     )?;
     Ok(summary)
+}
+
+/// Appends each model call to `model_calls.jsonl` and the journal, with the
+/// folder of the step that made it.
+fn record_calls(
+    record: &mut RunRecord,
+    folder: &str,
+    calls: Vec<ModelCall>,
+) -> Result<(), RecordError> {
+    for call in calls {
+        let line = serde_json::json!({"folder": folder, "call": call});
+        record.append_jsonl("model_calls.jsonl", &line)?;
+        record.event(
+            "model_call",
+            serde_json::json!({
+                "folder": folder,
+                "provider": call.provider,
+                "model": call.model,
+                "purpose": call.purpose,
+                "latency_s": call.latency_s,
+                "cached": call.cached,
+                "error": call.error,
+            }),
+        )?;
+    }
+    Ok(())
 }
 
 /// Why a step stopped early.

@@ -17,6 +17,31 @@ struct Script {
     executed: usize,
     fail_video_at: Vec<usize>,
     videos: usize,
+    /// Stops the run (as Ctrl-C does) after this many executions.
+    cancel_after_executions: Option<usize>,
+    cancel: Cancel,
+    /// Model calls the fakes report, as real models do.
+    calls: Vec<ModelCall>,
+}
+
+/// Orders the fakes' calls as timestamps would.
+static CLOCK: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+fn call(purpose: &str) -> ModelCall {
+    ModelCall {
+        provider: "fake".into(),
+        model: "m".into(),
+        purpose: purpose.into(),
+        started_utc: format!(
+            "{:020}",
+            CLOCK.fetch_add(1, std::sync::atomic::Ordering::SeqCst)
+        ),
+        request: serde_json::json!({}),
+        answer: serde_json::json!("ok"),
+        latency_s: 0.0,
+        cached: false,
+        error: None,
+    }
 }
 
 type Shared = Arc<Mutex<Script>>;
@@ -51,7 +76,14 @@ impl Reasoner for FakeReasoner {
         let mut s = self.0.lock().unwrap();
         s.judged.push(subtask.name.clone());
         let kind = s.verdicts.pop_front().unwrap_or(VerdictKind::Continue);
+        s.calls.push(call("judge"));
         Ok(Verdict::new(kind, format!("scripted {}", kind.as_str())))
+    }
+    fn drain_calls(&mut self) -> Vec<ModelCall> {
+        let mut s = self.0.lock().unwrap();
+        let (mine, theirs) = s.calls.drain(..).partition(|c| c.purpose != "generate");
+        s.calls = theirs;
+        mine
     }
 }
 
@@ -63,6 +95,7 @@ impl WorldModel for FakeWorldModel {
     fn generate(&mut self, _r: &VideoRequest) -> Result<Video> {
         let mut s = self.0.lock().unwrap();
         s.videos += 1;
+        s.calls.push(call("generate"));
         if s.fail_video_at.contains(&s.videos) {
             return Err(Error::WorldModel("service unavailable".into()));
         }
@@ -70,6 +103,12 @@ impl WorldModel for FakeWorldModel {
             frames: vec![Image::filled(16, 16, [10, 20, 30]); 4],
             fps: 16.0,
         })
+    }
+    fn drain_calls(&mut self) -> Vec<ModelCall> {
+        let mut s = self.0.lock().unwrap();
+        let (mine, theirs) = s.calls.drain(..).partition(|c| c.purpose == "generate");
+        s.calls = theirs;
+        mine
     }
 }
 
@@ -110,7 +149,11 @@ impl Robot for FakeRobot {
         })
     }
     fn execute(&mut self, t: &Trajectory) -> Result<ExecutionReport> {
-        self.0.lock().unwrap().executed += 1;
+        let mut s = self.0.lock().unwrap();
+        s.executed += 1;
+        if s.cancel_after_executions == Some(s.executed) {
+            s.cancel.cancel();
+        }
         Ok(ExecutionReport {
             executed: t.clone(),
             events: vec![],
@@ -170,11 +213,20 @@ fn run(
     wild: bool,
     max_attempts: usize,
 ) -> Outcome {
-    let script: Shared = Arc::new(Mutex::new(Script {
-        verdicts: verdicts.iter().copied().collect(),
-        fail_video_at: fail_video_at.to_vec(),
-        ..Default::default()
-    }));
+    run_script(
+        Script {
+            verdicts: verdicts.iter().copied().collect(),
+            fail_video_at: fail_video_at.to_vec(),
+            ..Default::default()
+        },
+        wild,
+        max_attempts,
+    )
+}
+
+fn run_script(script: Script, wild: bool, max_attempts: usize) -> Outcome {
+    let cancel = script.cancel.clone();
+    let script: Shared = Arc::new(Mutex::new(script));
     let e = embodiment();
     let root = tempfile::tempdir().unwrap();
     let mut record = RunRecord::create(root.path(), "fake task").unwrap();
@@ -190,6 +242,7 @@ fn run(
         &LoopSettings {
             max_attempts,
             seed: 7,
+            cancel,
             ..Default::default()
         },
         RunContext {
@@ -353,4 +406,54 @@ fn the_run_record_holds_every_step() {
     // The MP4 plays back as H.264 with the video's frames.
     let video = pa_video::read_mp4(&d.join("attempt_01/step_1_reach/video.mp4")).unwrap();
     assert_eq!(video.frames.len(), 4);
+}
+
+#[test]
+fn a_stopped_run_ends_after_the_step_in_progress() {
+    let o = run_script(
+        Script {
+            verdicts: [Retry, Retry, Retry].into(),
+            cancel_after_executions: Some(2),
+            ..Default::default()
+        },
+        false,
+        10,
+    );
+    let s = &o.summary;
+    assert_eq!(s.ending, Ending::Cancelled);
+    assert!(!s.success);
+    // The step that was executing is recorded; nothing starts after it.
+    assert_eq!((s.executions, s.history.len()), (2, 2));
+    assert_eq!(o.script.lock().unwrap().videos, 2);
+}
+
+#[test]
+fn model_calls_are_recorded_with_the_step_that_made_them() {
+    let o = run(&[Continue, Continue], &[], false, 10);
+    let text = std::fs::read_to_string(o.dir.join("model_calls.jsonl")).unwrap();
+    let lines: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let got: Vec<(String, String)> = lines
+        .iter()
+        .map(|l| {
+            (
+                l["folder"].as_str().unwrap().to_string(),
+                l["call"]["purpose"].as_str().unwrap().to_string(),
+            )
+        })
+        .collect();
+    let step = |n: usize, name: &str| format!("attempt_01/step_{n}_{name}");
+    assert_eq!(
+        got,
+        [
+            (step(1, "reach"), "generate".to_string()),
+            (step(1, "reach"), "judge".to_string()),
+            (step(2, "grasp"), "generate".to_string()),
+            (step(2, "grasp"), "judge".to_string()),
+        ]
+    );
+    let journal = std::fs::read_to_string(o.dir.join("journal.jsonl")).unwrap();
+    assert_eq!(journal.matches("\"model_call\"").count(), 4);
 }

@@ -270,6 +270,8 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
                 speed_scale: 1.0,
                 view: view.clone(),
                 adapter_path: adapter_cmd::cache_dir(&args.data, e, view).join("model.json"),
+                models: Default::default(),
+                cancel: Default::default(),
             };
             let runs = args.out.join("runs").join(method).join(name).join(view);
             let (s, dir) = run_episode(&episode, e, (**model).clone(), &runs)?;

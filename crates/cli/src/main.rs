@@ -3,6 +3,7 @@
 
 mod adapter_cmd;
 mod eval_cmd;
+mod models_args;
 mod registry;
 mod run_cmd;
 
@@ -29,6 +30,13 @@ enum Command {
     Adapter(AdapterCommand),
     /// Lists the known tasks.
     Tasks,
+    /// Shows the built-in VLM prompt templates, or writes them to a folder to
+    /// edit and pass back with `run --prompts DIR`.
+    Prompts {
+        /// Folder to write the template files into.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// The paper's experiments and statistics.
     #[command(subcommand)]
     Eval(eval_cmd::EvalCommand),
@@ -71,6 +79,29 @@ enum AdapterCommand {
     },
 }
 
+fn prompts(out: Option<&std::path::Path>) -> anyhow::Result<()> {
+    match out {
+        Some(dir) => {
+            for path in pa_models::PromptTemplates::write_defaults(dir)? {
+                println!("{}", path.display());
+            }
+        }
+        None => {
+            let t = pa_models::PromptTemplates::default();
+            for t in [
+                &t.system,
+                &t.decompose,
+                &t.video_prompt,
+                &t.monitor,
+                &t.reask,
+            ] {
+                println!("==> {} <==\n{}", t.file, t.text);
+            }
+        }
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     // A single run reports each verdict as it comes; experiments run many
@@ -94,6 +125,7 @@ fn main() -> ExitCode {
             print!("{}", registry::task_listing());
             Ok(())
         }
+        Command::Prompts { out } => prompts(out.as_deref()),
         Command::Adapter(AdapterCommand::Collect {
             embodiment,
             view,

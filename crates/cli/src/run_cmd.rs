@@ -10,11 +10,13 @@ use pa_agent::{
     run_task, ConditioningSettings, JointModel, LimitsVerifier, LoopSettings, RunContext,
     RunRecord, Stages,
 };
-use pa_core::Embodiment;
+use pa_core::{Cancel, Embodiment, Reasoner, WorldModel};
+use pa_models::ModelsConfig;
 use pa_sim::render::RenderOptions;
 use pa_sim::robot::lock;
 use pa_sim::{DemoNoise, ImaginationWorldModel, OracleReasoner, SimRobot, Task};
 
+use crate::models_args::ModelArgs;
 use crate::{adapter_cmd, registry};
 
 /// Arguments of `run`.
@@ -50,6 +52,9 @@ pub struct RunArgs {
     /// Samples to collect when the adapter must be trained first.
     #[arg(long, default_value_t = 10_000)]
     adapter_samples: usize,
+    /// Which models plan, judge and imagine.
+    #[command(flatten)]
+    models: ModelArgs,
 }
 
 /// Runs the task and prints the run folder's path last.
@@ -65,6 +70,12 @@ pub fn run(args: RunArgs) -> Result<()> {
     }
     let task = registry::task(&args.task)?;
     let e = registry::embodiment(&args.embodiment)?;
+    // Keys, prompt files and workflows are checked before any work starts.
+    let models = args.models.resolve(&args.data)?;
+    models
+        .check(&pa_models::config::process_env)
+        .map_err(|e| anyhow::anyhow!(e))?;
+    let cancel = stop_on_ctrl_c();
     let model = adapter_cmd::cached_model(&args.data, &e, &args.view, args.adapter_samples)?;
     let episode = Episode {
         task,
@@ -75,6 +86,8 @@ pub fn run(args: RunArgs) -> Result<()> {
         speed_scale: args.speed_scale,
         view: args.view.clone(),
         adapter_path: adapter_cmd::cache_dir(&args.data, &e, &args.view).join("model.json"),
+        models,
+        cancel,
     };
     eprintln!(
         "running \"{}\" (seed {}) ...",
@@ -94,10 +107,10 @@ pub fn run(args: RunArgs) -> Result<()> {
     println!(
         "{}: {} after {} attempt(s), {} execution(s), {:.1} s",
         task.id(),
-        if summary.success {
-            "success"
-        } else {
-            "failure"
+        match (summary.ending, summary.success) {
+            (pa_agent::Ending::Cancelled, _) => "stopped by the user",
+            (_, true) => "success",
+            (_, false) => "failure",
         },
         summary.attempts,
         summary.executions,
@@ -126,6 +139,29 @@ pub struct Episode {
     pub view: String,
     /// Where the adapter model was read from, for the record.
     pub adapter_path: PathBuf,
+    /// The reasoner and world model (the oracle and the imagination by default).
+    pub models: ModelsConfig,
+    /// Stops the run when set.
+    pub cancel: Cancel,
+}
+
+/// A stop flag set by the first Ctrl-C (the run ends after the current
+/// stage, cancelling remote generations); a second Ctrl-C quits at once.
+fn stop_on_ctrl_c() -> Cancel {
+    let cancel = Cancel::new();
+    let flag = cancel.clone();
+    let installed = ctrlc::set_handler(move || {
+        if flag.is_cancelled() {
+            eprintln!("\nquitting");
+            std::process::exit(130);
+        }
+        eprintln!("\nstopping after the current stage (Ctrl-C again to quit now)");
+        flag.cancel();
+    });
+    if let Err(e) = installed {
+        tracing::warn!("Ctrl-C will not stop the run cleanly: {e}");
+    }
+    cancel
 }
 
 /// Runs `episode` with the stand-in models and the simulated robot, writing
@@ -145,14 +181,28 @@ pub fn run_episode(
     let world = pa_sim::shared_world(e.clone(), task, episode.seed);
     lock(&world)?.settle(30);
     let mut robot = SimRobot::new(world.clone(), camera.clone(), RenderOptions::default());
-    let mut reasoner = OracleReasoner::new(world.clone());
-    let mut world_model = ImaginationWorldModel::new(
-        world.clone(),
-        camera.clone(),
-        DemoNoise {
-            level: episode.noise,
-        },
-    );
+    let env = pa_models::config::process_env;
+    let models = &episode.models;
+    let mut reasoner: Box<dyn Reasoner> = match models
+        .build_reasoner(e, &episode.cancel, &env)
+        .map_err(anyhow::Error::msg)?
+    {
+        Some(vlm) => Box::new(vlm),
+        None => Box::new(OracleReasoner::new(world.clone())),
+    };
+    let mut world_model: Box<dyn WorldModel> = match models
+        .build_world_model(&episode.cancel, &env)
+        .map_err(anyhow::Error::msg)?
+    {
+        Some(remote) => Box::new(remote),
+        None => Box::new(ImaginationWorldModel::new(
+            world.clone(),
+            camera.clone(),
+            DemoNoise {
+                level: episode.noise,
+            },
+        )),
+    };
     let verifier = LimitsVerifier::new(JointModel::of(e), episode.speed_scale);
     let settings = LoopSettings {
         max_attempts: episode.max_attempts,
@@ -161,6 +211,7 @@ pub fn run_episode(
             speed_scale: episode.speed_scale,
             ..Default::default()
         },
+        cancel: episode.cancel.clone(),
     };
     let mut record = RunRecord::create(out, task.id())?;
     record.write_json(
@@ -176,8 +227,9 @@ pub fn run_episode(
             "embodiment": e.name,
             "view": episode.view,
             "camera": camera,
-            "reasoner": "oracle",
-            "world_model": "imagination",
+            "reasoner": reasoner.name(),
+            "world_model": world_model.name(),
+            "models": models,
             "robot": "simulated",
             "adapter": episode.adapter_path,
         }),
@@ -190,8 +242,8 @@ pub fn run_episode(
     };
     let summary = run_task(
         Stages {
-            reasoner: &mut reasoner,
-            world_model: &mut world_model,
+            reasoner: reasoner.as_mut(),
+            world_model: world_model.as_mut(),
             adapter: &adapter,
             verifier: &verifier,
             robot: &mut robot,

@@ -81,6 +81,8 @@ pub struct ModelCall {
     pub model: String,
     /// Which use: "plan", "video_prompt", "judge" or "generate".
     pub purpose: String,
+    /// When the call started, RFC 3339 UTC with microseconds (sorts in time order).
+    pub started_utc: String,
     /// The request body, with images replaced by their size and digest.
     pub request: serde_json::Value,
     /// The answer (text, or the video's source and size).

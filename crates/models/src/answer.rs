@@ -27,7 +27,10 @@ pub fn extract_json(text: &str) -> Result<Value, String> {
         }
     }
     if cut_off {
-        return Err("the JSON in the answer could not be read: it is cut off (a bracket is never closed)".into());
+        return Err(
+            "the JSON in the answer could not be read: it is cut off (a bracket is never closed)"
+                .into(),
+        );
     }
     if text.trim().is_empty() {
         return Err("the answer is empty".into());

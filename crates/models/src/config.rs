@@ -71,8 +71,22 @@ macro_rules! word_enum {
         }
     };
 }
-word_enum!(ReasonerProvider, Oracle = "oracle", Openai = "openai", Gemini = "gemini", Anthropic = "anthropic");
-word_enum!(WorldModelProvider, Sim = "sim", Replicate = "replicate", Fal = "fal", Veo = "veo", Luma = "luma", Comfyui = "comfyui");
+word_enum!(
+    ReasonerProvider,
+    Oracle = "oracle",
+    Openai = "openai",
+    Gemini = "gemini",
+    Anthropic = "anthropic"
+);
+word_enum!(
+    WorldModelProvider,
+    Sim = "sim",
+    Replicate = "replicate",
+    Fal = "fal",
+    Veo = "veo",
+    Luma = "luma",
+    Comfyui = "comfyui"
+);
 
 /// The `[reasoner]` table.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -140,15 +154,15 @@ pub struct WorldModelConfig {
 pub struct CacheConfig {
     /// Reuse answers to identical requests.
     pub enabled: bool,
-    /// Where answers are kept.
-    pub dir: PathBuf,
+    /// Where answers are kept (the command line's default: `DATA/model-cache`).
+    pub dir: Option<PathBuf>,
 }
 
 impl Default for CacheConfig {
     fn default() -> Self {
         Self {
             enabled: true,
-            dir: PathBuf::from("data/model-cache"),
+            dir: None,
         }
     }
 }
@@ -279,15 +293,19 @@ fn auth(
 impl ModelsConfig {
     /// Reads a config file; errors name the file, the field and what was expected.
     pub fn load(path: &Path) -> Result<Self, String> {
-        let text =
-            std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
         toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
     }
 
     /// The answer cache this config asks for.
     pub fn call_cache(&self) -> CallCache {
         if self.cache.enabled {
-            CallCache::at(&self.cache.dir)
+            CallCache::at(
+                self.cache
+                    .dir
+                    .clone()
+                    .unwrap_or_else(|| PathBuf::from("data/model-cache")),
+            )
         } else {
             CallCache::off()
         }
@@ -304,8 +322,15 @@ impl ModelsConfig {
     fn reasoner_parts(
         &self,
         env: Env,
-    ) -> Result<Option<(Box<dyn ChatApi>, String, Vec<(String, Secret)>, PromptTemplates)>, String>
-    {
+    ) -> Result<
+        Option<(
+            Box<dyn ChatApi>,
+            String,
+            Vec<(String, Secret)>,
+            PromptTemplates,
+        )>,
+        String,
+    > {
         let r = &self.reasoner;
         let Some(d) = reasoner_defaults(r.provider) else {
             return Ok(None);
@@ -365,7 +390,10 @@ impl ModelsConfig {
             return Err("world_model.video: num_frames and fps must be at least 1".into());
         }
         if !(v.poll_interval_s >= 0.0 && v.generation_timeout_s > 0.0) {
-            return Err("world_model.video: poll_interval_s must be >= 0 and generation_timeout_s > 0".into());
+            return Err(
+                "world_model.video: poll_interval_s must be >= 0 and generation_timeout_s > 0"
+                    .into(),
+            );
         }
         let api: Box<dyn VideoApi> = match w.provider {
             WorldModelProvider::Replicate => Box::new(Replicate {
@@ -418,7 +446,13 @@ impl ModelsConfig {
         let Some((api, base, auth, templates)) = self.reasoner_parts(env)? else {
             return Ok(None);
         };
-        let client = Client::new(api.provider(), &base, auth, self.http.clone(), cancel.clone());
+        let client = Client::new(
+            api.provider(),
+            &base,
+            auth,
+            self.http.clone(),
+            cancel.clone(),
+        );
         let settings = VlmSettings {
             templates,
             image_format: self.reasoner.image_format,
@@ -441,7 +475,13 @@ impl ModelsConfig {
         let Some((api, base, auth)) = self.world_model_parts(env)? else {
             return Ok(None);
         };
-        let client = Client::new(api.provider(), &base, auth, self.http.clone(), cancel.clone());
+        let client = Client::new(
+            api.provider(),
+            &base,
+            auth,
+            self.http.clone(),
+            cancel.clone(),
+        );
         Ok(Some(RemoteWorldModel::new(
             api,
             client,
@@ -456,14 +496,22 @@ mod tests {
     use super::*;
 
     fn env_with(pairs: &'static [(&'static str, &'static str)]) -> impl Fn(&str) -> Option<String> {
-        move |k| pairs.iter().find(|(n, _)| *n == k).map(|(_, v)| v.to_string())
+        move |k| {
+            pairs
+                .iter()
+                .find(|(n, _)| *n == k)
+                .map(|(_, v)| v.to_string())
+        }
     }
 
     #[test]
     fn the_default_is_the_embedded_world_and_needs_nothing() {
         let c = ModelsConfig::default();
         c.check(&env_with(&[])).unwrap();
-        assert!(c.build_world_model(&Cancel::new(), &env_with(&[])).unwrap().is_none());
+        assert!(c
+            .build_world_model(&Cancel::new(), &env_with(&[]))
+            .unwrap()
+            .is_none());
     }
 
     #[test]
@@ -513,7 +561,11 @@ mod tests {
         c.world_model.provider = WorldModelProvider::Comfyui;
         assert!(c.check(&env_with(&[])).unwrap_err().contains("workflow"));
         let wf = dir.path().join("wf.json");
-        std::fs::write(&wf, r#"{"6": {"inputs": {"text": ""}}, "52": {"inputs": {"image": ""}}}"#).unwrap();
+        std::fs::write(
+            &wf,
+            r#"{"6": {"inputs": {"text": ""}}, "52": {"inputs": {"image": ""}}}"#,
+        )
+        .unwrap();
         c.world_model.workflow = Some(wf);
         c.world_model.comfyui.prompt_node = "6".into();
         c.world_model.comfyui.image_node = "9".into();
@@ -525,8 +577,17 @@ mod tests {
 
     #[test]
     fn provider_words_parse() {
-        assert_eq!("OpenAI".parse::<ReasonerProvider>().unwrap(), ReasonerProvider::Openai);
-        assert!("gpt".parse::<ReasonerProvider>().unwrap_err().contains("anthropic"));
-        assert_eq!("comfyui".parse::<WorldModelProvider>().unwrap().as_str(), "comfyui");
+        assert_eq!(
+            "OpenAI".parse::<ReasonerProvider>().unwrap(),
+            ReasonerProvider::Openai
+        );
+        assert!("gpt"
+            .parse::<ReasonerProvider>()
+            .unwrap_err()
+            .contains("anthropic"));
+        assert_eq!(
+            "comfyui".parse::<WorldModelProvider>().unwrap().as_str(),
+            "comfyui"
+        );
     }
 }

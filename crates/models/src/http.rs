@@ -259,7 +259,12 @@ impl Client {
         match self.once(call) {
             Ok(Outcome::Done(_)) => {}
             Ok(Outcome::Failed(e) | Outcome::Transient(e, _)) | Err(e) => {
-                tracing::warn!("{}: {} {} failed: {e}", self.provider, call.method, strip_query(&call.url))
+                tracing::warn!(
+                    "{}: {} {} failed: {e}",
+                    self.provider,
+                    call.method,
+                    strip_query(&call.url)
+                )
             }
         }
     }
@@ -307,9 +312,8 @@ impl Client {
         let request = builder
             .body(bytes)
             .map_err(|e| self.error(format!("bad request for {}: {e}", call.url)))?;
-        let transport = |e: ureq::Error| {
-            self.error(format!("{} {}: {e}", call.method, strip_query(&call.url)))
-        };
+        let transport =
+            |e: ureq::Error| self.error(format!("{} {}: {e}", call.method, strip_query(&call.url)));
         let started = Instant::now();
         let mut response = self.agent.run(request).map_err(transport)?;
         let status = response.status().as_u16();
@@ -481,7 +485,10 @@ mod tests {
             error_message(br#"{"error":{"message":"bad key","type":"auth"}}"#),
             "bad key"
         );
-        assert_eq!(error_message(br#"{"detail":"Invalid version"}"#), "Invalid version");
+        assert_eq!(
+            error_message(br#"{"detail":"Invalid version"}"#),
+            "Invalid version"
+        );
         assert_eq!(
             error_message(br#"{"detail":[{"msg":"field required"}]}"#),
             "field required"

@@ -24,3 +24,8 @@ pub use http::{HttpSettings, ModelError, Secret};
 pub use prompts::PromptTemplates;
 pub use reasoner::VlmReasoner;
 pub use world_model::RemoteWorldModel;
+
+/// The current time as RFC 3339 UTC with microseconds.
+pub(crate) fn now_utc() -> String {
+    chrono::Utc::now().to_rfc3339_opts(chrono::SecondsFormat::Micros, true)
+}

@@ -39,17 +39,23 @@ impl EncodedImage {
     /// Encodes `image` in `format`.
     pub fn encode(image: &Image, format: ImageFormat) -> Result<Self, String> {
         let buffer = image::RgbImage::from_raw(image.width, image.height, image.rgb.clone())
-            .ok_or_else(|| format!("image of {}x{} has the wrong size", image.width, image.height))?;
+            .ok_or_else(|| {
+                format!(
+                    "image of {}x{} has the wrong size",
+                    image.width, image.height
+                )
+            })?;
         let mut bytes = Vec::new();
         match format {
             ImageFormat::Png => buffer
-                .write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
+                .write_to(
+                    &mut std::io::Cursor::new(&mut bytes),
+                    image::ImageFormat::Png,
+                )
                 .map_err(|e| e.to_string())?,
-            ImageFormat::Jpeg => {
-                image::codecs::jpeg::JpegEncoder::new_with_quality(&mut bytes, 90)
-                    .encode_image(&buffer)
-                    .map_err(|e| e.to_string())?
-            }
+            ImageFormat::Jpeg => image::codecs::jpeg::JpegEncoder::new_with_quality(&mut bytes, 90)
+                .encode_image(&buffer)
+                .map_err(|e| e.to_string())?,
         }
         Ok(Self {
             mime: format.mime(),
@@ -75,7 +81,9 @@ pub fn decode_data_uri(text: &str) -> Option<Vec<u8>> {
     if !meta.ends_with(";base64") {
         return None;
     }
-    base64::engine::general_purpose::STANDARD.decode(data.trim()).ok()
+    base64::engine::general_purpose::STANDARD
+        .decode(data.trim())
+        .ok()
 }
 
 /// Resizes every frame to `width` x `height` (bilinear), keeping the fps.
@@ -162,8 +170,8 @@ mod tests {
 
     #[test]
     fn requests_are_summarised_without_their_pixels() {
-        let enc = EncodedImage::encode(&Image::filled(64, 64, [1, 2, 3]), ImageFormat::Jpeg)
-            .unwrap();
+        let enc =
+            EncodedImage::encode(&Image::filled(64, 64, [1, 2, 3]), ImageFormat::Jpeg).unwrap();
         let req = serde_json::json!({"input": {"image": enc.data_uri(), "prompt": "lift"}});
         let s = summarise_request(&req);
         assert_eq!(s["input"]["prompt"], "lift");

@@ -166,9 +166,10 @@ mod tests {
         for t in all.each_mut() {
             check_placeholders(t).unwrap();
         }
-        let text = all
-            .decompose
-            .render(&[("instruction", "pick the cube"), ("embodiment", "a UR3 pair")]);
+        let text = all.decompose.render(&[
+            ("instruction", "pick the cube"),
+            ("embodiment", "a UR3 pair"),
+        ]);
         assert!(text.contains("\"pick the cube\"") && !text.contains("{{"));
     }
 

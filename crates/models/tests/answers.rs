@@ -41,7 +41,10 @@ fn plans_are_read_or_refused_clearly() {
                 assert_eq!(&got_names, names, "answer: {text}");
                 assert!(subtasks.iter().all(|s| !s.description.is_empty()), "{text}");
             }
-            (Err(words), Err(e)) => assert!(e.contains(words), "answer {text:?} gave {e:?}, wanted {words:?}"),
+            (Err(words), Err(e)) => assert!(
+                e.contains(words),
+                "answer {text:?} gave {e:?}, wanted {words:?}"
+            ),
             _ => panic!("answer {text:?}: expected {expected:?}, got {got:?}"),
         }
     }
@@ -55,10 +58,22 @@ fn a_plan_of_too_many_subtasks_is_refused() {
 }
 
 const PROMPTS: &[(&str, Result<&str, &str>)] = &[
-    (r#"{"prompt": "The left arm lifts the red cube."}"#, Ok("The left arm lifts the red cube.")),
-    ("```json\n{\"prompt\": \"Static camera. The right gripper closes.\"}\n```", Ok("Static camera. The right gripper closes.")),
-    ("{'video_prompt': 'Both arms squeeze the ball'}", Ok("Both arms squeeze the ball")),
-    ("\"The robot pushes the box forward.\"", Ok("The robot pushes the box forward.")),
+    (
+        r#"{"prompt": "The left arm lifts the red cube."}"#,
+        Ok("The left arm lifts the red cube."),
+    ),
+    (
+        "```json\n{\"prompt\": \"Static camera. The right gripper closes.\"}\n```",
+        Ok("Static camera. The right gripper closes."),
+    ),
+    (
+        "{'video_prompt': 'Both arms squeeze the ball'}",
+        Ok("Both arms squeeze the ball"),
+    ),
+    (
+        "\"The robot pushes the box forward.\"",
+        Ok("The robot pushes the box forward."),
+    ),
     (r#"{"prompt": "   "}"#, Err("empty")),
     (r#"{"caption": "x"}"#, Err("no \"prompt\"")),
     ("I cannot generate that.", Err("declined")),
@@ -75,7 +90,13 @@ fn video_prompts_are_read_or_refused_clearly() {
     }
 }
 
-const VERDICTS: &[(&str, Result<(VerdictKind, &str), &str>)] = &[
+/// (answer, expected verdict and reason, or the error's expected words).
+type VerdictCase = (
+    &'static str,
+    Result<(VerdictKind, &'static str), &'static str>,
+);
+
+const VERDICTS: &[VerdictCase] = &[
     (r#"{"verdict": "continue", "reason": "the cube is held"}"#, Ok((VerdictKind::Continue, "the cube is held"))),
     (r#"{"verdict": "RETRY", "reason": "missed"}"#, Ok((VerdictKind::Retry, "missed"))),
     (r#"{"verdict": "re-plan", "reason": "the cube moved"}"#, Ok((VerdictKind::Replan, "the cube moved"))),

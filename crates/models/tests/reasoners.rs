@@ -56,7 +56,9 @@ fn reasoner(c: &ModelsConfig) -> VlmReasoner {
 
 /// The PNG in a base64 string decodes to the observation's size.
 fn assert_png(b64: &str, obs: &Observation) {
-    let bytes = base64::engine::general_purpose::STANDARD.decode(b64).unwrap();
+    let bytes = base64::engine::general_purpose::STANDARD
+        .decode(b64)
+        .unwrap();
     let img = image::load_from_memory_with_format(&bytes, image::ImageFormat::Png)
         .unwrap()
         .to_rgb8();
@@ -95,7 +97,9 @@ fn openai_compatible_requests_have_the_real_shape() {
     assert_eq!(plan.subtasks[1].name, "grasp");
     let prompt = r.video_prompt("pick the cube", &subtask(), &obs).unwrap();
     assert!(prompt.contains("left arm"));
-    let v = r.judge("pick the cube", &subtask(), &obs, &observation(200)).unwrap();
+    let v = r
+        .judge("pick the cube", &subtask(), &obs, &observation(200))
+        .unwrap();
     assert_eq!(v.kind, VerdictKind::Continue);
 
     let requests = server.requests();
@@ -103,7 +107,10 @@ fn openai_compatible_requests_have_the_real_shape() {
     for q in &requests {
         assert_eq!(q.method, "POST");
         assert_eq!(q.path, "/v1/chat/completions");
-        assert_eq!(q.header("authorization"), Some(format!("Bearer {KEY}").as_str()));
+        assert_eq!(
+            q.header("authorization"),
+            Some(format!("Bearer {KEY}").as_str())
+        );
         assert_eq!(q.header("content-type"), Some("application/json"));
         let b = q.json();
         assert_eq!(b["model"], "gpt-4o");
@@ -116,7 +123,10 @@ fn openai_compatible_requests_have_the_real_shape() {
     let url = parts[0]["image_url"]["url"].as_str().unwrap();
     assert_png(url.strip_prefix("data:image/png;base64,").unwrap(), &obs);
     let text = parts[1]["text"].as_str().unwrap();
-    assert!(text.contains("\"pick the cube\"") && text.contains("ur3-bimanual"), "{text}");
+    assert!(
+        text.contains("\"pick the cube\"") && text.contains("ur3-bimanual"),
+        "{text}"
+    );
     // The monitor sees the before and the after image, labelled.
     let judge = requests[2].json();
     let parts = judge["messages"][1]["content"].as_array().unwrap();
@@ -125,7 +135,10 @@ fn openai_compatible_requests_have_the_real_shape() {
     assert_eq!(parts[0]["text"], "Before:");
     // The video prompt carries the plan and the subtask.
     let vp = requests[1].json().to_string();
-    assert!(vp.contains("1. reach; 2. grasp") && vp.contains("close the left gripper"), "{vp}");
+    assert!(
+        vp.contains("1. reach; 2. grasp") && vp.contains("close the left gripper"),
+        "{vp}"
+    );
 
     let calls = r.drain_calls();
     assert_eq!(
@@ -134,8 +147,13 @@ fn openai_compatible_requests_have_the_real_shape() {
     );
     let record = serde_json::to_string(&calls).unwrap();
     assert!(!record.contains(KEY), "the key leaked into the record");
-    assert!(!record.contains("iVBOR"), "PNG bytes were recorded instead of summarised");
-    assert!(calls.iter().all(|c| c.latency_s >= 0.0 && !c.cached && c.error.is_none()));
+    assert!(
+        !record.contains("iVBOR"),
+        "PNG bytes were recorded instead of summarised"
+    );
+    assert!(calls
+        .iter()
+        .all(|c| c.latency_s >= 0.0 && !c.cached && c.error.is_none()));
     assert!(r.drain_calls().is_empty());
 }
 
@@ -151,15 +169,24 @@ fn gemini_native_requests_have_the_real_shape() {
     let mut r = reasoner(&config(ReasonerProvider::Gemini, &server));
     let (a, b) = (observation(1), observation(2));
     let v = r.judge("pick the cube", &subtask(), &a, &b).unwrap();
-    assert_eq!((v.kind, v.reason.as_str()), (VerdictKind::Retry, "missed the cube"));
+    assert_eq!(
+        (v.kind, v.reason.as_str()),
+        (VerdictKind::Retry, "missed the cube")
+    );
     let q = &server.requests()[0];
     assert_eq!(q.header("x-goog-api-key"), Some(KEY));
     assert!(q.header("authorization").is_none());
     let body = q.json();
     assert!(body["systemInstruction"]["parts"][0]["text"].is_string());
-    assert_eq!(body["generationConfig"]["responseMimeType"], "application/json");
+    assert_eq!(
+        body["generationConfig"]["responseMimeType"],
+        "application/json"
+    );
     let parts = body["contents"][0]["parts"].as_array().unwrap();
-    let images: Vec<&Value> = parts.iter().filter(|p| p.get("inline_data").is_some()).collect();
+    let images: Vec<&Value> = parts
+        .iter()
+        .filter(|p| p.get("inline_data").is_some())
+        .collect();
     assert_eq!(images.len(), 2);
     assert_eq!(images[0]["inline_data"]["mime_type"], "image/png");
     assert_png(images[1]["inline_data"]["data"].as_str().unwrap(), &b);
@@ -171,7 +198,10 @@ fn gemini_safety_blocks_are_clear_errors() {
         Reply::json(200, json!({"promptFeedback": {"blockReason": "SAFETY"}}))
     });
     let mut r = reasoner(&config(ReasonerProvider::Gemini, &server));
-    let e = r.plan("pick the cube", &observation(1)).unwrap_err().to_string();
+    let e = r
+        .plan("pick the cube", &observation(1))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("gemini") && e.contains("SAFETY"), "{e}");
 }
 
@@ -217,9 +247,15 @@ fn a_bad_answer_gets_one_corrective_re_ask_quoting_the_error() {
     let messages = second["messages"].as_array().unwrap();
     assert_eq!(messages.len(), 4);
     assert_eq!(messages[2]["role"], "assistant");
-    assert_eq!(messages[2]["content"], "The robot should reach and then grasp.");
+    assert_eq!(
+        messages[2]["content"],
+        "The robot should reach and then grasp."
+    );
     let reask = messages[3].to_string();
-    assert!(reask.contains("no JSON object") && reask.contains("subtasks"), "{reask}");
+    assert!(
+        reask.contains("no JSON object") && reask.contains("subtasks"),
+        "{reask}"
+    );
     let purposes: Vec<String> = r.drain_calls().into_iter().map(|c| c.purpose).collect();
     assert_eq!(purposes, ["plan", "plan (re-ask)"]);
 }
@@ -232,7 +268,10 @@ fn two_bad_answers_are_a_clear_error() {
         .judge("pick", &subtask(), &observation(1), &observation(2))
         .unwrap_err()
         .to_string();
-    assert!(e.contains("re-ask") && e.contains("unknown verdict \"perhaps\""), "{e}");
+    assert!(
+        e.contains("re-ask") && e.contains("unknown verdict \"perhaps\""),
+        "{e}"
+    );
     assert_eq!(server.requests().len(), 2);
 }
 
@@ -246,7 +285,10 @@ fn error_bodies_are_reported_with_provider_status_and_message_without_the_key() 
     });
     let mut r = reasoner(&config(ReasonerProvider::Openai, &server));
     let e = r.plan("pick", &observation(1)).unwrap_err().to_string();
-    assert!(e.contains("openai: HTTP 401: Incorrect API key provided"), "{e}");
+    assert!(
+        e.contains("openai: HTTP 401: Incorrect API key provided"),
+        "{e}"
+    );
     assert!(!e.contains(KEY), "{e}");
     assert_eq!(server.requests().len(), 1, "4xx must not be retried");
     let calls = serde_json::to_string(&r.drain_calls()).unwrap();
@@ -257,38 +299,55 @@ fn error_bodies_are_reported_with_provider_status_and_message_without_the_key() 
 fn anthropic_overload_errors_are_retried() {
     let server = FakeServer::start(|_, i| {
         if i == 0 {
-            Reply::json(529, json!({"type": "error", "error": {"type": "overloaded_error", "message": "Overloaded"}}))
+            Reply::json(
+                529,
+                json!({"type": "error", "error": {"type": "overloaded_error", "message": "Overloaded"}}),
+            )
         } else {
-            Reply::json(200, json!({"content": [{"type": "text", "text": "{\"verdict\": \"abort\", \"reason\": \"fell\"}"}]}))
+            Reply::json(
+                200,
+                json!({"content": [{"type": "text", "text": "{\"verdict\": \"abort\", \"reason\": \"fell\"}"}]}),
+            )
         }
     });
     let mut r = reasoner(&config(ReasonerProvider::Anthropic, &server));
-    let v = r.judge("pick", &subtask(), &observation(1), &observation(2)).unwrap();
+    let v = r
+        .judge("pick", &subtask(), &observation(1), &observation(2))
+        .unwrap();
     assert_eq!(v.kind, VerdictKind::Abort);
     assert_eq!(server.requests().len(), 2);
 }
 
+/// Makes the reply of a failing request.
+type Fault = fn() -> Reply;
+
 /// A server that fails the first `n` requests with `fault`, then answers.
-fn flaky(n: usize, fault: fn() -> Reply) -> FakeServer {
+fn flaky(n: usize, fault: Fault) -> FakeServer {
     FakeServer::start(move |_, i| if i < n { fault() } else { openai_reply(PLAN) })
 }
 
 #[test]
 fn transient_faults_are_retried_until_an_answer_comes() {
-    let faults: [(&str, fn() -> Reply); 4] = [
-        ("500", || Reply::json(500, json!({"error": {"message": "internal"}}))),
+    let faults: [(&str, Fault); 4] = [
+        ("500", || {
+            Reply::json(500, json!({"error": {"message": "internal"}}))
+        }),
         ("dropped connection", || Reply::Drop),
         ("truncated body", || Reply::Truncated {
             status: 200,
             body: br#"{"choices": [{"message": {"content": "{\"subt"#.to_vec(),
             missing: 200,
         }),
-        ("503 html", || Reply::bytes(503, "text/html", b"<html>upstream down</html>".to_vec())),
+        ("503 html", || {
+            Reply::bytes(503, "text/html", b"<html>upstream down</html>".to_vec())
+        }),
     ];
     for (what, fault) in faults {
         let server = flaky(2, fault);
         let mut r = reasoner(&config(ReasonerProvider::Openai, &server));
-        let plan = r.plan("pick", &observation(1)).unwrap_or_else(|e| panic!("{what}: {e}"));
+        let plan = r
+            .plan("pick", &observation(1))
+            .unwrap_or_else(|e| panic!("{what}: {e}"));
         assert_eq!(plan.subtasks.len(), 2, "{what}");
         assert_eq!(server.requests().len(), 3, "{what}");
     }
@@ -298,7 +357,8 @@ fn transient_faults_are_retried_until_an_answer_comes() {
 fn retry_after_is_honoured_on_429() {
     let server = FakeServer::start(|_, i| {
         if i == 0 {
-            Reply::json(429, json!({"error": {"message": "Rate limit reached"}})).with_header("Retry-After", "1")
+            Reply::json(429, json!({"error": {"message": "Rate limit reached"}}))
+                .with_header("Retry-After", "1")
         } else {
             openai_reply(PLAN)
         }
@@ -313,7 +373,8 @@ fn retry_after_is_honoured_on_429() {
 
 #[test]
 fn retries_are_bounded_and_the_last_error_is_reported() {
-    let server = FakeServer::start(|_, _| Reply::json(503, json!({"error": {"message": "overloaded"}})));
+    let server =
+        FakeServer::start(|_, _| Reply::json(503, json!({"error": {"message": "overloaded"}})));
     let mut c = config(ReasonerProvider::Openai, &server);
     c.http.max_retries = 2;
     let mut r = reasoner(&c);
@@ -331,7 +392,10 @@ fn slow_answers_time_out() {
     let mut r = reasoner(&c);
     let t0 = Instant::now();
     let e = r.plan("pick", &observation(1)).unwrap_err().to_string();
-    assert!(e.contains("openai") && e.to_lowercase().contains("timeout"), "{e}");
+    assert!(
+        e.contains("openai") && e.to_lowercase().contains("timeout"),
+        "{e}"
+    );
     assert!(t0.elapsed().as_secs_f64() < 2.5);
     assert_eq!(server.requests().len(), 2);
 }
@@ -342,13 +406,17 @@ fn identical_calls_come_from_the_cache_unless_it_is_off() {
     let server = FakeServer::start(|_, _| openai_reply(PLAN));
     let mut c = config(ReasonerProvider::Openai, &server);
     c.cache.enabled = true;
-    c.cache.dir = dir.path().join("cache");
+    c.cache.dir = Some(dir.path().join("cache"));
     let obs = observation(3);
     reasoner(&c).plan("pick", &obs).unwrap();
     let mut again = reasoner(&c);
     let plan = again.plan("pick", &obs).unwrap();
     assert_eq!(plan.subtasks.len(), 2);
-    assert_eq!(server.requests().len(), 1, "the second run must be served from the cache");
+    assert_eq!(
+        server.requests().len(),
+        1,
+        "the second run must be served from the cache"
+    );
     assert!(again.drain_calls()[0].cached);
     // A different image is a different request.
     again.plan("pick", &observation(4)).unwrap();
@@ -364,7 +432,8 @@ fn stopping_the_run_interrupts_a_backoff() {
     let s2 = seen.clone();
     let server = FakeServer::start(move |_, _| {
         *s2.lock().unwrap() += 1;
-        Reply::json(429, json!({"error": {"message": "slow down"}})).with_header("Retry-After", "30")
+        Reply::json(429, json!({"error": {"message": "slow down"}}))
+            .with_header("Retry-After", "30")
     });
     let c = config(ReasonerProvider::Openai, &server);
     let cancel = Cancel::new();
@@ -384,4 +453,3 @@ fn stopping_the_run_interrupts_a_backoff() {
     assert!(t0.elapsed().as_secs_f64() < 5.0);
     assert_eq!(*seen.lock().unwrap(), 1);
 }
-

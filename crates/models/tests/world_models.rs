@@ -68,9 +68,16 @@ fn assert_video(v: &Video) {
 }
 
 fn png_of_data_uri(uri: &str) -> (u32, u32) {
-    let b64 = uri.strip_prefix("data:image/png;base64,").expect("a PNG data URI");
-    let bytes = base64::engine::general_purpose::STANDARD.decode(b64).unwrap();
-    image::load_from_memory(&bytes).unwrap().to_rgb8().dimensions()
+    let b64 = uri
+        .strip_prefix("data:image/png;base64,")
+        .expect("a PNG data URI");
+    let bytes = base64::engine::general_purpose::STANDARD
+        .decode(b64)
+        .unwrap();
+    image::load_from_memory(&bytes)
+        .unwrap()
+        .to_rgb8()
+        .dimensions()
 }
 
 /// A file host on its own origin, like replicate.delivery.
@@ -84,16 +91,25 @@ fn replicate_with_prefer_wait_and_a_download_elsewhere() {
     let files = file_host();
     let out = format!("{}/xezq/out.mp4", files.url());
     let server = FakeServer::start(move |r, _| {
-        assert_eq!(r.route(), "/v1/models/wan-video/wan-2.2-i2v-fast/predictions");
+        assert_eq!(
+            r.route(),
+            "/v1/models/wan-video/wan-2.2-i2v-fast/predictions"
+        );
         Reply::json(
             201,
             json!({"id": "p1", "status": "succeeded", "output": out, "urls": {"get": "x", "cancel": "y"}}),
         )
     });
-    let mut wm = world_model(&config(WorldModelProvider::Replicate, &server), &Cancel::new());
+    let mut wm = world_model(
+        &config(WorldModelProvider::Replicate, &server),
+        &Cancel::new(),
+    );
     assert_video(&wm.generate(&request()).unwrap());
     let q = &server.requests()[0];
-    assert_eq!(q.header("authorization"), Some(format!("Bearer {KEY}").as_str()));
+    assert_eq!(
+        q.header("authorization"),
+        Some(format!("Bearer {KEY}").as_str())
+    );
     assert_eq!(q.header("prefer"), Some("wait"));
     let input = &q.json()["input"];
     assert_eq!(png_of_data_uri(input["image"].as_str().unwrap()), (32, 24));
@@ -111,7 +127,10 @@ fn replicate_with_prefer_wait_and_a_download_elsewhere() {
     assert_eq!(calls[0].purpose, "generate");
     assert_eq!(calls[0].answer["frames"], 8);
     let record = serde_json::to_string(&calls).unwrap();
-    assert!(!record.contains(KEY) && !record.contains("iVBOR"), "{record}");
+    assert!(
+        !record.contains(KEY) && !record.contains("iVBOR"),
+        "{record}"
+    );
 }
 
 #[test]
@@ -122,9 +141,17 @@ fn replicate_polls_until_the_prediction_succeeds() {
     let server = FakeServer::start(move |r, i| {
         let url = b2.lock().unwrap().clone();
         match (r.method.as_str(), r.route()) {
-            ("POST", _) => Reply::json(201, json!({"id": "p2", "status": "starting", "urls": {"get": format!("{url}/v1/predictions/p2"), "cancel": format!("{url}/v1/predictions/p2/cancel")}})),
-            ("GET", "/v1/predictions/p2") if i < 3 => Reply::json(200, json!({"id": "p2", "status": "processing"})),
-            ("GET", "/v1/predictions/p2") => Reply::json(200, json!({"id": "p2", "status": "succeeded", "output": [format!("{url}/out.mp4")]})),
+            ("POST", _) => Reply::json(
+                201,
+                json!({"id": "p2", "status": "starting", "urls": {"get": format!("{url}/v1/predictions/p2"), "cancel": format!("{url}/v1/predictions/p2/cancel")}}),
+            ),
+            ("GET", "/v1/predictions/p2") if i < 3 => {
+                Reply::json(200, json!({"id": "p2", "status": "processing"}))
+            }
+            ("GET", "/v1/predictions/p2") => Reply::json(
+                200,
+                json!({"id": "p2", "status": "succeeded", "output": [format!("{url}/out.mp4")]}),
+            ),
             ("GET", "/out.mp4") => Reply::bytes(200, "video/mp4", video.clone()),
             _ => Reply::json(404, json!({"detail": "not found"})),
         }
@@ -137,17 +164,31 @@ fn replicate_polls_until_the_prediction_succeeds() {
     let reqs = server.requests();
     assert_eq!(reqs[0].route(), "/v1/predictions");
     assert_eq!(reqs[0].json()["version"], "5f3a");
-    assert_eq!(reqs.iter().filter(|r| r.route() == "/v1/predictions/p2").count(), 3);
+    assert_eq!(
+        reqs.iter()
+            .filter(|r| r.route() == "/v1/predictions/p2")
+            .count(),
+        3
+    );
 }
 
 #[test]
 fn a_failed_prediction_reports_its_error() {
     let server = FakeServer::start(|_, _| {
-        Reply::json(201, json!({"id": "p3", "status": "failed", "error": "CUDA out of memory"}))
+        Reply::json(
+            201,
+            json!({"id": "p3", "status": "failed", "error": "CUDA out of memory"}),
+        )
     });
-    let mut wm = world_model(&config(WorldModelProvider::Replicate, &server), &Cancel::new());
+    let mut wm = world_model(
+        &config(WorldModelProvider::Replicate, &server),
+        &Cancel::new(),
+    );
     let e = wm.generate(&request()).unwrap_err().to_string();
-    assert!(e.contains("replicate") && e.contains("p3 failed: CUDA out of memory"), "{e}");
+    assert!(
+        e.contains("replicate") && e.contains("p3 failed: CUDA out of memory"),
+        "{e}"
+    );
     assert!(wm.drain_calls()[0].error.is_some());
 }
 
@@ -158,8 +199,13 @@ fn endless_replicate() -> FakeServer {
     let server = FakeServer::start(move |r, _| {
         let url = b2.lock().unwrap().clone();
         match (r.method.as_str(), r.route()) {
-            ("POST", "/v1/predictions/p4/cancel") => Reply::json(200, json!({"id": "p4", "status": "canceled"})),
-            ("POST", _) => Reply::json(201, json!({"id": "p4", "status": "starting", "urls": {"get": format!("{url}/v1/predictions/p4"), "cancel": format!("{url}/v1/predictions/p4/cancel")}})),
+            ("POST", "/v1/predictions/p4/cancel") => {
+                Reply::json(200, json!({"id": "p4", "status": "canceled"}))
+            }
+            ("POST", _) => Reply::json(
+                201,
+                json!({"id": "p4", "status": "starting", "urls": {"get": format!("{url}/v1/predictions/p4"), "cancel": format!("{url}/v1/predictions/p4/cancel")}}),
+            ),
             _ => Reply::json(200, json!({"id": "p4", "status": "processing"})),
         }
     });
@@ -195,7 +241,10 @@ fn a_generation_past_its_deadline_is_cancelled() {
     let mut wm = world_model(&c, &Cancel::new());
     let e = wm.generate(&request()).unwrap_err().to_string();
     assert!(e.contains("timed out"), "{e}");
-    assert!(server.requests().iter().any(|r| r.route() == "/v1/predictions/p4/cancel"));
+    assert!(server
+        .requests()
+        .iter()
+        .any(|r| r.route() == "/v1/predictions/p4/cancel"));
 }
 
 #[test]
@@ -207,9 +256,18 @@ fn fal_queue_from_submission_to_result() {
     let server = FakeServer::start(move |r, i| {
         let url = format!("{}/{app}/requests/f1", b2.lock().unwrap());
         match (r.method.as_str(), r.route()) {
-            ("POST", p) if p == format!("/{app}") => Reply::json(200, json!({"request_id": "f1", "status_url": format!("{url}/status"), "response_url": url, "cancel_url": format!("{url}/cancel")})),
-            ("GET", p) if p.ends_with("/status") => Reply::json(200, json!({"status": if i < 2 { "IN_QUEUE" } else if i < 3 { "IN_PROGRESS" } else { "COMPLETED" }})),
-            ("GET", p) if p.ends_with("/requests/f1") => Reply::json(200, json!({"video": {"url": format!("{}/v.mp4", url)}, "seed": 42})),
+            ("POST", p) if p == format!("/{app}") => Reply::json(
+                200,
+                json!({"request_id": "f1", "status_url": format!("{url}/status"), "response_url": url, "cancel_url": format!("{url}/cancel")}),
+            ),
+            ("GET", p) if p.ends_with("/status") => Reply::json(
+                200,
+                json!({"status": if i < 2 { "IN_QUEUE" } else if i < 3 { "IN_PROGRESS" } else { "COMPLETED" }}),
+            ),
+            ("GET", p) if p.ends_with("/requests/f1") => Reply::json(
+                200,
+                json!({"video": {"url": format!("{}/v.mp4", url)}, "seed": 42}),
+            ),
             ("GET", p) if p.ends_with("/v.mp4") => Reply::bytes(200, "video/mp4", video.clone()),
             _ => Reply::json(404, json!({"detail": "Not Found"})),
         }
@@ -218,9 +276,15 @@ fn fal_queue_from_submission_to_result() {
     let mut wm = world_model(&config(WorldModelProvider::Fal, &server), &Cancel::new());
     assert_video(&wm.generate(&request()).unwrap());
     let q = &server.requests()[0];
-    assert_eq!(q.header("authorization"), Some(format!("Key {KEY}").as_str()));
+    assert_eq!(
+        q.header("authorization"),
+        Some(format!("Key {KEY}").as_str())
+    );
     let body = q.json();
-    assert_eq!(png_of_data_uri(body["image_url"].as_str().unwrap()), (32, 24));
+    assert_eq!(
+        png_of_data_uri(body["image_url"].as_str().unwrap()),
+        (32, 24)
+    );
     assert_eq!(body["num_frames"], 81);
     assert_eq!(body["frames_per_second"], 16);
 }
@@ -232,7 +296,10 @@ fn fal_cancels_with_put() {
     let server = FakeServer::start(move |r, _| {
         let url = format!("{}/app/requests/f2", b2.lock().unwrap());
         match r.method.as_str() {
-            "POST" => Reply::json(200, json!({"request_id": "f2", "status_url": format!("{url}/status"), "response_url": url, "cancel_url": format!("{url}/cancel")})),
+            "POST" => Reply::json(
+                200,
+                json!({"request_id": "f2", "status_url": format!("{url}/status"), "response_url": url, "cancel_url": format!("{url}/cancel")}),
+            ),
             "PUT" => Reply::json(202, json!({"status": "CANCELLATION_REQUESTED"})),
             _ => Reply::json(200, json!({"status": "IN_QUEUE", "queue_position": 3})),
         }
@@ -243,7 +310,10 @@ fn fal_cancels_with_put() {
     c.world_model.video.generation_timeout_s = 0.15;
     let mut wm = world_model(&c, &Cancel::new());
     assert!(wm.generate(&request()).is_err());
-    assert!(server.requests().iter().any(|r| r.method == "PUT" && r.route() == "/app/requests/f2/cancel"));
+    assert!(server
+        .requests()
+        .iter()
+        .any(|r| r.method == "PUT" && r.route() == "/app/requests/f2/cancel"));
 }
 
 #[test]
@@ -254,11 +324,23 @@ fn veo_long_running_operation_and_an_authenticated_download() {
     let server = FakeServer::start(move |r, i| {
         let url = b2.lock().unwrap().clone();
         match (r.method.as_str(), r.route()) {
-            ("POST", "/v1beta/models/veo-3.0-fast-generate-001:predictLongRunning") => Reply::json(200, json!({"name": "operations/op7"})),
-            ("GET", "/v1beta/operations/op7") if i < 2 => Reply::json(200, json!({"name": "operations/op7", "done": false})),
-            ("GET", "/v1beta/operations/op7") => Reply::json(200, json!({"name": "operations/op7", "done": true, "response": {"generateVideoResponse": {"generatedSamples": [{"video": {"uri": format!("{url}/v1beta/files/abc:download?alt=media")}}]}}})),
-            ("GET", "/v1beta/files/abc:download") if r.header("x-goog-api-key") == Some(KEY) => Reply::bytes(200, "video/mp4", video.clone()),
-            _ => Reply::json(403, json!({"error": {"code": 403, "message": "PERMISSION_DENIED", "status": "PERMISSION_DENIED"}})),
+            ("POST", "/v1beta/models/veo-3.0-fast-generate-001:predictLongRunning") => {
+                Reply::json(200, json!({"name": "operations/op7"}))
+            }
+            ("GET", "/v1beta/operations/op7") if i < 2 => {
+                Reply::json(200, json!({"name": "operations/op7", "done": false}))
+            }
+            ("GET", "/v1beta/operations/op7") => Reply::json(
+                200,
+                json!({"name": "operations/op7", "done": true, "response": {"generateVideoResponse": {"generatedSamples": [{"video": {"uri": format!("{url}/v1beta/files/abc:download?alt=media")}}]}}}),
+            ),
+            ("GET", "/v1beta/files/abc:download") if r.header("x-goog-api-key") == Some(KEY) => {
+                Reply::bytes(200, "video/mp4", video.clone())
+            }
+            _ => Reply::json(
+                403,
+                json!({"error": {"code": 403, "message": "PERMISSION_DENIED", "status": "PERMISSION_DENIED"}}),
+            ),
         }
     });
     *base.lock().unwrap() = server.url();
@@ -274,12 +356,18 @@ fn veo_long_running_operation_and_an_authenticated_download() {
 #[test]
 fn veo_operation_errors_are_reported() {
     let server = FakeServer::start(|r, _| match r.method.as_str() {
-        "POST" => Reply::json(200, json!({"name": "operations/bad", "done": true, "error": {"code": 3, "message": "Image violates policy"}})),
+        "POST" => Reply::json(
+            200,
+            json!({"name": "operations/bad", "done": true, "error": {"code": 3, "message": "Image violates policy"}}),
+        ),
         _ => Reply::json(404, json!({})),
     });
     let mut wm = world_model(&config(WorldModelProvider::Veo, &server), &Cancel::new());
     let e = wm.generate(&request()).unwrap_err().to_string();
-    assert!(e.contains("veo") && e.contains("Image violates policy"), "{e}");
+    assert!(
+        e.contains("veo") && e.contains("Image violates policy"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -290,9 +378,16 @@ fn luma_generation_until_completed_and_its_failures() {
     let server = FakeServer::start(move |r, i| {
         let url = b2.lock().unwrap().clone();
         match (r.method.as_str(), r.route()) {
-            ("POST", "/dream-machine/v1/generations") => Reply::json(201, json!({"id": "g1", "state": "queued"})),
-            ("GET", "/dream-machine/v1/generations/g1") if i < 3 => Reply::json(200, json!({"id": "g1", "state": "dreaming"})),
-            ("GET", "/dream-machine/v1/generations/g1") => Reply::json(200, json!({"id": "g1", "state": "completed", "assets": {"video": format!("{url}/g1.mp4")}})),
+            ("POST", "/dream-machine/v1/generations") => {
+                Reply::json(201, json!({"id": "g1", "state": "queued"}))
+            }
+            ("GET", "/dream-machine/v1/generations/g1") if i < 3 => {
+                Reply::json(200, json!({"id": "g1", "state": "dreaming"}))
+            }
+            ("GET", "/dream-machine/v1/generations/g1") => Reply::json(
+                200,
+                json!({"id": "g1", "state": "completed", "assets": {"video": format!("{url}/g1.mp4")}}),
+            ),
             ("GET", "/g1.mp4") => Reply::bytes(200, "video/mp4", video.clone()),
             _ => Reply::json(404, json!({"detail": "no"})),
         }
@@ -301,15 +396,24 @@ fn luma_generation_until_completed_and_its_failures() {
     let mut wm = world_model(&config(WorldModelProvider::Luma, &server), &Cancel::new());
     assert_video(&wm.generate(&request()).unwrap());
     let q = &server.requests()[0];
-    assert_eq!(q.header("authorization"), Some(format!("Bearer {KEY}").as_str()));
+    assert_eq!(
+        q.header("authorization"),
+        Some(format!("Bearer {KEY}").as_str())
+    );
     let body = q.json();
     assert_eq!(body["model"], "ray-2");
     assert_eq!(body["keyframes"]["frame0"]["type"], "image");
-    assert_eq!(png_of_data_uri(body["keyframes"]["frame0"]["url"].as_str().unwrap()), (32, 24));
+    assert_eq!(
+        png_of_data_uri(body["keyframes"]["frame0"]["url"].as_str().unwrap()),
+        (32, 24)
+    );
 
     let failing = FakeServer::start(|r, _| match r.method.as_str() {
         "POST" => Reply::json(201, json!({"id": "g2", "state": "queued"})),
-        _ => Reply::json(200, json!({"id": "g2", "state": "failed", "failure_reason": "400: prompt not allowed"})),
+        _ => Reply::json(
+            200,
+            json!({"id": "g2", "state": "failed", "failure_reason": "400: prompt not allowed"}),
+        ),
     });
     let mut wm = world_model(&config(WorldModelProvider::Luma, &failing), &Cancel::new());
     let e = wm.generate(&request()).unwrap_err().to_string();
@@ -320,11 +424,24 @@ fn luma_generation_until_completed_and_its_failures() {
 fn comfyui_uploads_the_frame_injects_the_prompt_and_fetches_the_output() {
     let video = mp4();
     let server = FakeServer::start(move |r, i| match (r.method.as_str(), r.route()) {
-        ("POST", "/upload/image") => Reply::json(200, json!({"name": "physical-agent-frame.png", "subfolder": "", "type": "input"})),
-        ("POST", "/prompt") => Reply::json(200, json!({"prompt_id": "c9", "number": 1, "node_errors": {}})),
+        ("POST", "/upload/image") => Reply::json(
+            200,
+            json!({"name": "physical-agent-frame.png", "subfolder": "", "type": "input"}),
+        ),
+        ("POST", "/prompt") => Reply::json(
+            200,
+            json!({"prompt_id": "c9", "number": 1, "node_errors": {}}),
+        ),
         ("GET", "/history/c9") if i < 4 => Reply::json(200, json!({})),
-        ("GET", "/history/c9") => Reply::json(200, json!({"c9": {"status": {"status_str": "success", "completed": true}, "outputs": {"12": {"gifs": [{"filename": "wan 00001.mp4", "subfolder": "", "type": "output", "format": "video/h264-mp4"}]}}}})),
-        ("GET", "/view") if r.path.contains("filename=wan%2000001.mp4") && r.path.contains("type=output") => Reply::bytes(200, "video/mp4", video.clone()),
+        ("GET", "/history/c9") => Reply::json(
+            200,
+            json!({"c9": {"status": {"status_str": "success", "completed": true}, "outputs": {"12": {"gifs": [{"filename": "wan 00001.mp4", "subfolder": "", "type": "output", "format": "video/h264-mp4"}]}}}}),
+        ),
+        ("GET", "/view")
+            if r.path.contains("filename=wan%2000001.mp4") && r.path.contains("type=output") =>
+        {
+            Reply::bytes(200, "video/mp4", video.clone())
+        }
         _ => Reply::json(404, json!({"error": "not found"})),
     });
     let dir = tempfile::tempdir().unwrap();
@@ -345,29 +462,50 @@ fn comfyui_uploads_the_frame_injects_the_prompt_and_fetches_the_output() {
     c.world_model.comfyui.prompt_node = "6".into();
     c.world_model.comfyui.image_node = "52".into();
     c.world_model.comfyui.seed_node = Some("3".into());
-    let mut wm = c.build_world_model(&Cancel::new(), &|_| None).unwrap().unwrap();
+    let mut wm = c
+        .build_world_model(&Cancel::new(), &|_| None)
+        .unwrap()
+        .unwrap();
     assert_video(&wm.generate(&request()).unwrap());
     let reqs = server.requests();
     let upload = &reqs[0];
-    assert!(upload.header("content-type").unwrap().starts_with("multipart/form-data; boundary="));
+    assert!(upload
+        .header("content-type")
+        .unwrap()
+        .starts_with("multipart/form-data; boundary="));
     let text = String::from_utf8_lossy(&upload.body);
-    assert!(text.contains("name=\"image\"; filename=\"physical-agent-") && text.contains("Content-Type: image/png"));
+    assert!(
+        text.contains("name=\"image\"; filename=\"physical-agent-")
+            && text.contains("Content-Type: image/png")
+    );
     assert!(upload.body.windows(4).any(|w| w == b"\x89PNG"));
     let queued = reqs[1].json();
     assert_eq!(queued["prompt"]["6"]["inputs"]["text"], request().prompt);
     assert_eq!(queued["prompt"]["6"]["inputs"]["clip"], json!(["38", 0]));
-    assert_eq!(queued["prompt"]["52"]["inputs"]["image"], "physical-agent-frame.png");
+    assert_eq!(
+        queued["prompt"]["52"]["inputs"]["image"],
+        "physical-agent-frame.png"
+    );
     assert_eq!(queued["prompt"]["3"]["inputs"]["seed"], 42);
-    assert!(queued["client_id"].as_str().unwrap().starts_with("physical-agent-"));
+    assert!(queued["client_id"]
+        .as_str()
+        .unwrap()
+        .starts_with("physical-agent-"));
 }
 
 #[test]
 fn an_output_that_is_not_a_video_is_a_clear_error() {
     let server = FakeServer::start(|r, _| match r.method.as_str() {
-        "POST" => Reply::json(201, json!({"id": "p5", "status": "succeeded", "output": "data:video/mp4;base64,PGh0bWw+"})),
+        "POST" => Reply::json(
+            201,
+            json!({"id": "p5", "status": "succeeded", "output": "data:video/mp4;base64,PGh0bWw+"}),
+        ),
         _ => Reply::json(404, json!({})),
     });
-    let mut wm = world_model(&config(WorldModelProvider::Replicate, &server), &Cancel::new());
+    let mut wm = world_model(
+        &config(WorldModelProvider::Replicate, &server),
+        &Cancel::new(),
+    );
     let e = wm.generate(&request()).unwrap_err().to_string();
     assert!(e.contains("cannot be decoded"), "{e}");
 }
@@ -377,13 +515,20 @@ fn identical_generations_come_from_the_cache() {
     let video = mp4();
     let b64 = base64::engine::general_purpose::STANDARD.encode(&video);
     let server = FakeServer::start(move |_, _| {
-        Reply::json(201, json!({"id": "p6", "status": "succeeded", "output": format!("data:video/mp4;base64,{b64}")}))
+        Reply::json(
+            201,
+            json!({"id": "p6", "status": "succeeded", "output": format!("data:video/mp4;base64,{b64}")}),
+        )
     });
     let dir = tempfile::tempdir().unwrap();
     let mut c = config(WorldModelProvider::Replicate, &server);
     c.cache.enabled = true;
-    c.cache.dir = dir.path().to_path_buf();
-    assert_video(&world_model(&c, &Cancel::new()).generate(&request()).unwrap());
+    c.cache.dir = Some(dir.path().to_path_buf());
+    assert_video(
+        &world_model(&c, &Cancel::new())
+            .generate(&request())
+            .unwrap(),
+    );
     let mut again = world_model(&c, &Cancel::new());
     assert_video(&again.generate(&request()).unwrap());
     assert_eq!(server.requests().len(), 1);

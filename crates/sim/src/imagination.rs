@@ -43,12 +43,16 @@ impl WorldModel for ImaginationWorldModel {
     }
 
     fn generate(&mut self, request: &VideoRequest) -> Result<Video> {
-        let step = Step::from_name(&request.subtask.name).ok_or_else(|| {
-            Error::WorldModel(format!(
-                "the imagination model cannot demonstrate \"{}\"",
-                request.subtask.name
-            ))
-        })?;
+        let subtask = &request.subtask;
+        let step = Step::from_name(&subtask.name)
+            .or_else(|| Step::interpret(&subtask.name))
+            .or_else(|| Step::interpret(&subtask.description))
+            .ok_or_else(|| {
+                Error::WorldModel(format!(
+                    "the imagination model cannot demonstrate \"{}\"",
+                    request.subtask.name
+                ))
+            })?;
         let (embodiment, scene) = {
             let w = lock(&self.world)?;
             (w.embodiment().clone(), w.snapshot())

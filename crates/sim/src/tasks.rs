@@ -100,6 +100,51 @@ impl Step {
         let n = name.trim().to_lowercase();
         Step::ALL.into_iter().find(|s| s.name() == n)
     }
+
+    /// The step a free-text subtask (a real VLM's words) most likely means,
+    /// from its verb and object: "Grip the red block" is [`Step::GraspCube`].
+    /// Reaching for an object counts as grasping it; the demonstration
+    /// approaches before it closes.
+    pub fn interpret(text: &str) -> Option<Step> {
+        let t = text.to_lowercase();
+        let words: Vec<&str> = t
+            .split(|c: char| !c.is_alphanumeric())
+            .filter(|w| !w.is_empty())
+            .collect();
+        let any = |list: &[&str]| words.iter().any(|w| list.contains(w));
+        let ball = any(&["ball", "sphere"]);
+        let cube = any(&["cube", "block", "box"]);
+        let push = any(&["push", "pushes", "slide", "slides", "shove", "nudge"]);
+        let lift = any(&["lift", "lifts", "raise", "raises", "elevate"]);
+        let grasp = any(&[
+            "grasp",
+            "grasps",
+            "grip",
+            "grips",
+            "grab",
+            "grabs",
+            "close",
+            "closes",
+            "squeeze",
+            "squeezes",
+            "hold",
+            "holds",
+            "pick",
+            "picks",
+            "reach",
+            "reaches",
+            "approach",
+            "approaches",
+        ]);
+        match (ball, cube) {
+            (true, _) if lift => Some(Step::LiftBall),
+            (true, _) if grasp => Some(Step::GraspBall),
+            (false, true) if push => Some(Step::PushCubeToZone),
+            (false, true) if lift => Some(Step::LiftCube),
+            (false, true) if grasp => Some(Step::GraspCube),
+            _ => None,
+        }
+    }
 }
 
 impl Task {

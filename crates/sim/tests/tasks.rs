@@ -189,3 +189,29 @@ fn tasks_are_found_by_id_and_by_instruction() {
     assert_eq!(Task::find("lift the ball"), Some(Task::LiftBall));
     assert_eq!(Task::find("fold the tissue"), None);
 }
+
+#[test]
+fn a_vlm_s_own_words_for_a_subtask_are_understood() {
+    use pa_sim::tasks::Step;
+    let cases = [
+        (
+            "Grip the red block with the right gripper",
+            Some(Step::GraspCube),
+        ),
+        ("Reach for the cube", Some(Step::GraspCube)),
+        ("Raise the cube 10 cm", Some(Step::LiftCube)),
+        (
+            "Slide the box into the green zone",
+            Some(Step::PushCubeToZone),
+        ),
+        (
+            "Squeeze the ball between both grippers",
+            Some(Step::GraspBall),
+        ),
+        ("Lift the ball with both arms", Some(Step::LiftBall)),
+        ("Wave hello", None),
+    ];
+    for (text, want) in cases {
+        assert_eq!(Step::interpret(text), want, "{text}");
+    }
+}

@@ -169,6 +169,7 @@ impl VlmReasoner {
             &body_bytes,
         ]);
         let started = Instant::now();
+        let started_utc = crate::now_utc();
         let cached = self
             .settings
             .cache
@@ -189,6 +190,7 @@ impl VlmReasoner {
         self.calls.push(ModelCall {
             provider: self.api.provider().to_string(),
             model: self.api.model().to_string(),
+            started_utc,
             purpose: purpose.to_string(),
             request: serde_json::json!({
                 "method": call.method,
@@ -296,11 +298,7 @@ impl Reasoner for VlmReasoner {
 /// The robot in words for the prompts, from its description.
 pub fn describe_embodiment(e: &Embodiment) -> String {
     let arms = e.arms.len();
-    let joints = e
-        .arms
-        .first()
-        .map(|a| a.joint_names.len())
-        .unwrap_or(0);
+    let joints = e.arms.first().map(|a| a.joint_names.len()).unwrap_or(0);
     let sides = if arms == 2 { " (left and right)" } else { "" };
     format!(
         "\"{}\": {arms} robot arm{}{sides} with {joints} revolute joints each, each ending in a parallel-jaw gripper, on a table in front of a fixed camera",

@@ -62,12 +62,27 @@ impl ComfyUi {
                 .unwrap_or_default()
         };
         if !self.workflow.is_object() {
-            return Err("the workflow is not a JSON object of nodes (export it with \"Save (API Format)\")".into());
+            return Err(
+                "the workflow is not a JSON object of nodes (export it with \"Save (API Format)\")"
+                    .into(),
+            );
         }
-        let nodes = [Some(&self.nodes.prompt_node), Some(&self.nodes.image_node), self.nodes.seed_node.as_ref()];
+        let nodes = [
+            Some(&self.nodes.prompt_node),
+            Some(&self.nodes.image_node),
+            self.nodes.seed_node.as_ref(),
+        ];
         for id in nodes.into_iter().flatten() {
-            if self.workflow.get(id).and_then(|n| n.get("inputs")).is_none() {
-                return Err(format!("the workflow has no node \"{id}\" with inputs; its nodes are {}", ids()));
+            if self
+                .workflow
+                .get(id)
+                .and_then(|n| n.get("inputs"))
+                .is_none()
+            {
+                return Err(format!(
+                    "the workflow has no node \"{id}\" with inputs; its nodes are {}",
+                    ids()
+                ));
             }
         }
         Ok(())
@@ -91,8 +106,16 @@ impl VideoApi for ComfyUi {
             &crate::cache::digest(&[&job.image.bytes])[..16]
         );
         let (content_type, data) = multipart(&[
-            Field::File { name: "image", file: &file, mime: job.image.mime, bytes: &job.image.bytes },
-            Field::Text { name: "overwrite", value: "true" },
+            Field::File {
+                name: "image",
+                file: &file,
+                mime: job.image.mime,
+                bytes: &job.image.bytes,
+            },
+            Field::Text {
+                name: "overwrite",
+                value: "true",
+            },
         ]);
         let uploaded = c.send_json(&Call::new(
             "POST",
@@ -112,38 +135,60 @@ impl VideoApi for ComfyUi {
             workflow[seed_node]["inputs"][&n.seed_input] = job.seed.into();
         }
         let body = json!({"prompt": workflow, "client_id": self.client_id});
-        let queued = c.send_json(&Call::post_json(join_url(&self.base_url, "prompt"), body.clone()))?;
+        let queued = c.send_json(&Call::post_json(
+            join_url(&self.base_url, "prompt"),
+            body.clone(),
+        ))?;
         let id = text_at(c, &queued, "/prompt_id")?.to_string();
         let history_url = join_url(&self.base_url, &format!("history/{id}"));
         let entry = loop {
             let history = c.send_json(&Call::get(history_url.clone()))?;
             if let Some(entry) = history.get(&id) {
                 if entry.pointer("/status/status_str").and_then(Value::as_str) == Some("error") {
-                    let messages = entry.pointer("/status/messages").cloned().unwrap_or(Value::Null);
+                    let messages = entry
+                        .pointer("/status/messages")
+                        .cloned()
+                        .unwrap_or(Value::Null);
                     return Err(c.error(format!(
                         "workflow {id} failed: {}",
                         crate::http::excerpt(&messages.to_string())
                     )));
                 }
                 if entry.pointer("/status/completed").and_then(Value::as_bool) != Some(false)
-                    && entry.get("outputs").is_some_and(|o| o.as_object().is_some_and(|m| !m.is_empty()))
+                    && entry
+                        .get("outputs")
+                        .is_some_and(|o| o.as_object().is_some_and(|m| !m.is_empty()))
                 {
                     break entry.clone();
                 }
             }
             job.pause(|| {
-                c.send_once(&Call::new("POST", join_url(&self.base_url, "interrupt"), Body::Empty));
-                c.send_once(&Call::post_json(join_url(&self.base_url, "queue"), json!({"delete": [id]})));
+                c.send_once(&Call::new(
+                    "POST",
+                    join_url(&self.base_url, "interrupt"),
+                    Body::Empty,
+                ));
+                c.send_once(&Call::post_json(
+                    join_url(&self.base_url, "queue"),
+                    json!({"delete": [id]}),
+                ));
             })?;
         };
         let video = find_video(&entry["outputs"]).ok_or_else(|| {
-            c.error(format!("workflow {id} finished without an MP4 among its outputs"))
+            c.error(format!(
+                "workflow {id} finished without an MP4 among its outputs"
+            ))
         })?;
         let query = format!(
             "view?filename={}&subfolder={}&type={}",
             encode(text_at(c, &video, "/filename")?),
             encode(video.get("subfolder").and_then(Value::as_str).unwrap_or("")),
-            encode(video.get("type").and_then(Value::as_str).unwrap_or("output")),
+            encode(
+                video
+                    .get("type")
+                    .and_then(Value::as_str)
+                    .unwrap_or("output")
+            ),
         );
         Ok(Generated {
             source: VideoSource::Call(Call::get(join_url(&self.base_url, &query))),
@@ -158,18 +203,29 @@ impl VideoApi for ComfyUi {
 fn find_video(outputs: &Value) -> Option<Value> {
     outputs.as_object()?.values().find_map(|node| {
         node.as_object()?.values().find_map(|list| {
-            list.as_array()?.iter().find(|f| {
-                f.get("filename")
-                    .and_then(Value::as_str)
-                    .is_some_and(|n| n.to_lowercase().ends_with(".mp4"))
-            }).cloned()
+            list.as_array()?
+                .iter()
+                .find(|f| {
+                    f.get("filename")
+                        .and_then(Value::as_str)
+                        .is_some_and(|n| n.to_lowercase().ends_with(".mp4"))
+                })
+                .cloned()
         })
     })
 }
 
 enum Field<'a> {
-    Text { name: &'a str, value: &'a str },
-    File { name: &'a str, file: &'a str, mime: &'a str, bytes: &'a [u8] },
+    Text {
+        name: &'a str,
+        value: &'a str,
+    },
+    File {
+        name: &'a str,
+        file: &'a str,
+        mime: &'a str,
+        bytes: &'a [u8],
+    },
 }
 
 /// A `multipart/form-data` body and its content type.
@@ -181,10 +237,16 @@ fn multipart(fields: &[Field]) -> (String, Vec<u8>) {
         match f {
             Field::Text { name, value } => {
                 out.extend_from_slice(
-                    format!("Content-Disposition: form-data; name=\"{name}\"\r\n\r\n{value}\r\n").as_bytes(),
+                    format!("Content-Disposition: form-data; name=\"{name}\"\r\n\r\n{value}\r\n")
+                        .as_bytes(),
                 );
             }
-            Field::File { name, file, mime, bytes } => {
+            Field::File {
+                name,
+                file,
+                mime,
+                bytes,
+            } => {
                 out.extend_from_slice(
                     format!(
                         "Content-Disposition: form-data; name=\"{name}\"; filename=\"{file}\"\r\nContent-Type: {mime}\r\n\r\n"
@@ -204,7 +266,9 @@ fn multipart(fields: &[Field]) -> (String, Vec<u8>) {
 fn encode(s: &str) -> String {
     s.bytes()
         .map(|b| match b {
-            b'A'..=b'Z' | b'a'..=b'z' | b'0'..=b'9' | b'-' | b'_' | b'.' | b'~' => (b as char).to_string(),
+            b'A'..=b'Z' | b'a'..=b'z' | b'0'..=b'9' | b'-' | b'_' | b'.' | b'~' => {
+                (b as char).to_string()
+            }
             _ => format!("%{b:02X}"),
         })
         .collect()

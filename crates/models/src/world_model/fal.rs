@@ -26,7 +26,10 @@ impl VideoApi for Fal {
     fn generate(&self, job: &Job) -> Result<Generated, ModelError> {
         let c = job.client;
         let body = Value::Object(wan_inputs(job, "image_url"));
-        let queued = c.send_json(&Call::post_json(join_url(&self.base_url, &self.app), body.clone()))?;
+        let queued = c.send_json(&Call::post_json(
+            join_url(&self.base_url, &self.app),
+            body.clone(),
+        ))?;
         let id = text_at(c, &queued, "/request_id")?.to_string();
         let base = join_url(&self.base_url, &format!("{}/requests/{id}", self.app));
         let url = |key: &str, fallback: &str| {
@@ -51,7 +54,9 @@ impl VideoApi for Fal {
                     break;
                 }
                 "IN_QUEUE" | "IN_PROGRESS" => {}
-                other => return Err(c.error(format!("request {id} has unknown status \"{other}\""))),
+                other => {
+                    return Err(c.error(format!("request {id} has unknown status \"{other}\"")))
+                }
             }
             job.pause(|| {
                 c.send_once(&Call::new("PUT", cancel_url.clone(), Body::Empty));

@@ -38,7 +38,11 @@ impl VideoApi for Luma {
         let id = text_at(c, &generation, "/id")?.to_string();
         let get_url = format!("{url}/{id}");
         loop {
-            match generation.get("state").and_then(Value::as_str).unwrap_or("") {
+            match generation
+                .get("state")
+                .and_then(Value::as_str)
+                .unwrap_or("")
+            {
                 "completed" => break,
                 "failed" => {
                     let why = generation
@@ -48,7 +52,9 @@ impl VideoApi for Luma {
                     return Err(c.error(format!("generation {id} failed: {why}")));
                 }
                 "queued" | "dreaming" | "" => {}
-                other => return Err(c.error(format!("generation {id} has unknown state \"{other}\""))),
+                other => {
+                    return Err(c.error(format!("generation {id} has unknown state \"{other}\"")))
+                }
             }
             job.pause(|| {
                 c.send_once(&Call::new("DELETE", get_url.clone(), Body::Empty));

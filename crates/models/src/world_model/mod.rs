@@ -98,10 +98,11 @@ impl Job<'_> {
     /// passes, `cancel_remote` is called (best effort) and an error returned.
     pub fn pause(&self, cancel_remote: impl FnOnce()) -> std::result::Result<(), ModelError> {
         let cancel = self.client.cancel_flag();
-        let wait = self
-            .settings
-            .poll_interval_s
-            .min(self.deadline.saturating_duration_since(Instant::now()).as_secs_f64());
+        let wait = self.settings.poll_interval_s.min(
+            self.deadline
+                .saturating_duration_since(Instant::now())
+                .as_secs_f64(),
+        );
         let cancelled = cancel.sleep(wait);
         if cancelled {
             cancel_remote();
@@ -190,6 +191,7 @@ impl WorldModel for RemoteWorldModel {
 
     fn generate(&mut self, request: &VideoRequest) -> Result<Video> {
         let started = Instant::now();
+        let started_utc = crate::now_utc();
         let frame = &request.first_frame;
         let image = EncodedImage::encode(frame, ImageFormat::Png).map_err(Error::WorldModel)?;
         // Services take 32-bit seeds.
@@ -232,6 +234,16 @@ impl WorldModel for RemoteWorldModel {
         });
         let (result, request_json, answer) = match decoded {
             Ok((video, req, mut answer, size)) => {
+                let (w, h) = (video.frames[0].width, video.frames[0].height);
+                let aspect = |a: u32, b: u32| a as f64 / b.max(1) as f64;
+                if (aspect(w, h) / aspect(frame.width, frame.height) - 1.0).abs() > 0.02 {
+                    tracing::warn!(
+                        "{}: the video is {w}x{h} but the camera frame is {}x{}; it is stretched back, so keypoints are only right if the model stretched the first frame too",
+                        self.api.provider(),
+                        frame.width,
+                        frame.height
+                    );
+                }
                 if let Value::Object(map) = &mut answer {
                     map.insert("frames".into(), video.frames.len().into());
                     map.insert("fps".into(), video.fps.into());
@@ -252,6 +264,7 @@ impl WorldModel for RemoteWorldModel {
         self.calls.push(ModelCall {
             provider: self.api.provider().to_string(),
             model: self.api.model(),
+            started_utc,
             purpose: "generate".to_string(),
             request: serde_json::json!({
                 "prompt": request.prompt,

@@ -39,7 +39,8 @@ impl VideoApi for Replicate {
                 json!({"input": input}),
             ),
         };
-        let mut prediction = c.send_json(&Call::post_json(url, body.clone()).header("Prefer", "wait"))?;
+        let mut prediction =
+            c.send_json(&Call::post_json(url, body.clone()).header("Prefer", "wait"))?;
         let id = text_at(c, &prediction, "/id")?.to_string();
         let get_url = prediction
             .pointer("/urls/get")
@@ -52,7 +53,10 @@ impl VideoApi for Replicate {
             .map(str::to_string)
             .unwrap_or_else(|| join_url(&self.base_url, &format!("v1/predictions/{id}/cancel")));
         loop {
-            let status = prediction.get("status").and_then(Value::as_str).unwrap_or("");
+            let status = prediction
+                .get("status")
+                .and_then(Value::as_str)
+                .unwrap_or("");
             match status {
                 "succeeded" => break,
                 "failed" | "canceled" => {
@@ -66,10 +70,16 @@ impl VideoApi for Replicate {
                     return Err(c.error(format!("prediction {id} {status}: {why}")));
                 }
                 "starting" | "processing" | "" => {}
-                other => return Err(c.error(format!("prediction {id} has unknown status \"{other}\""))),
+                other => {
+                    return Err(c.error(format!("prediction {id} has unknown status \"{other}\"")))
+                }
             }
             job.pause(|| {
-                c.send_once(&Call::new("POST", cancel_url.clone(), crate::http::Body::Empty));
+                c.send_once(&Call::new(
+                    "POST",
+                    cancel_url.clone(),
+                    crate::http::Body::Empty,
+                ));
             })?;
             prediction = c.send_json(&Call::get(get_url.clone()))?;
         }

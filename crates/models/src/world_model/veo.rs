@@ -48,7 +48,10 @@ impl VideoApi for Veo {
             operation = c.send_json(&Call::get(op_url.clone()))?;
         }
         if let Some(e) = operation.get("error") {
-            let message = e.get("message").and_then(Value::as_str).unwrap_or("no message");
+            let message = e
+                .get("message")
+                .and_then(Value::as_str)
+                .unwrap_or("no message");
             return Err(c.error(format!("operation {name} failed: {message}")));
         }
         let uri = text_at(
