@@ -70,6 +70,13 @@ pub struct StepRecord {
     pub folder: String,
     /// Wall time of the step, seconds.
     pub wall_time_s: f64,
+    /// When the step started, seconds after the run started.
+    #[serde(default)]
+    pub started_s: f64,
+    /// Wall time of each stage of the step, seconds, in the order they ran
+    /// (prompt, generate, adapter, verify, execute, judge).
+    #[serde(default)]
+    pub stage_times_s: Vec<(String, f64)>,
 }
 
 /// How a run ended.
@@ -150,6 +157,12 @@ pub fn run_task(
         robot,
     } = stages;
     let model = JointModel::of(context.embodiment);
+    let skeleton: Vec<(usize, usize)> = context
+        .embodiment
+        .skeleton
+        .iter()
+        .map(|e| (e.from, e.to))
+        .collect();
     record.event(
         "run_started",
         serde_json::json!({
@@ -212,6 +225,8 @@ pub fn run_task(
             slug(&subtask.name)
         );
         let t0 = std::time::Instant::now();
+        let started_s = started.elapsed().as_secs_f64();
+        let mut stage_times_s = Vec::new();
         let outcome = run_step(
             reasoner,
             world_model,
@@ -219,12 +234,14 @@ pub fn run_task(
             verifier,
             robot,
             &model,
+            &skeleton,
             settings,
             instruction,
             &subtask,
             attempt,
             &folder,
             record,
+            &mut stage_times_s,
         )?;
         let mut calls = reasoner.drain_calls();
         calls.extend(world_model.drain_calls());
@@ -264,6 +281,8 @@ pub fn run_task(
             executed,
             folder: folder.clone(),
             wall_time_s: t0.elapsed().as_secs_f64(),
+            started_s,
+            stage_times_s,
         });
         match verdict.kind {
             VerdictKind::Continue => next += 1,
@@ -372,13 +391,20 @@ fn run_step(
     verifier: &dyn Verifier,
     robot: &mut dyn Robot,
     model: &JointModel,
+    skeleton: &[(usize, usize)],
     settings: &LoopSettings,
     instruction: &str,
     subtask: &Subtask,
     attempt: usize,
     folder: &str,
     record: &mut RunRecord,
+    stage_times_s: &mut Vec<(String, f64)>,
 ) -> Result<StepOutcome, RecordError> {
+    let mut clock = std::time::Instant::now();
+    let mut lap = |name: &str| {
+        stage_times_s.push((name.to_string(), clock.elapsed().as_secs_f64()));
+        clock = std::time::Instant::now();
+    };
     let mut step = || -> Result<Verdict, Stop> {
         let before = robot.observe().map_err(fatal("observing the robot"))?;
         record.write_png(&format!("{folder}/before.png"), &before.image)?;
@@ -386,9 +412,11 @@ fn run_step(
             "perceive",
             serde_json::json!({"attempt": attempt, "subtask": subtask.name, "joints": before.joints}),
         )?;
+        lap("perceive");
         let prompt = reasoner
             .video_prompt(instruction, subtask, &before)
             .map_err(fatal("writing the video prompt"))?;
+        lap("prompt");
         record.write_text(&format!("{folder}/prompt.txt"), &prompt)?;
         record.event(
             "prompt",
@@ -406,15 +434,29 @@ fn run_step(
         let video = world_model
             .generate(&request)
             .map_err(retry("the world model"))?;
+        lap("generate");
         record.write_video(&format!("{folder}/video.mp4"), &video)?;
         record.event(
             "video",
             serde_json::json!({"attempt": attempt, "frames": video.frames.len(), "fps": video.fps}),
         )?;
+        lap("record video");
         let read = adapter
             .video_to_trajectory(&video)
             .map_err(retry("the adapter"))?;
+        lap("adapter");
         record.write_json(&format!("{folder}/keypoints.json"), &read.keypoints_px)?;
+        let overlay = pa_video::overlay::overlay_video(
+            &video,
+            &[pa_video::overlay::Layer {
+                keypoints_px: &read.keypoints_px,
+                edges: skeleton,
+                colour: pa_video::overlay::DETECTED,
+                mark: pa_video::overlay::Mark::Ring,
+            }],
+        );
+        record.write_video(&format!("{folder}/overlay.mp4"), &overlay)?;
+        lap("overlay");
         let (trajectory, notes) = condition(
             &read.trajectory,
             &before.joints.positions,
@@ -425,7 +467,9 @@ fn run_step(
             &format!("{folder}/trajectory.json"),
             &serde_json::json!({"regressed": read.trajectory, "conditioned": trajectory, "conditioning": notes}),
         )?;
+        lap("condition");
         let report = verifier.check(&trajectory);
+        lap("verify");
         record.write_json(&format!("{folder}/verifier.json"), &report)?;
         record.event(
             "verify",
@@ -438,6 +482,7 @@ fn run_step(
             )));
         }
         let execution = robot.execute(&trajectory).map_err(fatal("execution"))?;
+        lap("execute");
         record.write_json(&format!("{folder}/executed.json"), &execution)?;
         record.event(
             "act",
@@ -445,9 +490,11 @@ fn run_step(
         )?;
         let after = robot.observe().map_err(fatal("observing the robot"))?;
         record.write_png(&format!("{folder}/after.png"), &after.image)?;
-        reasoner
+        let verdict = reasoner
             .judge(instruction, subtask, &before, &after)
-            .map_err(fatal("judging the attempt"))
+            .map_err(fatal("judging the attempt"));
+        lap("judge");
+        verdict
     };
     match step() {
         Ok(verdict) => Ok(StepOutcome::Judged(verdict, true)),

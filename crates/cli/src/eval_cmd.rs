@@ -310,6 +310,7 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
         }
     };
     std::fs::write(args.out.join("report.md"), &report)?;
+    pa_report::write_eval_report(&args.out, &crate::registry::skeleton)?;
     print!("{report}");
     let wall = started.elapsed().as_secs_f64();
     println!(

@@ -30,6 +30,12 @@ enum Command {
     Adapter(AdapterCommand),
     /// Lists the known tasks.
     Tasks,
+    /// Rebuilds `report.html` of a run folder, or `index.html` of an
+    /// evaluation folder (with the run pages it links to).
+    Report {
+        /// A run folder or an evaluation folder.
+        dir: PathBuf,
+    },
     /// Shows the built-in VLM prompt templates, or writes them to a folder to
     /// edit and pass back with `run --prompts DIR`.
     Prompts {
@@ -79,6 +85,23 @@ enum AdapterCommand {
     },
 }
 
+fn report(dir: &std::path::Path) -> anyhow::Result<()> {
+    let path = if dir.join("results.json").exists() {
+        pa_report::write_eval_report(dir, &registry::skeleton)?
+    } else {
+        let config: Option<serde_json::Value> = std::fs::read_to_string(dir.join("config.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok());
+        let edges = config
+            .as_ref()
+            .and_then(|c| c.get("embodiment")?.as_str().map(str::to_string))
+            .and_then(|name| registry::skeleton(&name));
+        pa_report::write_run_report(dir, edges.as_deref())?
+    };
+    println!("{}", path.display());
+    Ok(())
+}
+
 fn prompts(out: Option<&std::path::Path>) -> anyhow::Result<()> {
     match out {
         Some(dir) => {
@@ -126,6 +149,7 @@ fn main() -> ExitCode {
             Ok(())
         }
         Command::Prompts { out } => prompts(out.as_deref()),
+        Command::Report { dir } => report(&dir),
         Command::Adapter(AdapterCommand::Collect {
             embodiment,
             view,

@@ -18,6 +18,13 @@ pub fn embodiment(name: &str) -> Result<Embodiment> {
     }
 }
 
+/// The skeleton edges of a known embodiment, for keypoint overlays.
+pub fn skeleton(name: &str) -> Option<Vec<(usize, usize)>> {
+    embodiment(name)
+        .ok()
+        .map(|e| e.skeleton.iter().map(|s| (s.from, s.to)).collect())
+}
+
 /// The task named by `text`, or an error listing the known ones.
 pub fn task(text: &str) -> Result<Task> {
     Task::find(text)

@@ -116,6 +116,7 @@ pub fn run(args: RunArgs) -> Result<()> {
         summary.executions,
         summary.wall_time_s
     );
+    println!("report: {}", dir.join("report.html").display());
     println!("{}", dir.display());
     Ok(())
 }
@@ -257,5 +258,9 @@ pub fn run_episode(
         task.instruction(),
         &mut record,
     )?;
+    let skeleton: Vec<(usize, usize)> = e.skeleton.iter().map(|s| (s.from, s.to)).collect();
+    if let Err(err) = pa_report::write_run_report(record.dir(), Some(&skeleton)) {
+        tracing::warn!("the run's report page could not be written: {err}");
+    }
     Ok((summary, record.dir().to_path_buf()))
 }

@@ -15,6 +15,8 @@ use openh264::formats::{RgbSliceU8, YUVBuffer, YUVSource};
 use openh264::OpenH264API;
 use pa_core::{Image, Video};
 
+pub mod overlay;
+
 /// Why a video could not be written or read.
 #[derive(Debug, thiserror::Error)]
 pub enum VideoError {

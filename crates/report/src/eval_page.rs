@@ -1,0 +1,162 @@
+//! The index page of an evaluation folder: its report (tables), its plots,
+//! and every episode with a link to its run page.
+
+use std::fmt::Write;
+use std::path::{Path, PathBuf};
+
+use serde_json::Value;
+
+use crate::html::{data_uri, esc, page};
+use crate::run_page::{num, read_json, text, write_run_report};
+use crate::ReportError;
+
+/// Gives the skeleton edges of an embodiment by name, for overlays.
+pub type SkeletonOf<'a> = &'a dyn Fn(&str) -> Option<Vec<(usize, usize)>>;
+
+/// Writes `index.html` into the evaluation folder `dir` (one that holds
+/// `results.json`), writing each episode's missing run page first.
+pub fn write_eval_report(dir: &Path, skeleton_of: SkeletonOf) -> Result<PathBuf, ReportError> {
+    let results_path = dir.join("results.json");
+    let results = read_json(&results_path)
+        .and_then(|v| v.as_array().cloned())
+        .ok_or_else(|| ReportError::NotAnEvaluation(dir.to_path_buf()))?;
+    let mut b = String::new();
+    let name = dir
+        .file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_else(|| dir.display().to_string());
+    let _ = write!(b, "<h1>Evaluation: {}</h1>", esc(&name));
+    let successes = results
+        .iter()
+        .filter(|r| r.get("success").and_then(Value::as_bool) == Some(true))
+        .count();
+    let _ = write!(
+        b,
+        "<section data-section=\"summary\"><p>{} episodes, {successes} successes.</p></section>",
+        results.len()
+    );
+    if let Ok(md) = std::fs::read_to_string(dir.join("report.md")) {
+        let mut options = pulldown_cmark::Options::empty();
+        options.insert(pulldown_cmark::Options::ENABLE_TABLES);
+        let mut html = String::new();
+        pulldown_cmark::html::push_html(&mut html, pulldown_cmark::Parser::new_ext(&md, options));
+        let _ = write!(b, "<section data-section=\"report\">{html}</section>");
+    }
+    let mut plots: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map(|r| {
+            r.filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| p.extension().is_some_and(|x| x == "png"))
+                .collect()
+        })
+        .unwrap_or_default();
+    plots.sort();
+    if !plots.is_empty() {
+        b.push_str("<section data-section=\"plots\"><h2>Plots</h2><div class=\"row\">");
+        for p in plots {
+            if let Ok(bytes) = std::fs::read(&p) {
+                let file = p
+                    .file_name()
+                    .unwrap_or_default()
+                    .to_string_lossy()
+                    .to_string();
+                let _ = write!(
+                    b,
+                    "<figure><img style=\"max-width:560px\" alt=\"{0}\" src=\"{1}\"><figcaption>{0}</figcaption></figure>",
+                    esc(&file),
+                    data_uri("image/png", &bytes)
+                );
+            }
+        }
+        b.push_str("</div></section>");
+    }
+    b.push_str("<section data-section=\"episodes\"><h2>Episodes</h2><table><tr><th>method</th><th>task</th><th>embodiment</th><th>view</th><th>seed</th><th>success</th><th>attempts</th><th>executions</th><th>wall time</th><th>run</th></tr>");
+    for r in &results {
+        let link = match r
+            .get("run_dir")
+            .and_then(Value::as_str)
+            .map(|d| locate(dir, Path::new(d)))
+        {
+            Some(Some(run)) => {
+                if !run.join("report.html").exists() {
+                    let edges = text(r, "embodiment").and_then(skeleton_of);
+                    write_run_report(&run, edges.as_deref())?;
+                }
+                let rel = relative(dir, &run.join("report.html"));
+                format!("<a href=\"{}\">report</a>", esc(&rel))
+            }
+            _ => "<span class=\"muted\">missing</span>".to_string(),
+        };
+        let success = r.get("success").and_then(Value::as_bool) == Some(true);
+        let _ = write!(
+            b,
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td><span class=\"badge {}\">{}</span></td><td>{}</td><td>{}</td><td>{:.1} s</td><td>{link}</td></tr>",
+            esc(text(r, "method").unwrap_or("")),
+            esc(text(r, "task").unwrap_or("")),
+            esc(text(r, "embodiment").unwrap_or("")),
+            esc(text(r, "view").unwrap_or("")),
+            r.get("seed").and_then(Value::as_u64).unwrap_or(0),
+            if success { "success" } else { "failure" },
+            if success { "yes" } else { "no" },
+            r.get("attempts").and_then(Value::as_u64).unwrap_or(0),
+            r.get("executions").and_then(Value::as_u64).unwrap_or(0),
+            num(r, "wall_time_s"),
+        );
+    }
+    b.push_str("</table></section>");
+    let path = dir.join("index.html");
+    std::fs::write(
+        &path,
+        page(&format!("PhysicalAgent evaluation: {name}"), &b),
+    )
+    .map_err(|e| ReportError::io(&path, e))?;
+    Ok(path)
+}
+
+/// The run folder as recorded (relative to where the evaluation ran, or
+/// absolute), or inside the evaluation folder if it was moved with it.
+fn locate(eval_dir: &Path, run_dir: &Path) -> Option<PathBuf> {
+    if run_dir.join("summary.json").exists() {
+        return Some(run_dir.to_path_buf());
+    }
+    // A relative path recorded from another working directory: find the
+    // part from "runs/" on inside the evaluation folder.
+    let parts: Vec<_> = run_dir.components().collect();
+    let from = parts.iter().position(|c| c.as_os_str() == "runs")?;
+    let candidate: PathBuf = eval_dir.join(parts[from..].iter().collect::<PathBuf>());
+    candidate.join("summary.json").exists().then_some(candidate)
+}
+
+/// `target` relative to `base`, with `/` separators.
+fn relative(base: &Path, target: &Path) -> String {
+    let base = base.canonicalize().unwrap_or_else(|_| base.to_path_buf());
+    let target = target
+        .canonicalize()
+        .unwrap_or_else(|_| target.to_path_buf());
+    let b: Vec<_> = base.components().collect();
+    let t: Vec<_> = target.components().collect();
+    let common = b.iter().zip(&t).take_while(|(x, y)| x == y).count();
+    let mut parts: Vec<String> = vec!["..".into(); b.len() - common];
+    parts.extend(
+        t[common..]
+            .iter()
+            .map(|c| c.as_os_str().to_string_lossy().to_string()),
+    );
+    parts.join("/")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn relative_links_walk_up_and_down() {
+        assert_eq!(
+            relative(Path::new("/a/b"), Path::new("/a/b/runs/x/report.html")),
+            "runs/x/report.html"
+        );
+        assert_eq!(
+            relative(Path::new("/a/b"), Path::new("/a/c/r.html")),
+            "../c/r.html"
+        );
+    }
+}
