@@ -8,6 +8,7 @@
 
 pub mod collect;
 pub mod detector;
+pub mod evaluate;
 pub mod features;
 pub mod imputer;
 pub mod model;

@@ -59,8 +59,8 @@ fn collect_for(
         .with_context(|| format!("collecting into {}", out.display()))
 }
 
-/// Trains on `data` and writes the model to `out` and metrics.json beside it.
-pub fn train(data: &Path, out: &Path, max_bins: usize) -> Result<()> {
+/// The embodiment and view a collection was made for.
+fn collection_of(data: &Path) -> Result<(Embodiment, String)> {
     let meta: serde_json::Value = serde_json::from_slice(
         &std::fs::read(data.join("collection.json")).with_context(|| {
             format!(
@@ -71,8 +71,14 @@ pub fn train(data: &Path, out: &Path, max_bins: usize) -> Result<()> {
     )
     .with_context(|| format!("reading {}", data.join("collection.json").display()))?;
     let name = meta["embodiment"].as_str().unwrap_or(pa_sim::ur3::NAME);
-    let view = meta["view"].as_str().unwrap_or("third-person");
-    let e = registry::embodiment(name)?;
+    let view = meta["view"].as_str().unwrap_or("third-person").to_string();
+    Ok((registry::embodiment(name)?, view))
+}
+
+/// Trains on `data` and writes the model to `out` and metrics.json beside it.
+pub fn train(data: &Path, out: &Path, max_bins: usize) -> Result<()> {
+    let (e, view) = collection_of(data)?;
+    let view = view.as_str();
     let params = GbmParams {
         max_bins,
         ..Default::default()
@@ -97,6 +103,136 @@ fn train_for(
     let metrics_path = out.with_file_name("metrics.json");
     std::fs::write(&metrics_path, serde_json::to_string_pretty(&metrics)?)?;
     Ok(metrics)
+}
+
+/// Evaluates the detector and the model on a collection's test split:
+/// keypoint pixel errors against the projected ground truth, joint MAE from
+/// the detected keypoints, and `overlay.mp4` of the first `frames` test
+/// frames with detections (white rings) and ground truth (red crosses).
+pub fn eval(data: &Path, model_path: &Path, out: &Path, frames: usize) -> Result<()> {
+    use pa_video::overlay::{overlay_video, Layer, Mark, DETECTED, GROUND_TRUTH};
+    let (e, view) = collection_of(data)?;
+    let model = AdapterModel::load(model_path)
+        .with_context(|| format!("reading {}", model_path.display()))?;
+    if model.embodiment != e.name || model.view != view {
+        anyhow::bail!(
+            "{} is for {} ({}), the collection for {} ({view})",
+            model_path.display(),
+            model.embodiment,
+            model.view,
+            e.name
+        );
+    }
+    let truth = pa_adapter::evaluate::read_keypoints_csv(
+        &data.join("test_keypoints.csv"),
+        e.keypoints.len(),
+    )?;
+    let (_, joints) = pa_adapter::collect::read_csv(&data.join("test.csv"), &e.joint_names())?;
+    if truth.len() != joints.len() {
+        anyhow::bail!("test.csv and test_keypoints.csv have different row counts");
+    }
+    let detector = pa_adapter::marker_detector(&e);
+    let mut detected = Vec::with_capacity(truth.len());
+    let mut images = Vec::new();
+    for k in 0..truth.len() {
+        let path = data.join("frames").join(format!("test_{k:05}.png"));
+        let img = image::open(&path)
+            .with_context(|| {
+                format!(
+                    "{}: the collection has no frames (it was collected with --no-frames?)",
+                    path.display()
+                )
+            })?
+            .to_rgb8();
+        let frame = pa_core::Image {
+            width: img.width(),
+            height: img.height(),
+            rgb: img.into_raw(),
+        };
+        detected.push(detector.detect(&frame));
+        if k < frames {
+            images.push(frame);
+        }
+    }
+    let names: Vec<String> = e.keypoints.iter().map(|k| k.name.clone()).collect();
+    let errors = pa_adapter::evaluate::keypoint_errors(&names, &detected, &truth);
+    let joint_names = e.joint_names();
+    let mut abs_error = vec![0.0; joint_names.len()];
+    for (kps, target) in detected.iter().zip(&joints) {
+        let predicted = model.predict(&pa_adapter::features::features(kps, &e.skeleton));
+        for (j, (p, t)) in predicted.iter().zip(target).enumerate() {
+            abs_error[j] += (p - t).abs() / joints.len() as f64;
+        }
+    }
+    std::fs::create_dir_all(out)?;
+    let edges: Vec<(usize, usize)> = e.skeleton.iter().map(|s| (s.from, s.to)).collect();
+    let shown = images.len();
+    let truth_px: Vec<Vec<Option<[f64; 2]>>> = truth[..shown]
+        .iter()
+        .map(|t| t.iter().map(|&(p, v)| v.then_some(p)).collect())
+        .collect();
+    if shown > 0 {
+        let video = pa_core::Video {
+            frames: images,
+            fps: 4.0,
+        };
+        let overlay = overlay_video(
+            &video,
+            // The truth's crosses on top, so both show where they agree.
+            &[
+                Layer {
+                    keypoints_px: &detected[..shown],
+                    edges: &edges,
+                    colour: DETECTED,
+                    mark: Mark::Ring,
+                },
+                Layer {
+                    keypoints_px: &truth_px,
+                    edges: &[],
+                    colour: GROUND_TRUTH,
+                    mark: Mark::Cross,
+                },
+            ],
+        );
+        pa_video::write_mp4(&overlay, &out.join("overlay.mp4"))?;
+    }
+    let report = serde_json::json!({
+        "collection": data,
+        "model": model_path,
+        "test_frames": truth.len(),
+        "keypoints": errors,
+        "joint_mae": joint_names.iter().zip(&abs_error).map(|(n, v)| serde_json::json!({"joint": n, "mae": v})).collect::<Vec<_>>(),
+        "overlay": {"file": "overlay.mp4", "frames": shown, "detected": "white rings", "ground_truth": "red crosses"},
+    });
+    std::fs::write(
+        out.join("eval.json"),
+        serde_json::to_string_pretty(&report)?,
+    )?;
+    println!(
+        "{:<22} {:>8} {:>9} {:>9} {:>9} {:>9}",
+        "keypoint", "visible", "detected", "mean px", "median", "p95"
+    );
+    for k in &errors {
+        println!(
+            "{:<22} {:>8} {:>8.1}% {:>9.2} {:>9.2} {:>9.2}",
+            k.name,
+            k.visible,
+            100.0 * k.detected_fraction,
+            k.mean_px,
+            k.median_px,
+            k.p95_px
+        );
+    }
+    println!("\n{:<22} {:>9}", "joint", "test MAE");
+    for (n, v) in joint_names.iter().zip(&abs_error) {
+        println!("{n:<22} {v:>9.4}");
+    }
+    println!(
+        "written: {} and {}",
+        out.join("eval.json").display(),
+        out.join("overlay.mp4").display()
+    );
+    Ok(())
 }
 
 /// Where the cached adapter of an embodiment and view lives.

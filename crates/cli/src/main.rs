@@ -83,6 +83,22 @@ enum AdapterCommand {
         #[arg(long, default_value_t = 255, value_parser = clap::value_parser!(u16).range(2..=255))]
         max_bins: u16,
     },
+    /// Scores the detector and the model on a collection's test split and
+    /// writes eval.json and overlay.mp4 (detected vs projected keypoints).
+    Eval {
+        /// Folder written by `adapter collect` (with its frames).
+        #[arg(long)]
+        data: PathBuf,
+        /// The trained model.
+        #[arg(long)]
+        model: PathBuf,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Test frames shown in the overlay video.
+        #[arg(long, default_value_t = 64)]
+        frames: usize,
+    },
 }
 
 fn report(dir: &std::path::Path) -> anyhow::Result<()> {
@@ -163,6 +179,12 @@ fn main() -> ExitCode {
             out,
             max_bins,
         }) => adapter_cmd::train(&data, &out, max_bins as usize),
+        Command::Adapter(AdapterCommand::Eval {
+            data,
+            model,
+            out,
+            frames,
+        }) => adapter_cmd::eval(&data, &model, &out, frames),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -219,3 +219,61 @@ fn walk_count(dir: &Path) -> usize {
     }
     n
 }
+
+#[test]
+fn adapter_eval_scores_the_detector_and_writes_a_two_colour_overlay() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("collection");
+    let model = dir.path().join("model.json");
+    let out = dir.path().join("eval");
+    assert_succeeded(
+        &bin()
+            .args(["adapter", "collect", "--samples", "300", "--out"])
+            .arg(&data)
+            .output()
+            .unwrap(),
+    );
+    assert_succeeded(
+        &bin()
+            .args(["adapter", "train", "--data"])
+            .arg(&data)
+            .arg("--out")
+            .arg(&model)
+            .output()
+            .unwrap(),
+    );
+    let run = bin()
+        .args(["adapter", "eval", "--frames", "5", "--data"])
+        .arg(&data)
+        .arg("--model")
+        .arg(&model)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_succeeded(&run);
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("eval.json")).unwrap()).unwrap();
+    let keypoints = report["keypoints"].as_array().unwrap();
+    assert_eq!(keypoints.len(), 14);
+    // The marker detector finds visible keypoints within a few pixels.
+    for k in keypoints {
+        assert!(k["detected_fraction"].as_f64().unwrap() > 0.8, "{k}");
+        assert!(k["median_px"].as_f64().unwrap() < 2.0, "{k}");
+    }
+    assert_eq!(report["joint_mae"].as_array().unwrap().len(), 14);
+    let overlay = pa_video::read_mp4(&out.join("overlay.mp4")).unwrap();
+    assert_eq!(overlay.frames.len(), 5);
+    // A model that is not there is named.
+    let wrong = bin()
+        .args(["adapter", "eval", "--data"])
+        .arg(&data)
+        .arg("--model")
+        .arg(dir.path().join("missing.json"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(!wrong.status.success());
+    assert!(String::from_utf8_lossy(&wrong.stderr).contains("missing.json"));
+}

@@ -1,0 +1,157 @@
+//! How well the keypoint detector finds the robot: pixel error of detected
+//! keypoints against the ground truth projected from the joint states, and
+//! how often a visible keypoint is found at all.
+
+use std::path::Path;
+
+use serde::Serialize;
+
+use crate::AdapterError;
+
+/// Projected ground truth of one frame: per keypoint, pixel position and
+/// whether it is in view and unoccluded.
+pub type Truth = Vec<([f64; 2], bool)>;
+
+/// One keypoint's detection quality over a set of frames.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct KeypointError {
+    /// Keypoint name.
+    pub name: String,
+    /// Frames where it was visible.
+    pub visible: usize,
+    /// Fraction of those where it was detected.
+    pub detected_fraction: f64,
+    /// Mean distance of detections from the truth, pixels (NaN if never detected).
+    pub mean_px: f64,
+    /// Median distance, pixels.
+    pub median_px: f64,
+    /// 95th percentile distance, pixels.
+    pub p95_px: f64,
+}
+
+/// Detection quality per keypoint. Only frames where the keypoint is
+/// visible count; a detection where it is not visible is ignored.
+pub fn keypoint_errors(
+    names: &[String],
+    detected: &[Vec<Option<[f64; 2]>>],
+    truth: &[Truth],
+) -> Vec<KeypointError> {
+    names
+        .iter()
+        .enumerate()
+        .map(|(k, name)| {
+            let mut distances = Vec::new();
+            let mut visible = 0;
+            for (d, t) in detected.iter().zip(truth) {
+                let Some(&(p, true)) = t.get(k) else { continue };
+                visible += 1;
+                if let Some(Some(q)) = d.get(k) {
+                    distances.push(((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt());
+                }
+            }
+            distances.sort_by(f64::total_cmp);
+            let quantile = |f: f64| {
+                if distances.is_empty() {
+                    f64::NAN
+                } else {
+                    distances[((distances.len() - 1) as f64 * f).round() as usize]
+                }
+            };
+            KeypointError {
+                name: name.clone(),
+                visible,
+                detected_fraction: if visible == 0 {
+                    0.0
+                } else {
+                    distances.len() as f64 / visible as f64
+                },
+                mean_px: if distances.is_empty() {
+                    f64::NAN
+                } else {
+                    distances.iter().sum::<f64>() / distances.len() as f64
+                },
+                median_px: quantile(0.5),
+                p95_px: quantile(0.95),
+            }
+        })
+        .collect()
+}
+
+/// Reads a `*_keypoints.csv` of a collection: `u, v, visible` per keypoint.
+pub fn read_keypoints_csv(path: &Path, keypoints: usize) -> Result<Vec<Truth>, AdapterError> {
+    let mut reader = csv::Reader::from_path(path)
+        .map_err(|e| AdapterError::Data(format!("{}: {e}", path.display())))?;
+    let mut rows = Vec::new();
+    for (line, record) in reader.records().enumerate() {
+        let record = record.map_err(|e| AdapterError::Data(format!("{}: {e}", path.display())))?;
+        if record.len() != 3 * keypoints {
+            return Err(AdapterError::Data(format!(
+                "{} row {}: {} fields, expected 3 per keypoint ({})",
+                path.display(),
+                line + 2,
+                record.len(),
+                3 * keypoints
+            )));
+        }
+        let field = |i: usize| -> Result<f64, AdapterError> {
+            let s = record.get(i).unwrap_or("").trim();
+            if s.is_empty() {
+                return Ok(f64::NAN);
+            }
+            s.parse().map_err(|_| {
+                AdapterError::Data(format!(
+                    "{} row {}: field {} is not a number: {s:?}",
+                    path.display(),
+                    line + 2,
+                    i + 1
+                ))
+            })
+        };
+        rows.push(
+            (0..keypoints)
+                .map(|k| Ok(([field(3 * k)?, field(3 * k + 1)?], field(3 * k + 2)? > 0.5)))
+                .collect::<Result<Truth, AdapterError>>()?,
+        );
+    }
+    Ok(rows)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn errors_count_visible_keypoints_only() {
+        let names = vec!["a".to_string(), "b".to_string()];
+        let truth = vec![
+            vec![([0.0, 0.0], true), ([5.0, 5.0], false)],
+            vec![([10.0, 0.0], true), ([5.0, 5.0], true)],
+        ];
+        let detected = vec![
+            vec![Some([3.0, 4.0]), Some([100.0, 100.0])],
+            vec![None, Some([5.0, 6.0])],
+        ];
+        let e = keypoint_errors(&names, &detected, &truth);
+        assert_eq!(
+            (e[0].visible, e[0].detected_fraction, e[0].mean_px),
+            (2, 0.5, 5.0)
+        );
+        assert_eq!(
+            (e[1].visible, e[1].detected_fraction, e[1].mean_px),
+            (1, 1.0, 1.0)
+        );
+    }
+
+    #[test]
+    fn keypoint_files_are_read_and_bad_rows_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("k.csv");
+        std::fs::write(&p, "a_u,a_v,a_visible\n1.5,2,1\n,,0\n").unwrap();
+        let rows = read_keypoints_csv(&p, 1).unwrap();
+        assert_eq!(rows[0], vec![([1.5, 2.0], true)]);
+        assert!(!rows[1][0].1);
+        std::fs::write(&p, "a_u,a_v,a_visible\n1,x,1\n").unwrap();
+        let e = read_keypoints_csv(&p, 1).unwrap_err().to_string();
+        assert!(e.contains("row 2") && e.contains("\"x\""), "{e}");
+    }
+}
