@@ -5,6 +5,8 @@ mod adapter_cmd;
 mod eval_cmd;
 mod models_args;
 mod registry;
+#[cfg(feature = "rerun")]
+mod rerun_export;
 mod run_cmd;
 
 use std::path::PathBuf;

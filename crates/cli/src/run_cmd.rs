@@ -55,6 +55,9 @@ pub struct RunArgs {
     /// Which models plan, judge and imagine.
     #[command(flatten)]
     models: ModelArgs,
+    /// Also write the run as a Rerun recording (needs `--features rerun`).
+    #[arg(long, value_name = "FILE.rrd")]
+    rerun: Option<PathBuf>,
 }
 
 /// Runs the task and prints the run folder's path last.
@@ -67,6 +70,9 @@ pub fn run(args: RunArgs) -> Result<()> {
     }
     if args.max_attempts == 0 {
         bail!("--max-attempts must be at least 1");
+    }
+    if args.rerun.is_some() && !cfg!(feature = "rerun") {
+        bail!("--rerun needs a build with Rerun: cargo run --release --features rerun -- run ...");
     }
     let task = registry::task(&args.task)?;
     let e = registry::embodiment(&args.embodiment)?;
@@ -116,6 +122,15 @@ pub fn run(args: RunArgs) -> Result<()> {
         summary.executions,
         summary.wall_time_s
     );
+    #[cfg(feature = "rerun")]
+    if let Some(rrd) = &args.rerun {
+        crate::rerun_export::write(&dir, &e, rrd)?;
+        println!(
+            "rerun recording: {} (open with `rerun {}`)",
+            rrd.display(),
+            rrd.display()
+        );
+    }
     println!("report: {}", dir.join("report.html").display());
     println!("{}", dir.display());
     Ok(())

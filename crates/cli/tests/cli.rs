@@ -277,3 +277,16 @@ fn adapter_eval_scores_the_detector_and_writes_a_two_colour_overlay() {
     assert!(!wrong.status.success());
     assert!(String::from_utf8_lossy(&wrong.stderr).contains("missing.json"));
 }
+
+#[cfg(not(feature = "rerun"))]
+#[test]
+fn rerun_without_the_feature_says_how_to_get_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = bin()
+        .args(["run", "--task", "pick the cube", "--rerun"])
+        .arg(dir.path().join("r.rrd"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--features rerun"));
+}
