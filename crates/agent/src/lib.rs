@@ -10,4 +10,4 @@ pub mod verifier;
 pub use conditioning::{ConditioningSettings, JointModel};
 pub use record::RunRecord;
 pub use run_loop::{run_task, Ending, LoopSettings, RunContext, RunSummary, Stages, StepRecord};
-pub use verifier::LimitsVerifier;
+pub use verifier::{LimitsVerifier, SafetyVerifier, VideoRules, Workspace};

@@ -4,8 +4,8 @@
 //! starts the next; `abort` ends the run; at most `max_attempts` attempts.
 
 use pa_core::{
-    Adapter, Cancel, Embodiment, ModelCall, Plan, Reasoner, Robot, Subtask, Verdict, VerdictKind,
-    Verifier, VideoRequest, WorldModel,
+    Adapter, Cancel, Embodiment, Evidence, ModelCall, Plan, Reasoner, Robot, Subtask, Verdict,
+    VerdictKind, Verifier, VideoRequest, WorldModel,
 };
 use serde::{Deserialize, Serialize};
 
@@ -468,7 +468,19 @@ fn run_step(
             &serde_json::json!({"regressed": read.trajectory, "conditioned": trajectory, "conditioning": notes}),
         )?;
         lap("condition");
-        let report = verifier.check(&trajectory);
+        let frame_size_px = video
+            .frames
+            .first()
+            .map(|f| [f.width, f.height])
+            .unwrap_or([0, 0]);
+        let report = verifier.check(
+            &trajectory,
+            &Evidence {
+                keypoints_px: &read.keypoints_px,
+                frame_size_px,
+                fps: video.fps,
+            },
+        );
         lap("verify");
         record.write_json(&format!("{folder}/verifier.json"), &report)?;
         record.event(
@@ -476,9 +488,13 @@ fn run_step(
             serde_json::to_value(&report).map_err(RecordError::from)?,
         )?;
         if !report.accepted {
+            let findings = report.findings.join("; ");
+            reasoner.feedback(
+                subtask,
+                &format!("the last video was refused before execution: {findings}"),
+            );
             return Err(Stop::Retry(format!(
-                "the verifier refused the trajectory: {}",
-                report.findings.join("; ")
+                "the verifier refused the trajectory: {findings}"
             )));
         }
         let execution = robot.execute(&trajectory).map_err(fatal("execution"))?;

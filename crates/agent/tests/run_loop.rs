@@ -22,6 +22,8 @@ struct Script {
     cancel: Cancel,
     /// Model calls the fakes report, as real models do.
     calls: Vec<ModelCall>,
+    /// What the loop told the reasoner about refused attempts.
+    feedback: Vec<String>,
 }
 
 /// Orders the fakes' calls as timestamps would.
@@ -78,6 +80,13 @@ impl Reasoner for FakeReasoner {
         let kind = s.verdicts.pop_front().unwrap_or(VerdictKind::Continue);
         s.calls.push(call("judge"));
         Ok(Verdict::new(kind, format!("scripted {}", kind.as_str())))
+    }
+    fn feedback(&mut self, subtask: &Subtask, text: &str) {
+        self.0
+            .lock()
+            .unwrap()
+            .feedback
+            .push(format!("{}: {text}", subtask.name));
     }
     fn drain_calls(&mut self) -> Vec<ModelCall> {
         let mut s = self.0.lock().unwrap();
@@ -193,6 +202,7 @@ fn embodiment() -> Embodiment {
                 finger_width_m: 0.02,
                 speed_m_per_s: 0.2,
             },
+            link_radius_m: 0.03,
         }],
         keypoints: vec![],
         skeleton: vec![],
@@ -341,6 +351,13 @@ fn a_trajectory_the_verifier_refuses_is_never_executed() {
     )
     .unwrap();
     assert_eq!(report["accepted"], false);
+    // The reasoner hears why, for its next prompt.
+    let feedback = &o.script.lock().unwrap().feedback;
+    assert_eq!(feedback.len(), 2);
+    assert!(
+        feedback[0].starts_with("reach: the last video was refused"),
+        "{feedback:?}"
+    );
 }
 
 #[test]

@@ -18,6 +18,19 @@ pub fn embodiment(name: &str) -> Result<Embodiment> {
     }
 }
 
+/// The embedded world's table and the box the tools must stay in, for the
+/// verifier.
+pub fn sim_workspace() -> pa_agent::Workspace {
+    pa_agent::Workspace {
+        table_top_z_m: 0.0,
+        table_x_m: pa_sim::scene::TABLE_X_RANGE_M,
+        table_y_m: pa_sim::scene::TABLE_Y_RANGE_M,
+        table_tolerance_m: 0.01,
+        bounds_min_m: [-0.2, -0.7, -0.01],
+        bounds_max_m: [0.9, 0.7, 0.9],
+    }
+}
+
 /// The skeleton edges of a known embodiment, for keypoint overlays.
 pub fn skeleton(name: &str) -> Option<Vec<(usize, usize)>> {
     embodiment(name)

@@ -7,8 +7,7 @@ use clap::Args;
 use pa_adapter::AdapterModel;
 use pa_agent::RunSummary;
 use pa_agent::{
-    run_task, ConditioningSettings, JointModel, LimitsVerifier, LoopSettings, RunContext,
-    RunRecord, Stages,
+    run_task, ConditioningSettings, LoopSettings, RunContext, RunRecord, SafetyVerifier, Stages,
 };
 use pa_core::{Cancel, Embodiment, Reasoner, WorldModel};
 use pa_models::ModelsConfig;
@@ -219,7 +218,8 @@ pub fn run_episode(
             },
         )),
     };
-    let verifier = LimitsVerifier::new(JointModel::of(e), episode.speed_scale);
+    let verifier =
+        SafetyVerifier::new(e, episode.speed_scale).with_workspace(registry::sim_workspace());
     let settings = LoopSettings {
         max_attempts: episode.max_attempts,
         seed: episode.seed,

@@ -46,6 +46,14 @@ pub struct ArmDescription {
     pub collection_half_range_rad: Vec<f64>,
     /// The gripper.
     pub gripper: GripperDescription,
+    /// Radius of the capsules between consecutive kinematic frames that
+    /// stand for the links in collision checks, metres.
+    #[serde(default = "default_link_radius_m")]
+    pub link_radius_m: f64,
+}
+
+fn default_link_radius_m() -> f64 {
+    0.03
 }
 
 /// Where on the robot a keypoint sits.

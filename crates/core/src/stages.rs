@@ -43,6 +43,11 @@ pub trait Reasoner: Send {
     fn drain_calls(&mut self) -> Vec<ModelCall> {
         Vec::new()
     }
+    /// Hears why the last attempt at `subtask` was refused before it ran
+    /// (the verifier's findings), to write a better prompt next time.
+    fn feedback(&mut self, subtask: &Subtask, text: &str) {
+        let _ = (subtask, text);
+    }
 }
 
 /// What the world model is asked to imagine.
@@ -120,10 +125,23 @@ pub struct VerificationReport {
     pub findings: Vec<String>,
 }
 
+/// What the verifier may look at besides the trajectory: the video it was
+/// read from, as the adapter saw it.
+#[derive(Clone, Copy, Debug)]
+pub struct Evidence<'a> {
+    /// Per frame, per keypoint: pixel position, or `None` where not seen.
+    pub keypoints_px: &'a [Vec<Option<[f64; 2]>>],
+    /// Width and height of the video's frames, pixels.
+    pub frame_size_px: [u32; 2],
+    /// Frames per second of the video.
+    pub fps: f64,
+}
+
 /// Checks a trajectory before execution.
 pub trait Verifier: Send {
-    /// Inspects `trajectory`; a rejected one must not be executed.
-    fn check(&self, trajectory: &Trajectory) -> VerificationReport;
+    /// Inspects `trajectory` (and the video it came from); a rejected one
+    /// must not be executed.
+    fn check(&self, trajectory: &Trajectory, evidence: &Evidence) -> VerificationReport;
 }
 
 /// What happened when the robot ran a trajectory.

@@ -48,6 +48,7 @@ const SUBTASK_KEYS: &[&str] = &[
     "plan",
     "subtask",
     "subtask_description",
+    "feedback",
 ];
 
 impl Default for PromptTemplates {

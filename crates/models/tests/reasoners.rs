@@ -453,3 +453,18 @@ fn stopping_the_run_interrupts_a_backoff() {
     assert!(t0.elapsed().as_secs_f64() < 5.0);
     assert_eq!(*seen.lock().unwrap(), 1);
 }
+
+#[test]
+fn the_verifier_s_refusal_reaches_the_next_video_prompt() {
+    let server = FakeServer::start(|_, _| openai_reply(r#"{"prompt": "again, higher"}"#));
+    let mut r = reasoner(&config(ReasonerProvider::Openai, &server));
+    let obs = observation(1);
+    r.video_prompt("pick", &subtask(), &obs).unwrap();
+    r.feedback(&subtask(), "the left gripper goes 0.03 m into the table");
+    r.video_prompt("pick", &subtask(), &obs).unwrap();
+    let reqs = server.requests();
+    let first = reqs[0].json().to_string();
+    let second = reqs[1].json().to_string();
+    assert!(first.contains("this subtask: none"), "{first}");
+    assert!(second.contains("0.03 m into the table"), "{second}");
+}

@@ -10,7 +10,7 @@ use pa_core::kinematics::origin;
 use pa_core::{Embodiment, Image, PinholeCamera};
 
 use crate::scene::{SceneState, Shape, TABLE_X_RANGE_M, TABLE_Y_RANGE_M};
-use crate::world::{finger_pose, LINK_RADIUS_M, PALM_DEPTH_M};
+use crate::world::{finger_pose, PALM_DEPTH_M};
 
 /// Radius of a joint marker, metres (larger than the links, like a joint housing).
 pub const JOINT_MARKER_RADIUS_M: f64 = 0.03;
@@ -251,7 +251,12 @@ fn scene_layers(e: &Embodiment, scene: &SceneState, options: RenderOptions, eye:
         // The pedestal from the table top up to the arm's base.
         m.cylinder(DVec3::new(base.x, base.y, 0.0), base, 0.05, palette::BASE);
         for w in frames.windows(2) {
-            m.cylinder(origin(&w[0]), origin(&w[1]), LINK_RADIUS_M, palette::LINK);
+            m.cylinder(
+                origin(&w[0]),
+                origin(&w[1]),
+                arm.link_radius_m,
+                palette::LINK,
+            );
         }
         let flange = *frames.last().expect("arm has links");
         let g = &arm.gripper;

@@ -72,6 +72,7 @@ fn arm(side: &str, base_y_m: f64) -> ArmDescription {
             finger_width_m: 0.03,
             speed_m_per_s: 0.25,
         },
+        link_radius_m: crate::world::LINK_RADIUS_M,
     }
 }
 

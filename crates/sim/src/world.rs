@@ -13,7 +13,7 @@ use crate::scene::{Hold, SceneObject, SceneState, Shape, TABLE_X_RANGE_M, TABLE_
 
 /// Physics time step, seconds.
 pub const STEP_S: f64 = 1.0 / 120.0;
-/// Radius of the arm link capsules, metres.
+/// Radius of the UR3 link capsules, metres (the embodiment carries it).
 pub const LINK_RADIUS_M: f64 = 0.022;
 /// Height of the palm along the tool axis, metres.
 pub const PALM_DEPTH_M: f64 = 0.03;
@@ -130,7 +130,7 @@ impl SimWorld {
                     ColliderBuilder::capsule_from_endpoints(
                         Vec3::ZERO,
                         prev_local.as_vec3(),
-                        LINK_RADIUS_M as f32,
+                        arm.link_radius_m as f32,
                     )
                     .friction(0.8),
                     Some(body),

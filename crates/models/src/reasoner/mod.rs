@@ -83,6 +83,8 @@ pub struct VlmReasoner {
     settings: VlmSettings,
     plan: Option<Plan>,
     calls: Vec<ModelCall>,
+    /// Why earlier attempts were refused, per subtask name.
+    feedback: Vec<(String, String)>,
 }
 
 const PLAN_SHAPE: &str = r#"{"subtasks": [{"name": "...", "description": "..."}]}"#;
@@ -99,6 +101,7 @@ impl VlmReasoner {
             settings,
             plan: None,
             calls: Vec::new(),
+            feedback: Vec::new(),
         }
     }
 
@@ -249,12 +252,24 @@ impl Reasoner for VlmReasoner {
         now: &Observation,
     ) -> Result<String> {
         let plan = self.plan_text();
+        let feedback = self
+            .feedback
+            .iter()
+            .filter(|(name, _)| *name == subtask.name)
+            .map(|(_, text)| text.as_str())
+            .collect::<Vec<_>>();
+        let feedback = if feedback.is_empty() {
+            "none".to_string()
+        } else {
+            feedback.join(" ")
+        };
         let text = self.settings.templates.video_prompt.render(&[
             ("instruction", instruction),
             ("embodiment", &self.settings.embodiment),
             ("plan", &plan),
             ("subtask", &subtask.name),
             ("subtask_description", &subtask.description),
+            ("feedback", &feedback),
         ]);
         let parts = vec![self.image(now)?, Part::Text(text)];
         self.ask(
@@ -279,6 +294,7 @@ impl Reasoner for VlmReasoner {
             ("plan", &plan),
             ("subtask", &subtask.name),
             ("subtask_description", &subtask.description),
+            ("feedback", ""),
         ]);
         let parts = vec![
             Part::Text("Before:".into()),
@@ -292,6 +308,22 @@ impl Reasoner for VlmReasoner {
 
     fn drain_calls(&mut self) -> Vec<ModelCall> {
         std::mem::take(&mut self.calls)
+    }
+
+    fn feedback(&mut self, subtask: &Subtask, text: &str) {
+        // The latest three per subtask are enough to steer the next prompt.
+        self.feedback.push((subtask.name.clone(), text.to_string()));
+        let mine = self
+            .feedback
+            .iter()
+            .filter(|(n, _)| *n == subtask.name)
+            .count();
+        if mine > 3 {
+            let first = self.feedback.iter().position(|(n, _)| *n == subtask.name);
+            if let Some(i) = first {
+                self.feedback.remove(i);
+            }
+        }
     }
 }
 

@@ -1,7 +1,8 @@
-//! The verifier run before every execution: a trajectory outside the robot's
-//! limits, or with values that are not numbers, is refused.
+//! The joint-limit rules: a trajectory outside the robot's position,
+//! velocity or acceleration limits, or with values that are not numbers, is
+//! refused.
 
-use pa_core::{Trajectory, VerificationReport, Verifier};
+use pa_core::{Evidence, Trajectory, VerificationReport, Verifier};
 
 use crate::conditioning::{limit_ratios, JointModel};
 
@@ -19,8 +20,9 @@ impl LimitsVerifier {
     }
 }
 
-impl Verifier for LimitsVerifier {
-    fn check(&self, t: &Trajectory) -> VerificationReport {
+impl LimitsVerifier {
+    /// What is wrong with `t`, one line per violation.
+    pub fn findings(&self, t: &Trajectory) -> Vec<String> {
         let mut findings = Vec::new();
         if let Err(e) = t.validate() {
             findings.push(format!("malformed trajectory: {e}"));
@@ -61,6 +63,13 @@ impl Verifier for LimitsVerifier {
                 ));
             }
         }
+        findings
+    }
+}
+
+impl Verifier for LimitsVerifier {
+    fn check(&self, t: &Trajectory, _evidence: &Evidence) -> VerificationReport {
+        let findings = self.findings(t);
         VerificationReport {
             accepted: findings.is_empty(),
             findings,
@@ -88,6 +97,15 @@ mod tests {
         )
     }
 
+    fn check(v: &LimitsVerifier, t: &Trajectory) -> VerificationReport {
+        let evidence = Evidence {
+            keypoints_px: &[],
+            frame_size_px: [64, 64],
+            fps: 16.0,
+        };
+        v.check(t, &evidence)
+    }
+
     fn traj(points: &[(f64, f64)]) -> Trajectory {
         Trajectory {
             joint_names: vec!["j".into()],
@@ -98,20 +116,20 @@ mod tests {
 
     #[test]
     fn accepts_a_slow_motion_within_limits() {
-        let r = verifier().check(&traj(&[(0.0, 0.0), (1.0, 0.5), (2.0, 0.9)]));
+        let r = check(&verifier(), &traj(&[(0.0, 0.0), (1.0, 0.5), (2.0, 0.9)]));
         assert!(r.accepted, "{:?}", r.findings);
     }
 
     #[test]
     fn refuses_position_speed_and_nan_violations() {
         let v = verifier();
-        let out = v.check(&traj(&[(0.0, 0.0), (5.0, 1.5)]));
+        let out = check(&v, &traj(&[(0.0, 0.0), (5.0, 1.5)]));
         assert!(!out.accepted && out.findings[0].contains("outside its limits"));
-        let fast = v.check(&traj(&[(0.0, 0.0), (0.1, 0.5)]));
+        let fast = check(&v, &traj(&[(0.0, 0.0), (0.1, 0.5)]));
         assert!(!fast.accepted && fast.findings.iter().any(|f| f.contains("velocity")));
-        let nan = v.check(&traj(&[(0.0, 0.0), (1.0, f64::NAN)]));
+        let nan = check(&v, &traj(&[(0.0, 0.0), (1.0, f64::NAN)]));
         assert!(!nan.accepted);
-        let backwards = v.check(&traj(&[(1.0, 0.0), (0.5, 0.1)]));
+        let backwards = check(&v, &traj(&[(1.0, 0.0), (0.5, 0.1)]));
         assert!(!backwards.accepted);
     }
 }
