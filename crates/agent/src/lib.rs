@@ -3,11 +3,13 @@
 //! the run record ([`record`]).
 
 pub mod conditioning;
+pub mod latency;
 pub mod record;
 pub mod run_loop;
 pub mod verifier;
 
 pub use conditioning::{ConditioningSettings, JointModel};
+pub use latency::WithLatency;
 pub use record::RunRecord;
 pub use run_loop::{run_task, Ending, LoopSettings, RunContext, RunSummary, Stages, StepRecord};
 pub use verifier::{LimitsVerifier, SafetyVerifier, VideoRules, Workspace};

@@ -40,6 +40,9 @@ pub struct LoopSettings {
     /// next step and waiting stages give up.
     #[serde(skip)]
     pub cancel: Cancel,
+    /// Candidate videos generated per step (concurrently); the best accepted
+    /// one is executed. 1 is the paper's behaviour.
+    pub candidates: usize,
 }
 
 impl Default for LoopSettings {
@@ -49,6 +52,7 @@ impl Default for LoopSettings {
             seed: 0,
             conditioning: ConditioningSettings::default(),
             cancel: Cancel::new(),
+            candidates: 1,
         }
     }
 }
@@ -379,10 +383,6 @@ fn fatal(what: &'static str) -> impl Fn(pa_core::Error) -> Stop {
     move |e| Stop::Fatal(format!("{what} failed: {e}"))
 }
 
-fn retry(what: &'static str) -> impl Fn(pa_core::Error) -> Stop {
-    move |e| Stop::Retry(format!("{what} failed: {e}"))
-}
-
 #[allow(clippy::too_many_arguments)]
 fn run_step(
     reasoner: &mut dyn Reasoner,
@@ -422,32 +422,91 @@ fn run_step(
             "prompt",
             serde_json::json!({"attempt": attempt, "prompt": prompt}),
         )?;
-        let request = VideoRequest {
-            prompt,
-            subtask: subtask.clone(),
-            first_frame: before.image.clone(),
-            seed: settings
-                .seed
-                .wrapping_mul(1_000_003)
-                .wrapping_add(record_seed(attempt, subtask)),
+        let base_seed = settings
+            .seed
+            .wrapping_mul(1_000_003)
+            .wrapping_add(record_seed(attempt, subtask));
+        let k = settings.candidates.max(1);
+        let requests: Vec<VideoRequest> = (0..k)
+            .map(|c| VideoRequest {
+                prompt: prompt.clone(),
+                subtask: subtask.clone(),
+                first_frame: before.image.clone(),
+                seed: base_seed.wrapping_add((c as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)),
+            })
+            .collect();
+        let videos = if k == 1 {
+            vec![world_model.generate(&requests[0])]
+        } else {
+            world_model.generate_batch(&requests)
         };
-        let video = world_model
-            .generate(&request)
-            .map_err(retry("the world model"))?;
         lap("generate");
-        record.write_video(&format!("{folder}/video.mp4"), &video)?;
+        // Each candidate through the adapter, the conditioning and the verifier.
+        let candidates: Vec<Candidate> = videos
+            .into_iter()
+            .zip(&requests)
+            .map(|(video, request)| {
+                evaluate_candidate(
+                    video,
+                    request.seed,
+                    adapter,
+                    verifier,
+                    &before.joints.positions,
+                    model,
+                    settings,
+                )
+            })
+            .collect();
+        lap("adapter and verify");
+        if k > 1 {
+            record.write_json(
+                &format!("{folder}/candidates.json"),
+                &candidates
+                    .iter()
+                    .map(Candidate::summary)
+                    .collect::<Vec<_>>(),
+            )?;
+        }
+        let Some(best) = best_candidate(&candidates) else {
+            // Nothing usable: the first failure says why.
+            return Err(match &candidates[0].outcome {
+                CandidateOutcome::Failed(reason) => Stop::Retry(reason.clone()),
+                CandidateOutcome::Read(c) => {
+                    let findings = c.report.findings.join("; ");
+                    reasoner.feedback(
+                        subtask,
+                        &format!("the last video was refused before execution: {findings}"),
+                    );
+                    record.write_video(&format!("{folder}/video.mp4"), &c.video)?;
+                    record.write_json(&format!("{folder}/keypoints.json"), &c.read.keypoints_px)?;
+                    record.write_json(&format!("{folder}/verifier.json"), &c.report)?;
+                    record.event(
+                        "verify",
+                        serde_json::to_value(&c.report).map_err(RecordError::from)?,
+                    )?;
+                    Stop::Retry(format!("the verifier refused the trajectory: {findings}"))
+                }
+            });
+        };
+        let CandidateOutcome::Read(chosen) = &candidates[best].outcome else {
+            unreachable!("the best candidate was read");
+        };
+        let ReadCandidate {
+            video,
+            read,
+            trajectory,
+            notes,
+            report,
+        } = chosen.as_ref();
+        let trajectory = trajectory.clone();
+        record.write_video(&format!("{folder}/video.mp4"), video)?;
         record.event(
             "video",
-            serde_json::json!({"attempt": attempt, "frames": video.frames.len(), "fps": video.fps}),
+            serde_json::json!({"attempt": attempt, "frames": video.frames.len(), "fps": video.fps, "candidate": best, "candidates": k}),
         )?;
-        lap("record video");
-        let read = adapter
-            .video_to_trajectory(&video)
-            .map_err(retry("the adapter"))?;
-        lap("adapter");
         record.write_json(&format!("{folder}/keypoints.json"), &read.keypoints_px)?;
         let overlay = pa_video::overlay::overlay_video(
-            &video,
+            video,
             &[pa_video::overlay::Layer {
                 keypoints_px: &read.keypoints_px,
                 edges: skeleton,
@@ -456,47 +515,16 @@ fn run_step(
             }],
         );
         record.write_video(&format!("{folder}/overlay.mp4"), &overlay)?;
-        lap("overlay");
-        let (trajectory, notes) = condition(
-            &read.trajectory,
-            &before.joints.positions,
-            model,
-            &settings.conditioning,
-        );
         record.write_json(
             &format!("{folder}/trajectory.json"),
             &serde_json::json!({"regressed": read.trajectory, "conditioned": trajectory, "conditioning": notes}),
         )?;
-        lap("condition");
-        let frame_size_px = video
-            .frames
-            .first()
-            .map(|f| [f.width, f.height])
-            .unwrap_or([0, 0]);
-        let report = verifier.check(
-            &trajectory,
-            &Evidence {
-                keypoints_px: &read.keypoints_px,
-                frame_size_px,
-                fps: video.fps,
-            },
-        );
-        lap("verify");
-        record.write_json(&format!("{folder}/verifier.json"), &report)?;
+        record.write_json(&format!("{folder}/verifier.json"), report)?;
         record.event(
             "verify",
-            serde_json::to_value(&report).map_err(RecordError::from)?,
+            serde_json::to_value(report).map_err(RecordError::from)?,
         )?;
-        if !report.accepted {
-            let findings = report.findings.join("; ");
-            reasoner.feedback(
-                subtask,
-                &format!("the last video was refused before execution: {findings}"),
-            );
-            return Err(Stop::Retry(format!(
-                "the verifier refused the trajectory: {findings}"
-            )));
-        }
+        lap("record");
         let execution = robot.execute(&trajectory).map_err(fatal("execution"))?;
         lap("execute");
         record.write_json(&format!("{folder}/executed.json"), &execution)?;
@@ -521,6 +549,113 @@ fn run_step(
         Err(Stop::Fatal(reason)) => Ok(StepOutcome::Fatal(reason)),
         Err(Stop::Record(e)) => Err(e),
     }
+}
+
+/// One candidate video and what became of it.
+struct Candidate {
+    seed: u64,
+    outcome: CandidateOutcome,
+}
+
+enum CandidateOutcome {
+    /// The world model or the adapter failed on it.
+    Failed(String),
+    /// Read into a trajectory and checked.
+    Read(Box<ReadCandidate>),
+}
+
+/// A candidate the adapter read.
+struct ReadCandidate {
+    video: pa_core::Video,
+    read: pa_core::AdapterOutput,
+    trajectory: pa_core::Trajectory,
+    notes: Vec<String>,
+    report: pa_core::VerificationReport,
+}
+
+impl Candidate {
+    fn summary(&self) -> serde_json::Value {
+        match &self.outcome {
+            CandidateOutcome::Failed(e) => {
+                serde_json::json!({"seed": self.seed, "accepted": false, "error": e})
+            }
+            CandidateOutcome::Read(c) => serde_json::json!({
+                "seed": self.seed,
+                "accepted": c.report.accepted,
+                "findings": c.report.findings,
+                "missing_keypoints": missing_fraction(&c.read),
+            }),
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn evaluate_candidate(
+    video: pa_core::Result<pa_core::Video>,
+    seed: u64,
+    adapter: &dyn Adapter,
+    verifier: &dyn Verifier,
+    start: &[f64],
+    model: &JointModel,
+    settings: &LoopSettings,
+) -> Candidate {
+    let outcome = match video {
+        Err(e) => CandidateOutcome::Failed(format!("the world model failed: {e}")),
+        Ok(video) => match adapter.video_to_trajectory(&video) {
+            Err(e) => CandidateOutcome::Failed(format!("the adapter failed: {e}")),
+            Ok(read) => {
+                let (trajectory, notes) =
+                    condition(&read.trajectory, start, model, &settings.conditioning);
+                let frame_size_px = video
+                    .frames
+                    .first()
+                    .map(|f| [f.width, f.height])
+                    .unwrap_or([0, 0]);
+                let report = verifier.check(
+                    &trajectory,
+                    &Evidence {
+                        keypoints_px: &read.keypoints_px,
+                        frame_size_px,
+                        fps: video.fps,
+                    },
+                );
+                CandidateOutcome::Read(Box::new(ReadCandidate {
+                    video,
+                    read,
+                    trajectory,
+                    notes,
+                    report,
+                }))
+            }
+        },
+    };
+    Candidate { seed, outcome }
+}
+
+/// Fraction of keypoints the adapter did not find in a video.
+fn missing_fraction(read: &pa_core::AdapterOutput) -> f64 {
+    let total: usize = read.keypoints_px.iter().map(Vec::len).sum();
+    let missing = read
+        .keypoints_px
+        .iter()
+        .flatten()
+        .filter(|p| p.is_none())
+        .count();
+    missing as f64 / total.max(1) as f64
+}
+
+/// The accepted candidate the adapter read most completely (the first on a
+/// tie), or none.
+fn best_candidate(candidates: &[Candidate]) -> Option<usize> {
+    candidates
+        .iter()
+        .enumerate()
+        .filter_map(|(i, c)| match &c.outcome {
+            CandidateOutcome::Read(c) if c.report.accepted => Some((i, missing_fraction(&c.read))),
+            _ => None,
+        })
+        .min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)))
+        .map(|(i, _)| i)
 }
 
 /// A seed component that differs per attempt and subtask.

@@ -235,6 +235,10 @@ fn run(
 }
 
 fn run_script(script: Script, wild: bool, max_attempts: usize) -> Outcome {
+    run_candidates(script, wild, max_attempts, 1)
+}
+
+fn run_candidates(script: Script, wild: bool, max_attempts: usize, candidates: usize) -> Outcome {
     let cancel = script.cancel.clone();
     let script: Shared = Arc::new(Mutex::new(script));
     let e = embodiment();
@@ -253,6 +257,7 @@ fn run_script(script: Script, wild: bool, max_attempts: usize) -> Outcome {
             max_attempts,
             seed: 7,
             cancel,
+            candidates,
             ..Default::default()
         },
         RunContext {
@@ -473,4 +478,37 @@ fn model_calls_are_recorded_with_the_step_that_made_them() {
     );
     let journal = std::fs::read_to_string(o.dir.join("journal.jsonl")).unwrap();
     assert_eq!(journal.matches("\"model_call\"").count(), 4);
+}
+
+#[test]
+fn with_candidates_a_failed_video_is_replaced_by_another_in_the_same_attempt() {
+    let script = || Script {
+        fail_video_at: vec![1],
+        ..Default::default()
+    };
+    // One candidate: the failed video costs the first attempt.
+    let one = run_script(script(), false, 10);
+    assert_eq!(one.summary.attempts, 2);
+    // Two: the second candidate is executed and the first attempt succeeds.
+    let two = run_candidates(script(), false, 10, 2);
+    assert!(
+        two.summary.first_attempt_success,
+        "{:?}",
+        two.summary.history
+    );
+    assert_eq!(two.summary.executions, 2);
+    assert_eq!(two.script.lock().unwrap().videos, 4);
+    let candidates: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(two.dir.join("attempt_01/step_1_reach/candidates.json")).unwrap(),
+    )
+    .unwrap();
+    let c = candidates.as_array().unwrap();
+    assert_eq!(c.len(), 2);
+    assert_eq!(c[0]["accepted"], false);
+    assert!(c[0]["error"]
+        .as_str()
+        .unwrap()
+        .contains("service unavailable"));
+    assert_eq!(c[1]["accepted"], true);
+    assert_ne!(c[0]["seed"], c[1]["seed"], "candidates differ by seed");
 }

@@ -32,6 +32,10 @@ pub enum EvalCommand {
     Exp1(ExperimentArgs),
     /// Experiment 2: iterative trials (up to 10 attempts) per task and embodiment.
     Exp2(ExperimentArgs),
+    /// Beyond the paper: K = 1 against K = 4 candidate videos per step on the
+    /// same seeds, with an injected world-model latency; writes
+    /// comparison.json and report.md.
+    FirstAttempt(ExperimentArgs),
 }
 
 /// What an experiment runs.
@@ -67,6 +71,9 @@ pub struct ExperimentArgs {
     /// Samples to collect when an adapter must be trained first.
     #[arg(long, default_value_t = 10_000)]
     adapter_samples: usize,
+    /// Seconds each video generation takes at least, as with a real API.
+    #[arg(long, default_value_t = 0.0)]
+    world_model_latency: f64,
 }
 
 /// One episode's outcome, as `results.json` and `results.csv` hold it.
@@ -90,6 +97,9 @@ pub struct EpisodeResult {
     pub first_attempt_success: bool,
     /// Trajectories executed.
     pub executions: usize,
+    /// Executions whose step was not judged done.
+    #[serde(default)]
+    pub wasted_executions: usize,
     /// Wall time, seconds.
     pub wall_time_s: f64,
     /// The episode's run folder.
@@ -102,6 +112,7 @@ pub struct EpisodeResult {
 struct Method {
     max_attempts: usize,
     noise: Option<f64>,
+    candidates: usize,
 }
 
 fn parse_method(name: &str) -> Result<Method> {
@@ -118,16 +129,28 @@ fn parse_method(name: &str) -> Result<Method> {
         }
         None => (name, None),
     };
+    let (base, candidates) = match base.split_once("+k") {
+        Some((b, k)) => {
+            let k: usize = k.parse().ok().filter(|k| *k >= 1).with_context(|| {
+                format!(
+                    "method \"{name}\": \"+k{k}\" needs a whole number of candidates, at least 1"
+                )
+            })?;
+            (b, k)
+        }
+        None => (base, 1),
+    };
     let max_attempts = match base {
         "single" => 1,
         "iterative" => 10,
         other => {
-            bail!("unknown method \"{other}\"; known: single, iterative (each optionally @NOISE)")
+            bail!("unknown method \"{other}\"; known: single, iterative (each optionally +kCANDIDATES and @NOISE)")
         }
     };
     Ok(Method {
         max_attempts,
         noise,
+        candidates,
     })
 }
 
@@ -177,6 +200,7 @@ pub fn run(command: EvalCommand) -> Result<()> {
         }
         EvalCommand::Exp1(args) => experiment(args, Experiment::One),
         EvalCommand::Exp2(args) => experiment(args, Experiment::Two),
+        EvalCommand::FirstAttempt(args) => experiment(args, Experiment::FirstAttempt),
     }
 }
 
@@ -184,6 +208,7 @@ pub fn run(command: EvalCommand) -> Result<()> {
 enum Experiment {
     One,
     Two,
+    FirstAttempt,
 }
 
 fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
@@ -198,6 +223,7 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
     let methods = list(args.methods.as_deref().unwrap_or(match which {
         Experiment::One => "single,iterative",
         Experiment::Two => "iterative",
+        Experiment::FirstAttempt => "iterative,iterative+k4",
     }));
     for m in &methods {
         parse_method(m)?;
@@ -205,6 +231,7 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
     let episodes = args.episodes.unwrap_or(match which {
         Experiment::One => 30,
         Experiment::Two => 1,
+        Experiment::FirstAttempt => 10,
     });
     if episodes == 0 || tasks.is_empty() || methods.is_empty() {
         bail!("nothing to run: give at least one task, method and episode");
@@ -272,6 +299,8 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
                 adapter_path: adapter_cmd::cache_dir(&args.data, e, view).join("model.json"),
                 models: Default::default(),
                 cancel: Default::default(),
+                candidates: parse_method(method)?.candidates,
+                world_model_latency_s: args.world_model_latency,
             };
             let runs = args.out.join("runs").join(method).join(name).join(view);
             let (s, dir) = run_episode(&episode, e, (**model).clone(), &runs)?;
@@ -285,6 +314,11 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
                 attempts: s.attempts,
                 first_attempt_success: s.first_attempt_success,
                 executions: s.executions,
+                wasted_executions: s
+                    .history
+                    .iter()
+                    .filter(|h| h.executed && h.verdict != pa_core::VerdictKind::Continue)
+                    .count(),
                 wall_time_s: s.wall_time_s,
                 run_dir: dir,
             };
@@ -307,6 +341,14 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
         Experiment::Two => {
             plot_exp2(&args.out, &results)?;
             report_exp2(&results)
+        }
+        Experiment::FirstAttempt => {
+            let comparison = compare_methods(&methods, &results);
+            std::fs::write(
+                args.out.join("comparison.json"),
+                serde_json::to_string_pretty(&comparison)?,
+            )?;
+            report_first_attempt(&comparison, args.world_model_latency)
         }
     };
     std::fs::write(args.out.join("report.md"), &report)?;
@@ -590,6 +632,111 @@ fn plot_exp2(out: &Path, results: &[EpisodeResult]) -> Result<()> {
     Ok(())
 }
 
+/// One method's numbers in the first-attempt comparison.
+#[derive(Clone, Debug, Serialize)]
+pub struct MethodComparison {
+    /// Method name.
+    pub method: String,
+    /// Candidate videos per step.
+    pub candidates: usize,
+    /// Episodes run.
+    pub episodes: usize,
+    /// Fraction that succeeded in their first attempt, with a 95% Wilson interval.
+    pub first_attempt_success: [f64; 3],
+    /// Fraction that succeeded at all, with a 95% Wilson interval.
+    pub final_success: [f64; 3],
+    /// Mean attempts per episode.
+    pub mean_attempts: f64,
+    /// Executions whose step was not judged done, in all.
+    pub wasted_executions: usize,
+    /// Mean wall time of an episode, seconds.
+    pub mean_wall_time_s: f64,
+    /// Mean wall time of the successful episodes, seconds.
+    pub mean_time_to_success_s: Option<f64>,
+}
+
+fn compare_methods(methods: &[String], results: &[EpisodeResult]) -> Vec<MethodComparison> {
+    methods
+        .iter()
+        .map(|m| {
+            let eps: Vec<&EpisodeResult> = results.iter().filter(|r| &r.method == m).collect();
+            let n = eps.len();
+            let rate = |k: usize| {
+                wilson(k, n, 0.95)
+                    .map(|w| [w.estimate, w.lower, w.upper])
+                    .unwrap_or([0.0; 3])
+            };
+            let successes: Vec<&&EpisodeResult> = eps.iter().filter(|r| r.success).collect();
+            let mean = |v: &mut dyn Iterator<Item = f64>, count: usize| {
+                v.sum::<f64>() / count.max(1) as f64
+            };
+            MethodComparison {
+                method: m.clone(),
+                candidates: parse_method(m).map(|p| p.candidates).unwrap_or(1),
+                episodes: n,
+                first_attempt_success: rate(eps.iter().filter(|r| r.first_attempt_success).count()),
+                final_success: rate(successes.len()),
+                mean_attempts: mean(&mut eps.iter().map(|r| r.attempts as f64), n),
+                wasted_executions: eps.iter().map(|r| r.wasted_executions).sum(),
+                mean_wall_time_s: mean(&mut eps.iter().map(|r| r.wall_time_s), n),
+                mean_time_to_success_s: (!successes.is_empty()).then(|| {
+                    mean(
+                        &mut successes.iter().map(|r| r.wall_time_s),
+                        successes.len(),
+                    )
+                }),
+            }
+        })
+        .collect()
+}
+
+fn report_first_attempt(rows: &[MethodComparison], latency_s: f64) -> String {
+    let mut s = String::from("# First attempts: candidate videos per step\n\n");
+    let _ = writeln!(
+        s,
+        "Same tasks and seeds for every method; each video generation takes at least {latency_s} s (`--world-model-latency`). Rates with 95% Wilson intervals.\n"
+    );
+    s.push_str("| method | K | episodes | first-attempt success | final success | mean attempts | wasted executions | mean wall time | mean time to success |\n|---|---|---|---|---|---|---|---|---|\n");
+    let pct = |r: &[f64; 3]| {
+        format!(
+            "{:.0}% [{:.0}, {:.0}]",
+            100.0 * r[0],
+            100.0 * r[1],
+            100.0 * r[2]
+        )
+    };
+    for r in rows {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {:.2} | {} | {:.1} s | {} |",
+            r.method,
+            r.candidates,
+            r.episodes,
+            pct(&r.first_attempt_success),
+            pct(&r.final_success),
+            r.mean_attempts,
+            r.wasted_executions,
+            r.mean_wall_time_s,
+            r.mean_time_to_success_s
+                .map(|t| format!("{t:.1} s"))
+                .unwrap_or_else(|| "-".into())
+        );
+    }
+    if let (Some(a), Some(b)) = (rows.first(), rows.get(1)) {
+        let _ = writeln!(
+            s,
+            "\nWall time of {} relative to {}: {:.2}x.",
+            b.method,
+            a.method,
+            b.mean_wall_time_s / a.mean_wall_time_s.max(1e-9)
+        );
+    }
+    s.push_str(
+        "\nGenerating ahead (`--generate-ahead`) is not built yet, so it is not compared here.\n",
+    );
+    s
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -600,16 +747,28 @@ mod tests {
             parse_method("single").unwrap(),
             Method {
                 max_attempts: 1,
-                noise: None
+                noise: None,
+                candidates: 1
             }
         );
         assert_eq!(
             parse_method("iterative@2.5").unwrap(),
             Method {
                 max_attempts: 10,
-                noise: Some(2.5)
+                noise: Some(2.5),
+                candidates: 1
             }
         );
+        assert_eq!(
+            parse_method("iterative+k4@0.5").unwrap(),
+            Method {
+                max_attempts: 10,
+                noise: Some(0.5),
+                candidates: 4
+            }
+        );
+        assert!(parse_method("single+k0").is_err());
+        assert!(parse_method("single+kx").is_err());
         assert!(parse_method("single@-1").is_err());
         assert!(parse_method("greedy").is_err());
     }

@@ -54,6 +54,13 @@ pub struct RunArgs {
     /// Which models plan, judge and imagine.
     #[command(flatten)]
     models: ModelArgs,
+    /// Candidate videos generated per step (concurrently); the best one the
+    /// verifier accepts is executed.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=16))]
+    candidates: u32,
+    /// Seconds each video generation takes at least, as with a real API.
+    #[arg(long, default_value_t = 0.0)]
+    world_model_latency: f64,
     /// Also write the run as a Rerun recording (needs `--features rerun`).
     #[arg(long, value_name = "FILE.rrd")]
     rerun: Option<PathBuf>,
@@ -69,6 +76,9 @@ pub fn run(args: RunArgs) -> Result<()> {
     }
     if args.max_attempts == 0 {
         bail!("--max-attempts must be at least 1");
+    }
+    if !(args.world_model_latency >= 0.0 && args.world_model_latency.is_finite()) {
+        bail!("--world-model-latency must be a non-negative number of seconds");
     }
     if args.rerun.is_some() && !cfg!(feature = "rerun") {
         bail!("--rerun needs a build with Rerun: cargo run --release --features rerun -- run ...");
@@ -93,6 +103,8 @@ pub fn run(args: RunArgs) -> Result<()> {
         adapter_path: adapter_cmd::cache_dir(&args.data, &e, &args.view).join("model.json"),
         models,
         cancel,
+        candidates: args.candidates as usize,
+        world_model_latency_s: args.world_model_latency,
     };
     eprintln!(
         "running \"{}\" (seed {}) ...",
@@ -158,6 +170,10 @@ pub struct Episode {
     pub models: ModelsConfig,
     /// Stops the run when set.
     pub cancel: Cancel,
+    /// Candidate videos per step.
+    pub candidates: usize,
+    /// Seconds each video generation takes at least.
+    pub world_model_latency_s: f64,
 }
 
 /// A stop flag set by the first Ctrl-C (the run ends after the current
@@ -218,6 +234,13 @@ pub fn run_episode(
             },
         )),
     };
+    if episode.world_model_latency_s > 0.0 {
+        world_model = Box::new(pa_agent::WithLatency::new(
+            world_model,
+            episode.world_model_latency_s,
+            episode.cancel.clone(),
+        ));
+    }
     let verifier =
         SafetyVerifier::new(e, episode.speed_scale).with_workspace(registry::sim_workspace());
     let settings = LoopSettings {
@@ -228,6 +251,7 @@ pub fn run_episode(
             ..Default::default()
         },
         cancel: episode.cancel.clone(),
+        candidates: episode.candidates,
     };
     let mut record = RunRecord::create(out, task.id())?;
     record.write_json(
@@ -246,6 +270,8 @@ pub fn run_episode(
             "reasoner": reasoner.name(),
             "world_model": world_model.name(),
             "models": models,
+            "candidates": episode.candidates,
+            "world_model_latency_s": episode.world_model_latency_s,
             "robot": "simulated",
             "adapter": episode.adapter_path,
         }),

@@ -193,6 +193,45 @@ fn run_trains_the_adapter_once_and_leaves_a_complete_run_folder() {
     let (_, second) = exp2();
     assert_eq!(strip(&first), strip(&second));
     assert_eq!(run_dirs(), before, "the second run re-ran episodes");
+    // The evaluation's index page links every episode's run page.
+    let index = std::fs::read_to_string(eval_dir.join("index.html")).unwrap();
+    assert_eq!(index.matches("report.html\">report</a>").count(), 4);
+
+    // K = 1 against K = 4 candidates on the same seeds.
+    let fa_dir = dir.path().join("first-attempt");
+    let out = bin()
+        .args([
+            "eval",
+            "first-attempt",
+            "--tasks",
+            "pick_cube",
+            "--episodes",
+            "2",
+        ])
+        .args(["--world-model-latency", "0.2", "--data"])
+        .arg(&data)
+        .arg("--out")
+        .arg(&fa_dir)
+        .output()
+        .unwrap();
+    assert_succeeded(&out);
+    let comparison: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(fa_dir.join("comparison.json")).unwrap())
+            .unwrap();
+    let rows = comparison.as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    assert_eq!(
+        (
+            rows[0]["candidates"].as_u64(),
+            rows[1]["candidates"].as_u64()
+        ),
+        (Some(1), Some(4))
+    );
+    assert!(rows
+        .iter()
+        .all(|r| r["episodes"] == 2 && r["mean_wall_time_s"].as_f64().unwrap() >= 0.2));
+    let report = std::fs::read_to_string(fa_dir.join("report.md")).unwrap();
+    assert!(report.contains("| iterative+k4 | 4 | 2 |"), "{report}");
 }
 
 #[test]

@@ -70,6 +70,11 @@ pub trait WorldModel: Send {
     fn name(&self) -> String;
     /// Generates the video.
     fn generate(&mut self, request: &VideoRequest) -> Result<Video>;
+    /// Generates several videos, concurrently where the model can (a
+    /// service takes parallel requests); one result per request, in order.
+    fn generate_batch(&mut self, requests: &[VideoRequest]) -> Vec<Result<Video>> {
+        requests.iter().map(|r| self.generate(r)).collect()
+    }
     /// The model calls made since the last drain, for the run record.
     fn drain_calls(&mut self) -> Vec<ModelCall> {
         Vec::new()

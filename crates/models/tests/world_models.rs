@@ -538,3 +538,49 @@ fn identical_generations_come_from_the_cache() {
     again.generate(&other).unwrap();
     assert_eq!(server.requests().len(), 2, "another seed is another video");
 }
+
+#[test]
+fn a_batch_of_candidates_is_sent_at_once() {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let video = mp4();
+    let b64 = base64::engine::general_purpose::STANDARD.encode(&video);
+    let in_flight = Arc::new(AtomicUsize::new(0));
+    let most = Arc::new(AtomicUsize::new(0));
+    let (f2, m2) = (in_flight.clone(), most.clone());
+    let server = FakeServer::start(move |_, _| {
+        let now = f2.fetch_add(1, Ordering::SeqCst) + 1;
+        m2.fetch_max(now, Ordering::SeqCst);
+        std::thread::sleep(std::time::Duration::from_millis(300));
+        f2.fetch_sub(1, Ordering::SeqCst);
+        Reply::json(
+            201,
+            json!({"id": "p", "status": "succeeded", "output": format!("data:video/mp4;base64,{b64}")}),
+        )
+    });
+    let mut wm = world_model(
+        &config(WorldModelProvider::Replicate, &server),
+        &Cancel::new(),
+    );
+    let requests: Vec<VideoRequest> = (0..4)
+        .map(|k| VideoRequest {
+            seed: k,
+            ..request()
+        })
+        .collect();
+    let videos = wm.generate_batch(&requests);
+    assert_eq!(videos.len(), 4);
+    videos
+        .iter()
+        .for_each(|v| assert_video(v.as_ref().unwrap()));
+    assert!(
+        most.load(Ordering::SeqCst) >= 2,
+        "the requests were sent one after another"
+    );
+    let seeds: Vec<u64> = server
+        .requests()
+        .iter()
+        .map(|r| r.json()["input"]["seed"].as_u64().unwrap())
+        .collect();
+    assert_eq!(seeds.len(), 4);
+    assert_eq!(wm.drain_calls().len(), 4);
+}

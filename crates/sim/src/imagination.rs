@@ -43,6 +43,33 @@ impl WorldModel for ImaginationWorldModel {
     }
 
     fn generate(&mut self, request: &VideoRequest) -> Result<Video> {
+        self.imagine(request)
+    }
+
+    /// Imagines the videos in parallel threads: each works on its own clone
+    /// of the world.
+    fn generate_batch(&mut self, requests: &[VideoRequest]) -> Vec<Result<Video>> {
+        let this = &*self;
+        std::thread::scope(|scope| {
+            let handles: Vec<_> = requests
+                .iter()
+                .map(|r| scope.spawn(move || this.imagine(r)))
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| {
+                    h.join().unwrap_or_else(|_| {
+                        Err(Error::WorldModel("an imagination thread panicked".into()))
+                    })
+                })
+                .collect()
+        })
+    }
+}
+
+impl ImaginationWorldModel {
+    /// One video of `request`'s subtask from the world's current state.
+    fn imagine(&self, request: &VideoRequest) -> Result<Video> {
         let subtask = &request.subtask;
         let step = Step::from_name(&subtask.name)
             .or_else(|| Step::interpret(&subtask.name))

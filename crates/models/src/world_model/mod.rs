@@ -120,7 +120,7 @@ impl Job<'_> {
 }
 
 /// An image-to-video service's protocol.
-pub trait VideoApi: Send {
+pub trait VideoApi: Send + Sync {
     /// Provider name.
     fn provider(&self) -> &'static str;
     /// Model id.
@@ -190,10 +190,56 @@ impl WorldModel for RemoteWorldModel {
     }
 
     fn generate(&mut self, request: &VideoRequest) -> Result<Video> {
+        let (video, call) = self.generate_one(request);
+        self.calls.extend(call);
+        video
+    }
+
+    /// Sends the requests at once, one thread each, as a service takes
+    /// parallel requests.
+    fn generate_batch(&mut self, requests: &[VideoRequest]) -> Vec<Result<Video>> {
+        let this = &*self;
+        let results: Vec<(Result<Video>, Option<ModelCall>)> = std::thread::scope(|scope| {
+            let handles: Vec<_> = requests
+                .iter()
+                .map(|r| scope.spawn(move || this.generate_one(r)))
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| {
+                    h.join().unwrap_or_else(|_| {
+                        (
+                            Err(Error::WorldModel("a generation thread panicked".into())),
+                            None,
+                        )
+                    })
+                })
+                .collect()
+        });
+        results
+            .into_iter()
+            .map(|(video, call)| {
+                self.calls.extend(call);
+                video
+            })
+            .collect()
+    }
+
+    fn drain_calls(&mut self) -> Vec<ModelCall> {
+        std::mem::take(&mut self.calls)
+    }
+}
+
+impl RemoteWorldModel {
+    /// One generation and its record.
+    fn generate_one(&self, request: &VideoRequest) -> (Result<Video>, Option<ModelCall>) {
         let started = Instant::now();
         let started_utc = crate::now_utc();
         let frame = &request.first_frame;
-        let image = EncodedImage::encode(frame, ImageFormat::Png).map_err(Error::WorldModel)?;
+        let image = match EncodedImage::encode(frame, ImageFormat::Png) {
+            Ok(image) => image,
+            Err(e) => return (Err(Error::WorldModel(e)), None),
+        };
         // Services take 32-bit seeds.
         let seed = self.settings.seed.unwrap_or(request.seed) % (1 << 31);
         let settings_json = serde_json::to_vec(&self.settings).unwrap_or_default();
@@ -261,7 +307,7 @@ impl WorldModel for RemoteWorldModel {
             }
             Err(e) => (Err(e), Value::Null, Value::Null),
         };
-        self.calls.push(ModelCall {
+        let call = ModelCall {
             provider: self.api.provider().to_string(),
             model: self.api.model(),
             started_utc,
@@ -276,12 +322,11 @@ impl WorldModel for RemoteWorldModel {
             latency_s: started.elapsed().as_secs_f64(),
             cached: was_cached,
             error: result.as_ref().err().map(|e| e.to_string()),
-        });
-        result.map_err(|e| Error::WorldModel(e.to_string()))
-    }
-
-    fn drain_calls(&mut self) -> Vec<ModelCall> {
-        std::mem::take(&mut self.calls)
+        };
+        (
+            result.map_err(|e| Error::WorldModel(e.to_string())),
+            Some(call),
+        )
     }
 }
 
