@@ -81,6 +81,16 @@ pub trait WorldModel: Send {
     }
 }
 
+/// `f` applied to every item, each in its own thread (for world models that
+/// generate several videos at once); `None` where a thread panicked.
+pub fn in_parallel<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<Option<R>> {
+    let f = &f;
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = items.iter().map(|x| scope.spawn(move || f(x))).collect();
+        handles.into_iter().map(|h| h.join().ok()).collect()
+    })
+}
+
 /// One call to a foundation model, as the run record keeps it: what was asked
 /// (images summarised, never a secret), what came back, and how long it took.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -49,21 +49,12 @@ impl WorldModel for ImaginationWorldModel {
     /// Imagines the videos in parallel threads: each works on its own clone
     /// of the world.
     fn generate_batch(&mut self, requests: &[VideoRequest]) -> Vec<Result<Video>> {
-        let this = &*self;
-        std::thread::scope(|scope| {
-            let handles: Vec<_> = requests
-                .iter()
-                .map(|r| scope.spawn(move || this.imagine(r)))
-                .collect();
-            handles
-                .into_iter()
-                .map(|h| {
-                    h.join().unwrap_or_else(|_| {
-                        Err(Error::WorldModel("an imagination thread panicked".into()))
-                    })
-                })
-                .collect()
-        })
+        pa_core::in_parallel(requests, |r| self.imagine(r))
+            .into_iter()
+            .map(|v| {
+                v.unwrap_or_else(|| Err(Error::WorldModel("an imagination thread panicked".into())))
+            })
+            .collect()
     }
 }
 

@@ -198,24 +198,18 @@ impl WorldModel for RemoteWorldModel {
     /// Sends the requests at once, one thread each, as a service takes
     /// parallel requests.
     fn generate_batch(&mut self, requests: &[VideoRequest]) -> Vec<Result<Video>> {
-        let this = &*self;
-        let results: Vec<(Result<Video>, Option<ModelCall>)> = std::thread::scope(|scope| {
-            let handles: Vec<_> = requests
-                .iter()
-                .map(|r| scope.spawn(move || this.generate_one(r)))
-                .collect();
-            handles
+        let results: Vec<(Result<Video>, Option<ModelCall>)> =
+            pa_core::in_parallel(requests, |r| self.generate_one(r))
                 .into_iter()
-                .map(|h| {
-                    h.join().unwrap_or_else(|_| {
+                .map(|r| {
+                    r.unwrap_or_else(|| {
                         (
                             Err(Error::WorldModel("a generation thread panicked".into())),
                             None,
                         )
                     })
                 })
-                .collect()
-        });
+                .collect();
         results
             .into_iter()
             .map(|(video, call)| {
