@@ -4,8 +4,8 @@
 //! starts the next; `abort` ends the run; at most `max_attempts` attempts.
 
 use pa_core::{
-    Adapter, Cancel, Embodiment, Evidence, ModelCall, Plan, Reasoner, Robot, Subtask, Verdict,
-    VerdictKind, Verifier, VideoRequest, WorldModel,
+    Adapter, Cancel, CandidateJudge, Embodiment, Evidence, ModelCall, Plan, Reasoner, Robot,
+    Subtask, Verdict, VerdictKind, Verifier, VideoRequest, WorldModel,
 };
 use serde::{Deserialize, Serialize};
 
@@ -24,6 +24,9 @@ pub struct Stages<'a> {
     pub verifier: &'a dyn Verifier,
     /// Executes them.
     pub robot: &'a mut dyn Robot,
+    /// Ranks candidate videos when there are several (optional; the
+    /// verifier's reading decides otherwise).
+    pub candidate_judge: Option<&'a mut dyn CandidateJudge>,
 }
 
 /// Settings of one run.
@@ -159,6 +162,7 @@ pub fn run_task(
         adapter,
         verifier,
         robot,
+        mut candidate_judge,
     } = stages;
     let model = JointModel::of(context.embodiment);
     let skeleton: Vec<(usize, usize)> = context
@@ -246,6 +250,7 @@ pub fn run_task(
             &folder,
             record,
             &mut stage_times_s,
+            candidate_judge.as_deref_mut(),
         )?;
         let mut calls = reasoner.drain_calls();
         calls.extend(world_model.drain_calls());
@@ -399,6 +404,7 @@ fn run_step(
     folder: &str,
     record: &mut RunRecord,
     stage_times_s: &mut Vec<(String, f64)>,
+    mut candidate_judge: Option<&mut (dyn CandidateJudge + '_)>,
 ) -> Result<StepOutcome, RecordError> {
     let mut clock = std::time::Instant::now();
     let mut lap = |name: &str| {
@@ -442,7 +448,7 @@ fn run_step(
         };
         lap("generate");
         // Each candidate through the adapter, the conditioning and the verifier.
-        let candidates: Vec<Candidate> = videos
+        let mut candidates: Vec<Candidate> = videos
             .into_iter()
             .zip(&requests)
             .map(|(video, request)| {
@@ -458,6 +464,18 @@ fn run_step(
             })
             .collect();
         lap("adapter and verify");
+        if k > 1 {
+            if let Some(judge) = candidate_judge.as_deref_mut() {
+                for c in candidates.iter_mut() {
+                    if let CandidateOutcome::Read(r) = &c.outcome {
+                        if r.report.accepted {
+                            c.score = judge.score(subtask, &r.video, &r.trajectory).ok();
+                        }
+                    }
+                }
+                lap("judge candidates");
+            }
+        }
         if k > 1 {
             record.write_json(
                 &format!("{folder}/candidates.json"),
@@ -555,6 +573,8 @@ fn run_step(
 struct Candidate {
     seed: u64,
     outcome: CandidateOutcome,
+    /// The candidate judge's score, when there is a judge.
+    score: Option<f64>,
 }
 
 enum CandidateOutcome {
@@ -584,6 +604,7 @@ impl Candidate {
                 "accepted": c.report.accepted,
                 "findings": c.report.findings,
                 "missing_keypoints": missing_fraction(&c.read),
+                "score": self.score,
             }),
         }
     }
@@ -629,7 +650,11 @@ fn evaluate_candidate(
             }
         },
     };
-    Candidate { seed, outcome }
+    Candidate {
+        seed,
+        outcome,
+        score: None,
+    }
 }
 
 /// Fraction of keypoints the adapter did not find in a video.
@@ -644,18 +669,24 @@ fn missing_fraction(read: &pa_core::AdapterOutput) -> f64 {
     missing as f64 / total.max(1) as f64
 }
 
-/// The accepted candidate the adapter read most completely (the first on a
-/// tie), or none.
+/// The accepted candidate the judge scored highest, then the one the
+/// adapter read most completely (the first on a tie), or none.
 fn best_candidate(candidates: &[Candidate]) -> Option<usize> {
     candidates
         .iter()
         .enumerate()
         .filter_map(|(i, c)| match &c.outcome {
-            CandidateOutcome::Read(c) if c.report.accepted => Some((i, missing_fraction(&c.read))),
+            CandidateOutcome::Read(r) if r.report.accepted => {
+                Some((i, c.score.unwrap_or(0.0), missing_fraction(&r.read)))
+            }
             _ => None,
         })
-        .min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)))
-        .map(|(i, _)| i)
+        .min_by(|a, b| {
+            b.1.total_cmp(&a.1)
+                .then(a.2.total_cmp(&b.2))
+                .then(a.0.cmp(&b.0))
+        })
+        .map(|(i, _, _)| i)
 }
 
 /// A seed component that differs per attempt and subtask.

@@ -239,19 +239,51 @@ fn run_script(script: Script, wild: bool, max_attempts: usize) -> Outcome {
 }
 
 fn run_candidates(script: Script, wild: bool, max_attempts: usize, candidates: usize) -> Outcome {
+    run_judged(script, wild, max_attempts, candidates, None)
+}
+
+/// Scores candidates in the order it sees them.
+struct FakeJudge(Vec<f64>);
+impl CandidateJudge for FakeJudge {
+    fn name(&self) -> String {
+        "fake judge".into()
+    }
+    fn score(&mut self, _s: &Subtask, _v: &Video, _t: &Trajectory) -> Result<f64> {
+        Ok(if self.0.is_empty() {
+            0.0
+        } else {
+            self.0.remove(0)
+        })
+    }
+}
+
+fn run_judged(
+    script: Script,
+    wild: bool,
+    max_attempts: usize,
+    candidates: usize,
+    judge: Option<&mut dyn CandidateJudge>,
+) -> Outcome {
     let cancel = script.cancel.clone();
     let script: Shared = Arc::new(Mutex::new(script));
     let e = embodiment();
     let root = tempfile::tempdir().unwrap();
     let mut record = RunRecord::create(root.path(), "fake task").unwrap();
     let verifier = LimitsVerifier::new(JointModel::of(&e), 1.0);
+    let (mut reasoner, mut world_model, adapter, mut robot) = (
+        FakeReasoner(script.clone()),
+        FakeWorldModel(script.clone()),
+        FakeAdapter { wild },
+        FakeRobot(script.clone()),
+    );
     let summary = run_task(
         Stages {
-            reasoner: &mut FakeReasoner(script.clone()),
-            world_model: &mut FakeWorldModel(script.clone()),
-            adapter: &FakeAdapter { wild },
+            reasoner: &mut reasoner,
+            world_model: &mut world_model,
+            adapter: &adapter,
             verifier: &verifier,
-            robot: &mut FakeRobot(script.clone()),
+            robot: &mut robot,
+            candidate_judge: judge.map(|j| j as &mut dyn CandidateJudge),
         },
         &LoopSettings {
             max_attempts,
@@ -511,4 +543,24 @@ fn with_candidates_a_failed_video_is_replaced_by_another_in_the_same_attempt() {
         .contains("service unavailable"));
     assert_eq!(c[1]["accepted"], true);
     assert_ne!(c[0]["seed"], c[1]["seed"], "candidates differ by seed");
+}
+
+#[test]
+fn the_judge_picks_the_candidate_it_scores_highest() {
+    let mut judge = FakeJudge(vec![0.1, 0.9, 0.4, 0.2, 0.3, 0.8]);
+    let o = run_judged(Script::default(), false, 10, 3, Some(&mut judge));
+    assert!(o.summary.success);
+    let journal = std::fs::read_to_string(o.dir.join("journal.jsonl")).unwrap();
+    let chosen: Vec<u64> = journal
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+        .filter(|e| e["event"] == "video")
+        .map(|e| e["data"]["candidate"].as_u64().unwrap())
+        .collect();
+    assert_eq!(chosen, [1, 2]);
+    let c: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(o.dir.join("attempt_01/step_1_reach/candidates.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(c[1]["score"], 0.9);
 }

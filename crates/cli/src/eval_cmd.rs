@@ -113,6 +113,7 @@ struct Method {
     max_attempts: usize,
     noise: Option<f64>,
     candidates: usize,
+    rehearse: bool,
 }
 
 fn parse_method(name: &str) -> Result<Method> {
@@ -129,28 +130,36 @@ fn parse_method(name: &str) -> Result<Method> {
         }
         None => (name, None),
     };
-    let (base, candidates) = match base.split_once("+k") {
-        Some((b, k)) => {
-            let k: usize = k.parse().ok().filter(|k| *k >= 1).with_context(|| {
-                format!(
+    let mut parts = base.split('+');
+    let base = parts.next().unwrap_or("");
+    let (mut candidates, mut rehearse) = (1, false);
+    for modifier in parts {
+        match modifier.strip_prefix('k') {
+            Some(k) => {
+                candidates = k.parse().ok().filter(|k| *k >= 1).with_context(|| {
+                    format!(
                     "method \"{name}\": \"+k{k}\" needs a whole number of candidates, at least 1"
                 )
-            })?;
-            (b, k)
+                })?
+            }
+            None if modifier == "rehearsal" => rehearse = true,
+            None => bail!(
+                "method \"{name}\": unknown modifier \"+{modifier}\" (known: +kN, +rehearsal)"
+            ),
         }
-        None => (base, 1),
-    };
+    }
     let max_attempts = match base {
         "single" => 1,
         "iterative" => 10,
         other => {
-            bail!("unknown method \"{other}\"; known: single, iterative (each optionally +kCANDIDATES and @NOISE)")
+            bail!("unknown method \"{other}\"; known: single, iterative (each optionally +kCANDIDATES, +rehearsal and @NOISE)")
         }
     };
     Ok(Method {
         max_attempts,
         noise,
         candidates,
+        rehearse,
     })
 }
 
@@ -223,7 +232,7 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
     let methods = list(args.methods.as_deref().unwrap_or(match which {
         Experiment::One => "single,iterative",
         Experiment::Two => "iterative",
-        Experiment::FirstAttempt => "iterative,iterative+k4",
+        Experiment::FirstAttempt => "iterative,iterative+k4,iterative+k4+rehearsal",
     }));
     for m in &methods {
         parse_method(m)?;
@@ -301,6 +310,7 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
                 cancel: Default::default(),
                 candidates: parse_method(method)?.candidates,
                 world_model_latency_s: args.world_model_latency,
+                rehearse: parse_method(method)?.rehearse,
             };
             let runs = args.out.join("runs").join(method).join(name).join(view);
             let (s, dir) = run_episode(&episode, e, (**model).clone(), &runs)?;
@@ -722,15 +732,18 @@ fn report_first_attempt(rows: &[MethodComparison], latency_s: f64) -> String {
                 .unwrap_or_else(|| "-".into())
         );
     }
-    if let (Some(a), Some(b)) = (rows.first(), rows.get(1)) {
-        let _ = writeln!(
-            s,
-            "\nWall time of {} relative to {}: {:.2}x.",
-            b.method,
-            a.method,
-            b.mean_wall_time_s / a.mean_wall_time_s.max(1e-9)
-        );
+    if let Some(a) = rows.first() {
+        for b in &rows[1..] {
+            let _ = writeln!(
+                s,
+                "\nWall time of {} relative to {}: {:.2}x.",
+                b.method,
+                a.method,
+                b.mean_wall_time_s / a.mean_wall_time_s.max(1e-9)
+            );
+        }
     }
+    s.push_str("\n`+rehearsal` ranks the candidates by playing each on a clone of the simulated world: only a simulator (or a digital twin) can do that.\n");
     s.push_str(
         "\nGenerating ahead (`--generate-ahead`) is not built yet, so it is not compared here.\n",
     );
@@ -748,7 +761,8 @@ mod tests {
             Method {
                 max_attempts: 1,
                 noise: None,
-                candidates: 1
+                candidates: 1,
+                rehearse: false
             }
         );
         assert_eq!(
@@ -756,7 +770,8 @@ mod tests {
             Method {
                 max_attempts: 10,
                 noise: Some(2.5),
-                candidates: 1
+                candidates: 1,
+                rehearse: false
             }
         );
         assert_eq!(
@@ -764,9 +779,12 @@ mod tests {
             Method {
                 max_attempts: 10,
                 noise: Some(0.5),
-                candidates: 4
+                candidates: 4,
+                rehearse: false
             }
         );
+        assert!(parse_method("iterative+k4+rehearsal").unwrap().rehearse);
+        assert!(parse_method("iterative+fast").is_err());
         assert!(parse_method("single+k0").is_err());
         assert!(parse_method("single+kx").is_err());
         assert!(parse_method("single@-1").is_err());

@@ -61,6 +61,10 @@ pub struct RunArgs {
     /// Seconds each video generation takes at least, as with a real API.
     #[arg(long, default_value_t = 0.0)]
     world_model_latency: f64,
+    /// Rank candidates by rehearsing each in a clone of the simulated world
+    /// (simulation only; with --candidates 2 or more).
+    #[arg(long)]
+    rehearse: bool,
     /// Also write the run as a Rerun recording (needs `--features rerun`).
     #[arg(long, value_name = "FILE.rrd")]
     rerun: Option<PathBuf>,
@@ -105,6 +109,7 @@ pub fn run(args: RunArgs) -> Result<()> {
         cancel,
         candidates: args.candidates as usize,
         world_model_latency_s: args.world_model_latency,
+        rehearse: args.rehearse,
     };
     eprintln!(
         "running \"{}\" (seed {}) ...",
@@ -174,6 +179,8 @@ pub struct Episode {
     pub candidates: usize,
     /// Seconds each video generation takes at least.
     pub world_model_latency_s: f64,
+    /// Rank candidates by rehearsal in the simulator.
+    pub rehearse: bool,
 }
 
 /// A stop flag set by the first Ctrl-C (the run ends after the current
@@ -241,6 +248,9 @@ pub fn run_episode(
             episode.cancel.clone(),
         ));
     }
+    let mut rehearsal = episode
+        .rehearse
+        .then(|| pa_sim::Rehearsal::new(world.clone(), task));
     let verifier =
         SafetyVerifier::new(e, episode.speed_scale).with_workspace(registry::sim_workspace());
     let settings = LoopSettings {
@@ -271,6 +281,7 @@ pub fn run_episode(
             "world_model": world_model.name(),
             "models": models,
             "candidates": episode.candidates,
+            "candidate_judge": if episode.rehearse { "rehearsal in the simulator" } else { "verifier" },
             "world_model_latency_s": episode.world_model_latency_s,
             "robot": "simulated",
             "adapter": episode.adapter_path,
@@ -289,6 +300,9 @@ pub fn run_episode(
             adapter: &adapter,
             verifier: &verifier,
             robot: &mut robot,
+            candidate_judge: rehearsal
+                .as_mut()
+                .map(|r| r as &mut dyn pa_core::CandidateJudge),
         },
         &settings,
         RunContext {

@@ -23,7 +23,7 @@ pub use image::{Image, Video};
 pub use kinematics::{DhChain, DhLink};
 pub use plan::{Plan, Subtask, Verdict, VerdictKind};
 pub use stages::{
-    in_parallel, Adapter, AdapterOutput, Evidence, ExecutionReport, ModelCall, Observation,
-    Reasoner, Robot, VerificationReport, Verifier, VideoRequest, WorldModel,
+    in_parallel, Adapter, AdapterOutput, CandidateJudge, Evidence, ExecutionReport, ModelCall,
+    Observation, Reasoner, Robot, VerificationReport, Verifier, VideoRequest, WorldModel,
 };
 pub use trajectory::{JointLimits, JointState, Trajectory};

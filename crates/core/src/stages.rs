@@ -159,6 +159,16 @@ pub trait Verifier: Send {
     fn check(&self, trajectory: &Trajectory, evidence: &Evidence) -> VerificationReport;
 }
 
+/// Scores a candidate (its video and the trajectory read from it) for how
+/// likely it is to achieve its subtask, to pick the best of several: a VLM
+/// watching the video, or a rehearsal in a simulator where there is one.
+pub trait CandidateJudge: Send {
+    /// A short name for records.
+    fn name(&self) -> String;
+    /// A score from 0 (will fail) to 1 (will succeed).
+    fn score(&mut self, subtask: &Subtask, video: &Video, trajectory: &Trajectory) -> Result<f64>;
+}
+
 /// What happened when the robot ran a trajectory.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ExecutionReport {

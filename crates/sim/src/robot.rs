@@ -78,35 +78,41 @@ impl Robot for SimRobot {
             return Err(Error::Robot("a joint target is not a finite number".into()));
         }
         let mut w = lock(&self.world)?;
-        let names = w.embodiment().joint_names();
-        if trajectory.joint_names != names {
-            return Err(Error::Robot(format!(
-                "trajectory joints {:?} do not match the robot's {:?}",
-                trajectory.joint_names, names
-            )));
-        }
-        let t0 = trajectory.times_s.first().copied().unwrap_or(0.0);
-        let duration = trajectory.duration_s() + SETTLE_S;
-        let steps = (duration / STEP_S).ceil() as usize;
-        let record_every = (1.0 / (RECORD_HZ * STEP_S)).round().max(1.0) as usize;
-        let mut executed = Trajectory {
-            joint_names: names,
-            ..Default::default()
-        };
-        let mut events = Vec::new();
-        for k in 0..=steps {
-            if k % record_every == 0 {
-                executed.times_s.push(k as f64 * STEP_S);
-                executed.positions.push(w.joints().to_vec());
-            }
-            let command = trajectory.sample(t0 + k as f64 * STEP_S);
-            let t = w.time_s();
-            events.extend(
-                w.step(&command)
-                    .into_iter()
-                    .map(|e| format!("t={t:.2}s {e}")),
-            );
-        }
-        Ok(ExecutionReport { executed, events })
+        play(&mut w, trajectory)
     }
+}
+
+/// Runs `trajectory` on `w` to its end (plus a short settling time) and
+/// reports the measured joints and grasp events.
+pub fn play(w: &mut SimWorld, trajectory: &Trajectory) -> Result<ExecutionReport> {
+    let names = w.embodiment().joint_names();
+    if trajectory.joint_names != names {
+        return Err(Error::Robot(format!(
+            "trajectory joints {:?} do not match the robot's {:?}",
+            trajectory.joint_names, names
+        )));
+    }
+    let t0 = trajectory.times_s.first().copied().unwrap_or(0.0);
+    let duration = trajectory.duration_s() + SETTLE_S;
+    let steps = (duration / STEP_S).ceil() as usize;
+    let record_every = (1.0 / (RECORD_HZ * STEP_S)).round().max(1.0) as usize;
+    let mut executed = Trajectory {
+        joint_names: names,
+        ..Default::default()
+    };
+    let mut events = Vec::new();
+    for k in 0..=steps {
+        if k % record_every == 0 {
+            executed.times_s.push(k as f64 * STEP_S);
+            executed.positions.push(w.joints().to_vec());
+        }
+        let command = trajectory.sample(t0 + k as f64 * STEP_S);
+        let t = w.time_s();
+        events.extend(
+            w.step(&command)
+                .into_iter()
+                .map(|e| format!("t={t:.2}s {e}")),
+        );
+    }
+    Ok(ExecutionReport { executed, events })
 }

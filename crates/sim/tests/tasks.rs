@@ -215,3 +215,48 @@ fn a_vlm_s_own_words_for_a_subtask_are_understood() {
         assert_eq!(Step::interpret(text), want, "{text}");
     }
 }
+
+#[test]
+fn rehearsal_scores_a_working_grasp_above_a_still_arm() {
+    use pa_core::{CandidateJudge, Subtask, Trajectory, Video};
+    use std::sync::{Arc, Mutex};
+    let w = world(Task::PickCube, 4);
+    let e = w.embodiment().clone();
+    let scene = w.snapshot();
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let script = demonstrate(
+        &e,
+        &scene,
+        Step::GraspCube,
+        DemoNoise { level: 0.0 },
+        &mut rng,
+    )
+    .unwrap();
+    let n = (script.duration_s() / 0.05) as usize + 1;
+    let grasp = Trajectory {
+        joint_names: e.joint_names(),
+        times_s: (0..=n).map(|k| k as f64 * 0.05).collect(),
+        positions: (0..=n)
+            .map(|k| script.command_at(k as f64 * 0.05))
+            .collect(),
+    };
+    let still = Trajectory {
+        joint_names: e.joint_names(),
+        times_s: vec![0.0, 1.0],
+        positions: vec![scene.joints.clone(), scene.joints.clone()],
+    };
+    let shared = Arc::new(Mutex::new(w));
+    let mut judge = Rehearsal::new(shared.clone(), Task::PickCube);
+    let subtask = Subtask {
+        name: Step::GraspCube.name().into(),
+        description: "close on the cube".into(),
+    };
+    let video = Video {
+        frames: vec![],
+        fps: 16.0,
+    };
+    assert_eq!(judge.score(&subtask, &video, &grasp).unwrap(), 1.0);
+    assert!(judge.score(&subtask, &video, &still).unwrap() < 0.5);
+    // Rehearsing changes nothing in the world itself.
+    assert_eq!(shared.lock().unwrap().snapshot(), scene);
+}
