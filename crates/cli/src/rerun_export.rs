@@ -2,6 +2,12 @@
 //! before and after each step, the imagined video frame by frame with the
 //! detected keypoints and skeleton, joint positions over time, verdicts as
 //! text). Built only with `--features rerun`; open with `rerun FILE.rrd`.
+//!
+//! One timeline, `playback_s`, lays the steps end to end: each step shows
+//! its before frame, then the imagined video at its own frame rate, then the
+//! executed joints at the robot's own time, then the after frame and the
+//! verdict. (Wall-clock time would overlap them: the simulator executes
+//! faster than real time.) The `step` timeline numbers the steps.
 
 use std::path::Path;
 
@@ -21,25 +27,24 @@ pub fn write(run: &Path, e: &Embodiment, out: &Path) -> Result<()> {
         .and_then(Value::as_array)
         .cloned()
         .unwrap_or_default();
-    for step in &history {
+    let mut cursor_s = 0.0;
+    for (index, step) in history.iter().enumerate() {
         let folder = run.join(step["folder"].as_str().unwrap_or(""));
-        let start_s = step["started_s"].as_f64().unwrap_or(0.0);
-        rec.set_duration_secs("run_time", start_s);
-        for (file, entity) in [("before.png", "camera/before")] {
-            if let Some(image) = png(&folder.join(file)) {
-                rec.log(entity, &image)?;
-            }
+        rec.set_time_sequence("step", index as i64);
+        rec.set_duration_secs("playback_s", cursor_s);
+        if let Some(image) = png(&folder.join("before.png")) {
+            rec.log("camera/before", &image)?;
         }
         if let Ok(prompt) = std::fs::read_to_string(folder.join("prompt.txt")) {
             rec.log("reasoner/prompt", &rerun::TextLog::new(prompt))?;
         }
-        // The imagined video on its own timeline, with the keypoints read from it.
+        // The imagined video, with the keypoints read from it.
         let keypoints: Vec<Vec<Option<[f64; 2]>>> = read_json(&folder.join("keypoints.json"))
             .and_then(|v| serde_json::from_value(v).ok())
             .unwrap_or_default();
         if let Ok(video) = pa_video::read_mp4(&folder.join("video.mp4")) {
             for (k, frame) in video.frames.iter().enumerate() {
-                rec.set_duration_secs("run_time", start_s + k as f64 / video.fps);
+                rec.set_duration_secs("playback_s", cursor_s + k as f64 / video.fps);
                 rec.log(
                     "imagined/frame",
                     &rerun::Image::from_rgb24(frame.rgb.clone(), [frame.width, frame.height]),
@@ -64,32 +69,22 @@ pub fn write(run: &Path, e: &Embodiment, out: &Path) -> Result<()> {
                     rec.log("imagined/frame/skeleton", &rerun::LineStrips2D::new(strips))?;
                 }
             }
+            cursor_s += video.duration_s();
         }
-        // Executed joints over time, each a scalar series.
+        // The executed joints, each a scalar series, after the video.
         let executed: Option<Trajectory> = read_json(&folder.join("executed.json"))
             .and_then(|v| v.get("executed").cloned())
             .and_then(|v| serde_json::from_value(v).ok());
-        let exec_start = start_s
-            + step["stage_times_s"]
-                .as_array()
-                .map(|stages| {
-                    stages
-                        .iter()
-                        .take_while(|s| s[0].as_str() != Some("execute"))
-                        .filter_map(|s| s[1].as_f64())
-                        .sum::<f64>()
-                })
-                .unwrap_or(0.0);
         if let Some(t) = executed {
             for (time, q) in t.times_s.iter().zip(&t.positions) {
-                rec.set_duration_secs("run_time", exec_start + time);
+                rec.set_duration_secs("playback_s", cursor_s + time);
                 for (name, v) in t.joint_names.iter().zip(q) {
                     rec.log(format!("joints/{name}"), &rerun::Scalars::single(*v))?;
                 }
             }
+            cursor_s += t.duration_s();
         }
-        let end_s = start_s + step["wall_time_s"].as_f64().unwrap_or(0.0);
-        rec.set_duration_secs("run_time", end_s);
+        rec.set_duration_secs("playback_s", cursor_s);
         if let Some(image) = png(&folder.join("after.png")) {
             rec.log("camera/after", &image)?;
         }
@@ -103,6 +98,7 @@ pub fn write(run: &Path, e: &Embodiment, out: &Path) -> Result<()> {
                 step["reason"].as_str().unwrap_or("")
             )),
         )?;
+        cursor_s += 0.5;
     }
     rec.flush_blocking()?;
     Ok(())
