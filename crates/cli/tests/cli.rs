@@ -219,14 +219,12 @@ fn run_trains_the_adapter_once_and_leaves_a_complete_run_folder() {
         serde_json::from_str(&std::fs::read_to_string(fa_dir.join("comparison.json")).unwrap())
             .unwrap();
     let rows = comparison.as_array().unwrap();
-    assert_eq!(rows.len(), 2);
-    assert_eq!(
-        (
-            rows[0]["candidates"].as_u64(),
-            rows[1]["candidates"].as_u64()
-        ),
-        (Some(1), Some(4))
-    );
+    let ks: Vec<u64> = rows
+        .iter()
+        .map(|r| r["candidates"].as_u64().unwrap())
+        .collect();
+    assert_eq!(ks, [1, 4, 4]);
+    assert_eq!(rows[2]["method"], "iterative+k4+rehearsal");
     assert!(rows
         .iter()
         .all(|r| r["episodes"] == 2 && r["mean_wall_time_s"].as_f64().unwrap() >= 0.2));
