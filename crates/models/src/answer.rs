@@ -228,13 +228,13 @@ fn candidates(text: &str) -> (Vec<&str>, bool) {
     (out, false)
 }
 
-/// Length of the balanced bracket span starting at `s[0]`, minding strings.
-fn balanced_end(s: &str) -> Option<usize> {
-    let mut depth = 0usize;
+/// Each character of `text` with its byte offset and whether it is code
+/// (outside a single- or double-quoted string, quotes themselves included).
+fn code_chars(text: &str) -> impl Iterator<Item = (usize, char, bool)> + '_ {
     let mut quote: Option<char> = None;
     let mut escaped = false;
-    for (i, c) in s.char_indices() {
-        if let Some(q) = quote {
+    text.char_indices().map(move |(i, c)| match quote {
+        Some(q) => {
             if escaped {
                 escaped = false;
             } else if c == '\\' {
@@ -242,12 +242,24 @@ fn balanced_end(s: &str) -> Option<usize> {
             } else if c == q {
                 quote = None;
             }
-            continue;
+            (i, c, false)
         }
+        None => {
+            if c == '"' || c == '\'' {
+                quote = Some(c);
+            }
+            (i, c, true)
+        }
+    })
+}
+
+/// Length of the balanced bracket span starting at `s[0]`, minding strings.
+fn balanced_end(s: &str) -> Option<usize> {
+    let mut depth = 0usize;
+    for (i, c, code) in code_chars(s) {
         match c {
-            '"' | '\'' => quote = Some(c),
-            '{' | '[' => depth += 1,
-            '}' | ']' => {
+            '{' | '[' if code => depth += 1,
+            '}' | ']' if code => {
                 depth = depth.checked_sub(1)?;
                 if depth == 0 {
                     return Some(i + 1);
@@ -268,8 +280,6 @@ fn normalise_quotes(text: &str) -> String {
 /// Python's `True`, `False`, `None` outside strings to JSON's words.
 fn python_literals(text: &str) -> String {
     let mut out = String::with_capacity(text.len());
-    let mut quote: Option<char> = None;
-    let mut escaped = false;
     let mut word = String::new();
     let flush = |word: &mut String, out: &mut String| {
         out.push_str(match word.as_str() {
@@ -280,26 +290,12 @@ fn python_literals(text: &str) -> String {
         });
         word.clear();
     };
-    for c in text.chars() {
-        if let Some(q) = quote {
-            out.push(c);
-            if escaped {
-                escaped = false;
-            } else if c == '\\' {
-                escaped = true;
-            } else if c == q {
-                quote = None;
-            }
-            continue;
-        }
-        if c.is_alphanumeric() || c == '_' {
+    for (_, c, code) in code_chars(text) {
+        if code && (c.is_alphanumeric() || c == '_') {
             word.push(c);
             continue;
         }
         flush(&mut word, &mut out);
-        if c == '"' || c == '\'' {
-            quote = Some(c);
-        }
         out.push(c);
     }
     flush(&mut word, &mut out);
@@ -327,4 +323,20 @@ fn refusal(text: &str) -> Option<String> {
 
 fn excerpt(v: &Value) -> String {
     crate::http::excerpt(&v.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn strings_hide_brackets_and_python_words() {
+        assert_eq!(balanced_end(r#"{"a": "}", 'b': ['{']} tail"#), Some(22));
+        assert_eq!(balanced_end("{\"a\": \"x\\\"}\"} more"), Some(13));
+        assert_eq!(balanced_end("{ unclosed"), None);
+        assert_eq!(
+            python_literals(r#"{"ok": True, "s": "True None", 'n': None}"#),
+            r#"{"ok": true, "s": "True None", 'n': null}"#
+        );
+    }
 }
