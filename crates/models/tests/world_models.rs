@@ -584,3 +584,83 @@ fn a_batch_of_candidates_is_sent_at_once() {
     assert_eq!(seeds.len(), 4);
     assert_eq!(wm.drain_calls().len(), 4);
 }
+
+#[test]
+fn veo_and_luma_cancel_their_work_on_the_deadline() {
+    let veo = FakeServer::start(|r, _| match (r.method.as_str(), r.route()) {
+        ("POST", "/v1beta/operations/slow:cancel") => Reply::json(200, json!({})),
+        ("POST", _) => Reply::json(200, json!({"name": "operations/slow"})),
+        _ => Reply::json(200, json!({"name": "operations/slow", "done": false})),
+    });
+    let mut c = config(WorldModelProvider::Veo, &veo);
+    c.world_model.video.generation_timeout_s = 0.15;
+    assert!(world_model(&c, &Cancel::new())
+        .generate(&request())
+        .unwrap_err()
+        .to_string()
+        .contains("timed out"));
+    assert!(veo
+        .requests()
+        .iter()
+        .any(|r| r.method == "POST" && r.route() == "/v1beta/operations/slow:cancel"));
+
+    let luma = FakeServer::start(|r, _| match r.method.as_str() {
+        "POST" => Reply::json(201, json!({"id": "g9", "state": "queued"})),
+        "DELETE" => Reply::bytes(204, "text/plain", Vec::new()),
+        _ => Reply::json(200, json!({"id": "g9", "state": "dreaming"})),
+    });
+    let mut c = config(WorldModelProvider::Luma, &luma);
+    c.world_model.video.generation_timeout_s = 0.15;
+    assert!(world_model(&c, &Cancel::new())
+        .generate(&request())
+        .is_err());
+    assert!(luma
+        .requests()
+        .iter()
+        .any(|r| r.method == "DELETE" && r.route() == "/dream-machine/v1/generations/g9"));
+}
+
+#[test]
+fn comfyui_interrupts_and_dequeues_a_workflow_past_its_deadline() {
+    let server = FakeServer::start(|r, _| match (r.method.as_str(), r.route()) {
+        ("POST", "/upload/image") => Reply::json(
+            200,
+            json!({"name": "f.png", "subfolder": "", "type": "input"}),
+        ),
+        ("POST", "/prompt") => Reply::json(
+            200,
+            json!({"prompt_id": "c1", "number": 1, "node_errors": {}}),
+        ),
+        ("POST", _) => Reply::json(200, json!({})),
+        _ => Reply::json(200, json!({})),
+    });
+    let dir = tempfile::tempdir().unwrap();
+    let workflow = dir.path().join("wf.json");
+    std::fs::write(
+        &workflow,
+        json!({"6": {"inputs": {"text": ""}}, "52": {"inputs": {"image": ""}}}).to_string(),
+    )
+    .unwrap();
+    let mut c = config(WorldModelProvider::Comfyui, &server);
+    c.world_model.api_key_env = None;
+    c.world_model.workflow = Some(workflow);
+    c.world_model.comfyui.prompt_node = "6".into();
+    c.world_model.comfyui.image_node = "52".into();
+    c.world_model.video.generation_timeout_s = 0.15;
+    let mut wm = c
+        .build_world_model(&Cancel::new(), &|_| None)
+        .unwrap()
+        .unwrap();
+    assert!(wm
+        .generate(&request())
+        .unwrap_err()
+        .to_string()
+        .contains("timed out"));
+    let reqs = server.requests();
+    assert!(reqs.iter().any(|r| r.route() == "/interrupt"));
+    let dequeue = reqs
+        .iter()
+        .find(|r| r.route() == "/queue")
+        .expect("a queue delete");
+    assert_eq!(dequeue.json()["delete"], json!(["c1"]));
+}
