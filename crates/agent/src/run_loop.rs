@@ -165,12 +165,7 @@ pub fn run_task(
         mut candidate_judge,
     } = stages;
     let model = JointModel::of(context.embodiment);
-    let skeleton: Vec<(usize, usize)> = context
-        .embodiment
-        .skeleton
-        .iter()
-        .map(|e| (e.from, e.to))
-        .collect();
+    let skeleton = context.embodiment.skeleton_edges();
     record.event(
         "run_started",
         serde_json::json!({
@@ -475,8 +470,6 @@ fn run_step(
                 }
                 lap("judge candidates");
             }
-        }
-        if k > 1 {
             record.write_json(
                 &format!("{folder}/candidates.json"),
                 &candidates
@@ -657,16 +650,8 @@ fn evaluate_candidate(
     }
 }
 
-/// Fraction of keypoints the adapter did not find in a video.
 fn missing_fraction(read: &pa_core::AdapterOutput) -> f64 {
-    let total: usize = read.keypoints_px.iter().map(Vec::len).sum();
-    let missing = read
-        .keypoints_px
-        .iter()
-        .flatten()
-        .filter(|p| p.is_none())
-        .count();
-    missing as f64 / total.max(1) as f64
+    crate::verifier::video::missing_fraction(&read.keypoints_px)
 }
 
 /// The accepted candidate the judge scored highest, then the one the

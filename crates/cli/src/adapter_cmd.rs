@@ -165,7 +165,7 @@ pub fn eval(data: &Path, model_path: &Path, out: &Path, frames: usize) -> Result
         }
     }
     std::fs::create_dir_all(out)?;
-    let edges: Vec<(usize, usize)> = e.skeleton.iter().map(|s| (s.from, s.to)).collect();
+    let edges = e.skeleton_edges();
     let shown = images.len();
     let truth_px: Vec<Vec<Option<[f64; 2]>>> = truth[..shown]
         .iter()

@@ -297,20 +297,21 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
                 }
             }
             let (e, model) = &models[&(name.clone(), view.clone())];
+            let m = parse_method(method)?;
             let episode = Episode {
                 task: *task,
                 requested: task.id().into(),
                 seed: *seed,
-                noise: parse_method(method)?.noise.unwrap_or(args.noise),
-                max_attempts: parse_method(method)?.max_attempts,
+                noise: m.noise.unwrap_or(args.noise),
+                max_attempts: m.max_attempts,
                 speed_scale: 1.0,
                 view: view.clone(),
                 adapter_path: adapter_cmd::cache_dir(&args.data, e, view).join("model.json"),
                 models: Default::default(),
                 cancel: Default::default(),
-                candidates: parse_method(method)?.candidates,
+                candidates: m.candidates,
                 world_model_latency_s: args.world_model_latency,
-                rehearse: parse_method(method)?.rehearse,
+                rehearse: m.rehearse,
             };
             let runs = args.out.join("runs").join(method).join(name).join(view);
             let (s, dir) = run_episode(&episode, e, (**model).clone(), &runs)?;

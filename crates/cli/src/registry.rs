@@ -33,9 +33,7 @@ pub fn sim_workspace() -> pa_agent::Workspace {
 
 /// The skeleton edges of a known embodiment, for keypoint overlays.
 pub fn skeleton(name: &str) -> Option<Vec<(usize, usize)>> {
-    embodiment(name)
-        .ok()
-        .map(|e| e.skeleton.iter().map(|s| (s.from, s.to)).collect())
+    embodiment(name).ok().map(|e| e.skeleton_edges())
 }
 
 /// The task named by `text`, or an error listing the known ones.

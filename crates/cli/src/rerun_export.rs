@@ -21,7 +21,7 @@ pub fn write(run: &Path, e: &Embodiment, out: &Path) -> Result<()> {
         .save(out)
         .with_context(|| format!("creating {}", out.display()))?;
     let summary: Value = read_json(&run.join("summary.json")).unwrap_or(Value::Null);
-    let edges: Vec<(usize, usize)> = e.skeleton.iter().map(|s| (s.from, s.to)).collect();
+    let edges = e.skeleton_edges();
     let history = summary
         .get("history")
         .and_then(Value::as_array)

@@ -313,7 +313,7 @@ pub fn run_episode(
         task.instruction(),
         &mut record,
     )?;
-    let skeleton: Vec<(usize, usize)> = e.skeleton.iter().map(|s| (s.from, s.to)).collect();
+    let skeleton = e.skeleton_edges();
     if let Err(err) = pa_report::write_run_report(record.dir(), Some(&skeleton)) {
         tracing::warn!("the run's report page could not be written: {err}");
     }

@@ -209,6 +209,11 @@ impl Embodiment {
         2 * self.keypoints.len() + self.skeleton.len()
     }
 
+    /// The skeleton as keypoint index pairs, for drawing it.
+    pub fn skeleton_edges(&self) -> Vec<(usize, usize)> {
+        self.skeleton.iter().map(|s| (s.from, s.to)).collect()
+    }
+
     /// The camera for `view`, if the rig has one.
     pub fn camera(&self, view: &str) -> Option<&PinholeCamera> {
         self.cameras

@@ -23,6 +23,17 @@ impl Default for VideoRules {
     }
 }
 
+/// Fraction of keypoints not found over all frames (0 when there are none).
+pub fn missing_fraction(keypoints_px: &[Vec<Option<[f64; 2]>>]) -> f64 {
+    let total: usize = keypoints_px.iter().map(Vec::len).sum();
+    let missing = keypoints_px
+        .iter()
+        .flatten()
+        .filter(|p| p.is_none())
+        .count();
+    missing as f64 / total.max(1) as f64
+}
+
 /// What makes the video untrustworthy, one line per rule broken.
 pub fn findings(evidence: &Evidence, names: &[String], rules: &VideoRules) -> Vec<String> {
     let mut out = Vec::new();
@@ -31,8 +42,7 @@ pub fn findings(evidence: &Evidence, names: &[String], rules: &VideoRules) -> Ve
     if total == 0 {
         return out;
     }
-    let missing = frames.iter().flatten().filter(|p| p.is_none()).count();
-    let fraction = missing as f64 / total as f64;
+    let fraction = missing_fraction(frames);
     if fraction > rules.max_missing_fraction {
         out.push(format!(
             "{:.0}% of the keypoints were not found in the video (at most {:.0}% allowed): it cannot be trusted",
