@@ -287,10 +287,7 @@ impl RemoteWorldModel {
                 if let Value::Object(map) = &mut answer {
                     map.insert("frames".into(), video.frames.len().into());
                     map.insert("fps".into(), video.fps.into());
-                    map.insert(
-                        "size_px".into(),
-                        serde_json::json!([video.frames[0].width, video.frames[0].height]),
-                    );
+                    map.insert("size_px".into(), serde_json::json!([w, h]));
                     map.insert("mp4_bytes".into(), size.into());
                 }
                 (
