@@ -239,6 +239,7 @@ pub fn collect(
             let scene = SceneState {
                 objects,
                 zone: None,
+                stain: Vec::new(),
                 joints: q.clone(),
                 gripper_closed: vec![false; e.arms.len()],
                 holds: Vec::new(),

@@ -24,6 +24,7 @@ fn detected_markers_sit_where_the_camera_model_projects_the_keypoints() {
         let scene = SceneState {
             objects: vec![],
             zone: None,
+            stain: vec![],
             joints: q.clone(),
             gripper_closed: vec![false; 2],
             holds: vec![],

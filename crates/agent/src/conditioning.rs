@@ -17,6 +17,11 @@ pub struct ConditioningSettings {
     pub smoothing_window: usize,
     /// Fraction of the velocity and acceleration limits a trajectory may use.
     pub speed_scale: f64,
+    /// Seconds of video over which the adapter's error on the first frame is
+    /// corrected (0 = no correction). Every video starts from the current
+    /// camera frame, where the true joints are measured, so that error is
+    /// known; the correction fades out as the robot moves away.
+    pub anchor_s: f64,
 }
 
 impl Default for ConditioningSettings {
@@ -24,6 +29,7 @@ impl Default for ConditioningSettings {
         Self {
             smoothing_window: 5,
             speed_scale: 1.0,
+            anchor_s: 1.0,
         }
     }
 }
@@ -52,7 +58,7 @@ impl JointModel {
         }
     }
 
-    fn is_gripper(&self, j: usize) -> bool {
+    pub(crate) fn is_gripper(&self, j: usize) -> bool {
         self.grippers.iter().any(|(g, _)| *g == j)
     }
 }
@@ -104,6 +110,28 @@ pub fn condition(
         notes.push(format!(
             "smoothed with a {}-waypoint moving average",
             2 * half + 1
+        ));
+    }
+    if settings.anchor_s > 0.0 && n > 0 && start.len() == joints {
+        let offset: Vec<f64> = (0..joints)
+            .map(|j| {
+                if model.is_gripper(j) {
+                    0.0
+                } else {
+                    start[j] - positions[0][j]
+                }
+            })
+            .collect();
+        for (row, t) in positions.iter_mut().zip(&raw.times_s) {
+            let weight = (1.0 - (t - raw.times_s[0]) / settings.anchor_s).max(0.0);
+            for (v, d) in row.iter_mut().zip(&offset) {
+                *v += weight * d;
+            }
+        }
+        let largest = offset.iter().fold(0.0f64, |m, d| m.max(d.abs()));
+        notes.push(format!(
+            "anchored the first frame to the measured joints (largest correction {largest:.3} rad, fading over {} s)",
+            settings.anchor_s
         ));
     }
     for &(g, max) in &model.grippers {
@@ -231,6 +259,35 @@ mod tests {
         assert_eq!(t.positions.last().unwrap()[1], 0.0);
         // It starts where the robot is.
         assert_eq!(t.positions[0][0], 0.0);
+    }
+
+    #[test]
+    fn the_first_frames_error_is_corrected_and_fades_out() {
+        // The adapter reads the whole video 0.2 rad too high.
+        let raw = Trajectory {
+            joint_names: vec!["j".into(), "g".into()],
+            times_s: (0..30).map(|k| k as f64 * 0.1).collect(),
+            positions: (0..30).map(|k| vec![0.2 + k as f64 * 0.01, 0.1]).collect(),
+        };
+        let settings = ConditioningSettings {
+            smoothing_window: 1,
+            ..Default::default()
+        };
+        let (t, notes) = condition(&raw, &[0.0, 0.1], &model(), &settings);
+        // After the approach point, the first waypoint is the measured start.
+        assert!((t.positions[1][0] - 0.0).abs() < 1e-12);
+        // Half-way through the fade, half the correction.
+        assert!((t.positions[6][0] - (0.2 + 0.05 - 0.1)).abs() < 1e-9);
+        // After the fade, the adapter's reading is kept.
+        assert!((t.positions[20][0] - (0.2 + 0.19)).abs() < 1e-9);
+        assert!(notes.iter().any(|n| n.contains("anchored")));
+        // Switched off, the reading is kept from the start.
+        let off = ConditioningSettings {
+            anchor_s: 0.0,
+            ..settings
+        };
+        let (t, _) = condition(&raw, &[0.0, 0.1], &model(), &off);
+        assert!((t.positions[1][0] - 0.2).abs() < 1e-12);
     }
 
     #[test]

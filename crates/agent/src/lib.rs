@@ -2,6 +2,7 @@
 //! trajectory conditioning ([`conditioning`]), the limits [`verifier`], and
 //! the run record ([`record`]).
 
+pub mod ahead;
 pub mod conditioning;
 pub mod latency;
 pub mod record;
@@ -9,7 +10,7 @@ pub mod run_loop;
 pub mod verifier;
 
 pub use conditioning::{ConditioningSettings, JointModel};
-pub use latency::WithLatency;
+pub use latency::{RealTime, ReasonerWithLatency, WithLatency};
 pub use record::RunRecord;
 pub use run_loop::{run_task, Ending, LoopSettings, RunContext, RunSummary, Stages, StepRecord};
 pub use verifier::{LimitsVerifier, SafetyVerifier, VideoRules, Workspace};

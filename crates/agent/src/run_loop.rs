@@ -4,11 +4,13 @@
 //! starts the next; `abort` ends the run; at most `max_attempts` attempts.
 
 use pa_core::{
-    Adapter, Cancel, CandidateJudge, Embodiment, Evidence, ModelCall, Plan, Reasoner, Robot,
-    Subtask, Verdict, VerdictKind, Verifier, VideoRequest, WorldModel,
+    Adapter, Cancel, CandidateJudge, Embodiment, Evidence, JointState, ModelCall, Observation,
+    Plan, Reasoner, Robot, Subtask, Trajectory, Verdict, VerdictKind, Verifier, Video,
+    VideoRequest, WorldModel,
 };
 use serde::{Deserialize, Serialize};
 
+use crate::ahead::Ahead;
 use crate::conditioning::{condition, ConditioningSettings, JointModel};
 use crate::record::{slug, RecordError, RunRecord};
 
@@ -46,6 +48,10 @@ pub struct LoopSettings {
     /// Candidate videos generated per step (concurrently); the best accepted
     /// one is executed. 1 is the paper's behaviour.
     pub candidates: usize,
+    /// Generate the next subtask's candidates while the robot executes the
+    /// current one and it is judged (see [`crate::ahead`]).
+    #[serde(default)]
+    pub generate_ahead: bool,
 }
 
 impl Default for LoopSettings {
@@ -56,6 +62,7 @@ impl Default for LoopSettings {
             conditioning: ConditioningSettings::default(),
             cancel: Cancel::new(),
             candidates: 1,
+            generate_ahead: false,
         }
     }
 }
@@ -84,6 +91,10 @@ pub struct StepRecord {
     /// (prompt, generate, adapter, verify, execute, judge).
     #[serde(default)]
     pub stage_times_s: Vec<(String, f64)>,
+    /// Whether the step's candidates were generated ahead, during the
+    /// previous step.
+    #[serde(default)]
+    pub from_ahead: bool,
 }
 
 /// How a run ended.
@@ -130,6 +141,10 @@ pub struct RunSummary {
     pub history: Vec<StepRecord>,
     /// Wall time of the run, seconds.
     pub wall_time_s: f64,
+    /// Batches of videos generated ahead and then not used (the step was
+    /// not judged done, or the robot was not where it was predicted).
+    #[serde(default)]
+    pub ahead_dropped: usize,
 }
 
 /// Names and ground truth the record needs beyond the stages.
@@ -143,7 +158,9 @@ pub struct RunContext<'a> {
 }
 
 enum StepOutcome {
-    Judged(Verdict, bool),
+    /// The verdict, whether the robot moved, and whether the videos were
+    /// generated ahead.
+    Judged(Verdict, bool, bool),
     Fatal(String),
 }
 
@@ -212,6 +229,8 @@ pub fn run_task(
     };
     let mut next = 0;
     let mut ending = Ending::Error;
+    let mut ahead: Option<Ahead> = None;
+    let mut ahead_dropped = 0;
     while fatal.is_none() {
         if settings.cancel.is_cancelled() {
             ending = Ending::Cancelled;
@@ -230,7 +249,11 @@ pub fn run_task(
         let t0 = std::time::Instant::now();
         let started_s = started.elapsed().as_secs_f64();
         let mut stage_times_s = Vec::new();
-        let outcome = run_step(
+        let next_subtask = plan
+            .subtasks
+            .get(next + 1)
+            .filter(|_| settings.generate_ahead);
+        let (outcome, ahead_next) = run_step(
             reasoner,
             world_model,
             adapter,
@@ -246,26 +269,42 @@ pub fn run_task(
             record,
             &mut stage_times_s,
             candidate_judge.as_deref_mut(),
+            Lookahead {
+                previous: ahead.take(),
+                next_subtask,
+                dropped: &mut ahead_dropped,
+            },
         )?;
         let mut calls = reasoner.drain_calls();
         calls.extend(world_model.drain_calls());
         calls.sort_by(|a, b| a.started_utc.cmp(&b.started_utc));
         record_calls(record, &folder, calls)?;
-        let (verdict, executed) = match outcome {
+        let (verdict, executed, from_ahead) = match outcome {
             // Stopped before the robot moved: nothing to record as a step.
-            StepOutcome::Judged(_, false) | StepOutcome::Fatal(_)
+            StepOutcome::Judged(_, false, _) | StepOutcome::Fatal(_)
                 if settings.cancel.is_cancelled() =>
             {
                 ending = Ending::Cancelled;
                 break;
             }
-            StepOutcome::Judged(v, e) => (v, e),
+            StepOutcome::Judged(v, e, a) => (v, e, a),
             StepOutcome::Fatal(e) => {
                 fatal = Some(e);
                 break;
             }
         };
         executions += executed as usize;
+        if let Some(a) = ahead_next {
+            if verdict.kind == VerdictKind::Continue {
+                ahead = Some(a);
+            } else {
+                ahead_dropped += 1;
+                record.event(
+                    "ahead_dropped",
+                    serde_json::json!({"subtask": a.subtask.name, "why": format!("the step was judged {}", verdict.kind.as_str())}),
+                )?;
+            }
+        }
         tracing::info!(
             "attempt {attempt}, {}: {} ({})",
             subtask.name,
@@ -287,6 +326,7 @@ pub fn run_task(
             wall_time_s: t0.elapsed().as_secs_f64(),
             started_s,
             stage_times_s,
+            from_ahead,
         });
         match verdict.kind {
             VerdictKind::Continue => next += 1,
@@ -328,6 +368,7 @@ pub fn run_task(
         error: fatal,
         history,
         wall_time_s: started.elapsed().as_secs_f64(),
+        ahead_dropped,
     };
     record.write_json("summary.json", &summary)?;
     record.event(
@@ -383,6 +424,64 @@ fn fatal(what: &'static str) -> impl Fn(pa_core::Error) -> Stop {
     move |e| Stop::Fatal(format!("{what} failed: {e}"))
 }
 
+/// What a step knows of generating ahead: the videos generated for it
+/// during the previous step, and the subtask to generate for next.
+struct Lookahead<'a> {
+    previous: Option<Ahead>,
+    next_subtask: Option<&'a Subtask>,
+    dropped: &'a mut usize,
+}
+
+/// The video requests of `subtask`'s candidates in `attempt`: the same seeds
+/// whether they are generated now or ahead.
+fn candidate_requests(
+    settings: &LoopSettings,
+    attempt: usize,
+    subtask: &Subtask,
+    prompt: &str,
+    first_frame: &pa_core::Image,
+    after: Option<&Trajectory>,
+) -> Vec<VideoRequest> {
+    let base_seed = settings
+        .seed
+        .wrapping_mul(1_000_003)
+        .wrapping_add(record_seed(attempt, subtask));
+    (0..settings.candidates.max(1))
+        .map(|c| VideoRequest {
+            prompt: prompt.to_string(),
+            subtask: subtask.clone(),
+            first_frame: first_frame.clone(),
+            seed: base_seed.wrapping_add((c as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)),
+            after: after.cloned(),
+        })
+        .collect()
+}
+
+/// The observation the robot is predicted to make after executing
+/// `trajectory`, which `video` shows: the video's last frame and the
+/// trajectory's last point.
+fn predicted_observation(
+    before: &Observation,
+    video: &Video,
+    trajectory: &Trajectory,
+) -> Observation {
+    Observation {
+        image: video
+            .frames
+            .last()
+            .cloned()
+            .unwrap_or_else(|| before.image.clone()),
+        joints: JointState {
+            names: before.joints.names.clone(),
+            positions: trajectory
+                .positions
+                .last()
+                .cloned()
+                .unwrap_or_else(|| before.joints.positions.clone()),
+        },
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 fn run_step(
     reasoner: &mut dyn Reasoner,
@@ -400,12 +499,20 @@ fn run_step(
     record: &mut RunRecord,
     stage_times_s: &mut Vec<(String, f64)>,
     mut candidate_judge: Option<&mut (dyn CandidateJudge + '_)>,
-) -> Result<StepOutcome, RecordError> {
+    lookahead: Lookahead<'_>,
+) -> Result<(StepOutcome, Option<Ahead>), RecordError> {
     let mut clock = std::time::Instant::now();
     let mut lap = |name: &str| {
         stage_times_s.push((name.to_string(), clock.elapsed().as_secs_f64()));
         clock = std::time::Instant::now();
     };
+    let Lookahead {
+        mut previous,
+        next_subtask,
+        dropped,
+    } = lookahead;
+    let mut from_ahead = false;
+    let mut ahead_out: Option<Ahead> = None;
     let mut step = || -> Result<Verdict, Stop> {
         let before = robot.observe().map_err(fatal("observing the robot"))?;
         record.write_png(&format!("{folder}/before.png"), &before.image)?;
@@ -414,34 +521,52 @@ fn run_step(
             serde_json::json!({"attempt": attempt, "subtask": subtask.name, "joints": before.joints}),
         )?;
         lap("perceive");
-        let prompt = reasoner
-            .video_prompt(instruction, subtask, &before)
-            .map_err(fatal("writing the video prompt"))?;
-        lap("prompt");
+        // Videos generated ahead are used if the robot stands where they start.
+        let usable = match previous.take() {
+            Some(a) => match a.mismatch(subtask, &before.joints.positions, model) {
+                None => Some(a),
+                Some(why) => {
+                    *dropped += 1;
+                    record.event(
+                        "ahead_dropped",
+                        serde_json::json!({"subtask": a.subtask.name, "why": why}),
+                    )?;
+                    None
+                }
+            },
+            None => None,
+        };
+        let k = settings.candidates.max(1);
+        let (prompt, requests, videos) = match usable {
+            Some(a) => {
+                from_ahead = true;
+                record.event(
+                    "ahead_used",
+                    serde_json::json!({"attempt": attempt, "subtask": subtask.name, "waited_s": a.waited_s}),
+                )?;
+                (a.prompt, a.requests, a.videos)
+            }
+            None => {
+                let prompt = reasoner
+                    .video_prompt(instruction, subtask, &before)
+                    .map_err(fatal("writing the video prompt"))?;
+                lap("prompt");
+                let requests =
+                    candidate_requests(settings, attempt, subtask, &prompt, &before.image, None);
+                let videos = if k == 1 {
+                    vec![world_model.generate(&requests[0])]
+                } else {
+                    world_model.generate_batch(&requests)
+                };
+                lap("generate");
+                (prompt, requests, videos)
+            }
+        };
         record.write_text(&format!("{folder}/prompt.txt"), &prompt)?;
         record.event(
             "prompt",
-            serde_json::json!({"attempt": attempt, "prompt": prompt}),
+            serde_json::json!({"attempt": attempt, "prompt": prompt, "generated_ahead": from_ahead}),
         )?;
-        let base_seed = settings
-            .seed
-            .wrapping_mul(1_000_003)
-            .wrapping_add(record_seed(attempt, subtask));
-        let k = settings.candidates.max(1);
-        let requests: Vec<VideoRequest> = (0..k)
-            .map(|c| VideoRequest {
-                prompt: prompt.clone(),
-                subtask: subtask.clone(),
-                first_frame: before.image.clone(),
-                seed: base_seed.wrapping_add((c as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)),
-            })
-            .collect();
-        let videos = if k == 1 {
-            vec![world_model.generate(&requests[0])]
-        } else {
-            world_model.generate_batch(&requests)
-        };
-        lap("generate");
         // Each candidate through the adapter, the conditioning and the verifier.
         let mut candidates: Vec<Candidate> = videos
             .into_iter()
@@ -509,57 +634,108 @@ fn run_step(
             notes,
             report,
         } = chosen.as_ref();
-        let trajectory = trajectory.clone();
-        record.write_video(&format!("{folder}/video.mp4"), video)?;
-        record.event(
-            "video",
-            serde_json::json!({"attempt": attempt, "frames": video.frames.len(), "fps": video.fps, "candidate": best, "candidates": k}),
-        )?;
-        record.write_json(&format!("{folder}/keypoints.json"), &read.keypoints_px)?;
-        let overlay = pa_video::overlay::overlay_video(
-            video,
-            &[pa_video::overlay::Layer {
-                keypoints_px: &read.keypoints_px,
-                edges: skeleton,
-                colour: pa_video::overlay::DETECTED,
-                mark: pa_video::overlay::Mark::Ring,
-            }],
-        );
-        record.write_video(&format!("{folder}/overlay.mp4"), &overlay)?;
-        record.write_json(
-            &format!("{folder}/trajectory.json"),
-            &serde_json::json!({"regressed": read.trajectory, "conditioned": trajectory, "conditioning": notes}),
-        )?;
-        record.write_json(&format!("{folder}/verifier.json"), report)?;
-        record.event(
-            "verify",
-            serde_json::to_value(report).map_err(RecordError::from)?,
-        )?;
-        lap("record");
-        let execution = robot.execute(&trajectory).map_err(fatal("execution"))?;
-        lap("execute");
-        record.write_json(&format!("{folder}/executed.json"), &execution)?;
-        record.event(
-            "act",
-            serde_json::json!({"attempt": attempt, "events": execution.events, "duration_s": execution.executed.duration_s()}),
-        )?;
-        let after = robot.observe().map_err(fatal("observing the robot"))?;
-        record.write_png(&format!("{folder}/after.png"), &after.image)?;
-        let verdict = reasoner
-            .judge(instruction, subtask, &before, &after)
-            .map_err(fatal("judging the attempt"));
-        lap("judge");
-        verdict
+        // The next subtask's prompt (written from the predicted frame) and
+        // its videos, made in another thread while this step executes.
+        let reasoner = std::sync::Mutex::new(&mut *reasoner);
+        std::thread::scope(|scope| {
+            let pending = next_subtask.map(|next| {
+                let predicted = predicted_observation(&before, video, trajectory);
+                let job = world_model.prepare();
+                let reasoner = &reasoner;
+                scope.spawn(move || -> Option<Ahead> {
+                    let prompt = reasoner
+                        .lock()
+                        .ok()?
+                        .video_prompt(instruction, next, &predicted)
+                        .map_err(|e| {
+                            tracing::warn!("no videos generated ahead: the prompt failed: {e}")
+                        })
+                        .ok()?;
+                    let requests = candidate_requests(
+                        settings,
+                        attempt,
+                        next,
+                        &prompt,
+                        &predicted.image,
+                        Some(trajectory),
+                    );
+                    let videos = job(requests.clone());
+                    Some(Ahead {
+                        subtask: next.clone(),
+                        prompt,
+                        requests,
+                        videos,
+                        predicted_joints: predicted.joints.positions,
+                        waited_s: 0.0,
+                    })
+                })
+            });
+            let verdict = (|| -> Result<Verdict, Stop> {
+                record.write_video(&format!("{folder}/video.mp4"), video)?;
+                record.event(
+                    "video",
+                    serde_json::json!({"attempt": attempt, "frames": video.frames.len(), "fps": video.fps, "candidate": best, "candidates": k}),
+                )?;
+                record.write_json(&format!("{folder}/keypoints.json"), &read.keypoints_px)?;
+                let overlay = pa_video::overlay::overlay_video(
+                    video,
+                    &[pa_video::overlay::Layer {
+                        keypoints_px: &read.keypoints_px,
+                        edges: skeleton,
+                        colour: pa_video::overlay::DETECTED,
+                        mark: pa_video::overlay::Mark::Ring,
+                    }],
+                );
+                record.write_video(&format!("{folder}/overlay.mp4"), &overlay)?;
+                record.write_json(
+                    &format!("{folder}/trajectory.json"),
+                    &serde_json::json!({"regressed": read.trajectory, "conditioned": trajectory, "conditioning": notes}),
+                )?;
+                record.write_json(&format!("{folder}/verifier.json"), report)?;
+                record.event(
+                    "verify",
+                    serde_json::to_value(report).map_err(RecordError::from)?,
+                )?;
+                lap("record");
+                let execution = robot.execute(trajectory).map_err(fatal("execution"))?;
+                lap("execute");
+                record.write_json(&format!("{folder}/executed.json"), &execution)?;
+                record.event(
+                    "act",
+                    serde_json::json!({"attempt": attempt, "events": execution.events, "duration_s": execution.executed.duration_s()}),
+                )?;
+                let after = robot.observe().map_err(fatal("observing the robot"))?;
+                record.write_png(&format!("{folder}/after.png"), &after.image)?;
+                let verdict = reasoner
+                    .lock()
+                    .map_err(|_| {
+                        Stop::Fatal("the reasoner panicked while generating ahead".into())
+                    })?
+                    .judge(instruction, subtask, &before, &after)
+                    .map_err(fatal("judging the attempt"));
+                lap("judge");
+                verdict
+            })();
+            if let Some(handle) = pending {
+                let waited = std::time::Instant::now();
+                ahead_out = handle.join().ok().flatten().map(|a| Ahead {
+                    waited_s: waited.elapsed().as_secs_f64(),
+                    ..a
+                });
+                lap("wait for ahead");
+            }
+            verdict
+        })
     };
-    match step() {
-        Ok(verdict) => Ok(StepOutcome::Judged(verdict, true)),
-        Err(Stop::Retry(reason)) => Ok(StepOutcome::Judged(
-            Verdict::new(VerdictKind::Retry, reason),
-            false,
-        )),
-        Err(Stop::Fatal(reason)) => Ok(StepOutcome::Fatal(reason)),
-        Err(Stop::Record(e)) => Err(e),
-    }
+    let outcome = match step() {
+        Ok(verdict) => StepOutcome::Judged(verdict, true, from_ahead),
+        Err(Stop::Retry(reason)) => {
+            StepOutcome::Judged(Verdict::new(VerdictKind::Retry, reason), false, from_ahead)
+        }
+        Err(Stop::Fatal(reason)) => StepOutcome::Fatal(reason),
+        Err(Stop::Record(e)) => return Err(e),
+    };
+    Ok((outcome, ahead_out))
 }
 
 /// One candidate video and what became of it.

@@ -24,6 +24,15 @@ struct Script {
     calls: Vec<ModelCall>,
     /// What the loop told the reasoner about refused attempts.
     feedback: Vec<String>,
+    /// The robot ends where its trajectory ends (else it reports zero).
+    track_executions: bool,
+    /// Where the robot's joint is, radians.
+    joint_rad: f64,
+    /// The video requests made: subtask, and whether its start was predicted.
+    requests: Vec<(String, bool)>,
+    /// For each video prompt: the subtask and the first pixel of the frame
+    /// it was written from.
+    prompted_from: Vec<(String, [u8; 3])>,
 }
 
 /// Orders the fakes' calls as timestamps would.
@@ -65,7 +74,12 @@ impl Reasoner for FakeReasoner {
                 .to_vec(),
         })
     }
-    fn video_prompt(&mut self, _i: &str, subtask: &Subtask, _now: &Observation) -> Result<String> {
+    fn video_prompt(&mut self, _i: &str, subtask: &Subtask, now: &Observation) -> Result<String> {
+        self.0
+            .lock()
+            .unwrap()
+            .prompted_from
+            .push((subtask.name.clone(), now.image.pixel(0, 0)));
         Ok(format!("a robot does: {}", subtask.description))
     }
     fn judge(
@@ -101,9 +115,10 @@ impl WorldModel for FakeWorldModel {
     fn name(&self) -> String {
         "fake".into()
     }
-    fn generate(&mut self, _r: &VideoRequest) -> Result<Video> {
+    fn generate(&mut self, r: &VideoRequest) -> Result<Video> {
         let mut s = self.0.lock().unwrap();
         s.videos += 1;
+        s.requests.push((r.subtask.name.clone(), r.after.is_some()));
         s.calls.push(call("generate"));
         if s.fail_video_at.contains(&s.videos) {
             return Err(Error::WorldModel("service unavailable".into()));
@@ -149,17 +164,21 @@ impl Robot for FakeRobot {
         vec!["j".into(), "g".into()]
     }
     fn observe(&mut self) -> Result<Observation> {
+        let joint_rad = self.0.lock().unwrap().joint_rad;
         Ok(Observation {
             image: Image::filled(16, 16, [200, 0, 0]),
             joints: JointState {
                 names: self.joint_names(),
-                positions: vec![0.0, 0.1],
+                positions: vec![joint_rad, 0.1],
             },
         })
     }
     fn execute(&mut self, t: &Trajectory) -> Result<ExecutionReport> {
         let mut s = self.0.lock().unwrap();
         s.executed += 1;
+        if s.track_executions {
+            s.joint_rad = t.positions.last().map_or(0.0, |p| p[0]);
+        }
         if s.cancel_after_executions == Some(s.executed) {
             s.cancel.cancel();
         }
@@ -264,6 +283,17 @@ fn run_judged(
     candidates: usize,
     judge: Option<&mut dyn CandidateJudge>,
 ) -> Outcome {
+    run_with(script, wild, max_attempts, candidates, judge, false)
+}
+
+fn run_with(
+    script: Script,
+    wild: bool,
+    max_attempts: usize,
+    candidates: usize,
+    judge: Option<&mut dyn CandidateJudge>,
+    generate_ahead: bool,
+) -> Outcome {
     let cancel = script.cancel.clone();
     let script: Shared = Arc::new(Mutex::new(script));
     let e = embodiment();
@@ -290,6 +320,7 @@ fn run_judged(
             seed: 7,
             cancel,
             candidates,
+            generate_ahead,
             ..Default::default()
         },
         RunContext {
@@ -563,4 +594,77 @@ fn the_judge_picks_the_candidate_it_scores_highest() {
     )
     .unwrap();
     assert_eq!(c[1]["score"], 0.9);
+}
+
+fn run_ahead(verdicts: &[VerdictKind], track_executions: bool) -> Outcome {
+    run_with(
+        Script {
+            verdicts: verdicts.iter().copied().collect(),
+            track_executions,
+            ..Default::default()
+        },
+        false,
+        10,
+        1,
+        None,
+        true,
+    )
+}
+
+#[test]
+fn generated_ahead_the_next_subtask_starts_from_the_predicted_frame() {
+    let o = run_ahead(&[Continue, Continue], true);
+    let s = &o.summary;
+    assert!(s.success && s.first_attempt_success);
+    assert_eq!(s.ahead_dropped, 0);
+    let steps: Vec<bool> = s.history.iter().map(|h| h.from_ahead).collect();
+    assert_eq!(steps, [false, true]);
+    let script = o.script.lock().unwrap();
+    // The grasp's video was asked for once, ahead, with a predicted start.
+    assert_eq!(
+        script.requests,
+        [("reach".to_string(), false), ("grasp".to_string(), true)]
+    );
+    // Its prompt was written from the reach video's last frame, not the camera's.
+    assert_eq!(
+        script.prompted_from,
+        [
+            ("reach".to_string(), [200, 0, 0]),
+            ("grasp".to_string(), [10, 20, 30])
+        ]
+    );
+    let journal = std::fs::read_to_string(o.dir.join("journal.jsonl")).unwrap();
+    assert!(journal.contains("\"ahead_used\""));
+}
+
+#[test]
+fn videos_generated_ahead_are_dropped_when_the_step_is_not_done() {
+    let o = run_ahead(&[Retry, Continue, Continue], true);
+    let s = &o.summary;
+    assert!(s.success);
+    assert_eq!(s.ahead_dropped, 1);
+    let script = o.script.lock().unwrap();
+    // Reach (with grasp ahead), reach again (with grasp ahead), then the
+    // second grasp ahead is used.
+    let names: Vec<&str> = script.requests.iter().map(|r| r.0.as_str()).collect();
+    assert_eq!(names, ["reach", "grasp", "reach", "grasp"]);
+    assert_eq!(
+        s.history.iter().map(|h| h.from_ahead).collect::<Vec<_>>(),
+        [false, false, true]
+    );
+}
+
+#[test]
+fn videos_generated_ahead_are_dropped_when_the_robot_is_elsewhere() {
+    // The robot reports it never moved: the predicted start is wrong.
+    let o = run_ahead(&[Continue, Continue], false);
+    let s = &o.summary;
+    assert!(s.success);
+    assert_eq!(s.ahead_dropped, 1);
+    assert!(s.history.iter().all(|h| !h.from_ahead));
+    let script = o.script.lock().unwrap();
+    assert_eq!(script.requests.len(), 3, "the grasp is generated again");
+    assert!(!script.requests[2].1);
+    let journal = std::fs::read_to_string(o.dir.join("journal.jsonl")).unwrap();
+    assert!(journal.contains("from where it was predicted"), "{journal}");
 }

@@ -16,7 +16,7 @@ use pa_eval::stats::{mean_t_interval, one_way_anova, wilson};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::run_cmd::{run_episode, Episode};
+use crate::run_cmd::{run_episode, Episode, Latency};
 use crate::{adapter_cmd, registry};
 
 /// The eval subcommands.
@@ -32,16 +32,18 @@ pub enum EvalCommand {
     Exp1(ExperimentArgs),
     /// Experiment 2: iterative trials (up to 10 attempts) per task and embodiment.
     Exp2(ExperimentArgs),
-    /// Beyond the paper: K = 1 against K = 4 candidate videos per step on the
-    /// same seeds, with an injected world-model latency; writes
-    /// comparison.json and report.md.
+    /// Beyond the paper: K = 1 against K = 4 candidate videos per step, and
+    /// generating ahead off and on, on the same seeds, with injected model
+    /// latencies; writes comparison.json and report.md.
     FirstAttempt(ExperimentArgs),
 }
 
 /// What an experiment runs.
 #[derive(Args, Clone)]
 pub struct ExperimentArgs {
-    /// Comma-separated tasks (ids or instructions); all known tasks by default.
+    /// Comma-separated tasks (names, instructions or suites); by default
+    /// the rlbench2 suite for exp1, the physical suite for exp2, and push
+    /// cube, pick cube and lift ball for first-attempt.
     #[arg(long)]
     tasks: Option<String>,
     /// Comma-separated embodiments; all known embodiments by default.
@@ -74,6 +76,12 @@ pub struct ExperimentArgs {
     /// Seconds each video generation takes at least, as with a real API.
     #[arg(long, default_value_t = 0.0)]
     world_model_latency: f64,
+    /// Seconds each reasoner call takes at least, as with a real API.
+    #[arg(long, default_value_t = 0.0)]
+    reasoner_latency: f64,
+    /// Let the simulated robot take as long as a real one.
+    #[arg(long)]
+    real_time: bool,
 }
 
 /// One episode's outcome, as `results.json` and `results.csv` hold it.
@@ -100,20 +108,25 @@ pub struct EpisodeResult {
     /// Executions whose step was not judged done.
     #[serde(default)]
     pub wasted_executions: usize,
+    /// Batches of videos generated ahead and not used.
+    #[serde(default)]
+    pub ahead_dropped: usize,
     /// Wall time, seconds.
     pub wall_time_s: f64,
     /// The episode's run folder.
     pub run_dir: PathBuf,
 }
 
-/// A method: an attempt budget, and optionally its own world-model noise
-/// (`single`, `iterative`, `single@2`, `iterative@0.5`).
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// A method: an attempt budget, optionally candidates per step, rehearsal,
+/// generating ahead and its own world-model noise (`single`, `iterative`,
+/// `iterative+k4+rehearsal+ahead`, `single@2`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 struct Method {
     max_attempts: usize,
     noise: Option<f64>,
     candidates: usize,
     rehearse: bool,
+    ahead: bool,
 }
 
 fn parse_method(name: &str) -> Result<Method> {
@@ -132,7 +145,7 @@ fn parse_method(name: &str) -> Result<Method> {
     };
     let mut parts = base.split('+');
     let base = parts.next().unwrap_or("");
-    let (mut candidates, mut rehearse) = (1, false);
+    let (mut candidates, mut rehearse, mut ahead) = (1, false, false);
     for modifier in parts {
         match modifier.strip_prefix('k') {
             Some(k) => {
@@ -143,8 +156,9 @@ fn parse_method(name: &str) -> Result<Method> {
                 })?
             }
             None if modifier == "rehearsal" => rehearse = true,
+            None if modifier == "ahead" => ahead = true,
             None => bail!(
-                "method \"{name}\": unknown modifier \"+{modifier}\" (known: +kN, +rehearsal)"
+                "method \"{name}\": unknown modifier \"+{modifier}\" (known: +kN, +rehearsal, +ahead)"
             ),
         }
     }
@@ -152,7 +166,7 @@ fn parse_method(name: &str) -> Result<Method> {
         "single" => 1,
         "iterative" => 10,
         other => {
-            bail!("unknown method \"{other}\"; known: single, iterative (each optionally +kCANDIDATES, +rehearsal and @NOISE)")
+            bail!("unknown method \"{other}\"; known: single, iterative (each optionally +kCANDIDATES, +rehearsal, +ahead and @NOISE)")
         }
     };
     Ok(Method {
@@ -160,6 +174,7 @@ fn parse_method(name: &str) -> Result<Method> {
         noise,
         candidates,
         rehearse,
+        ahead,
     })
 }
 
@@ -223,16 +238,35 @@ enum Experiment {
 fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
     let started = std::time::Instant::now();
     let tasks = match &args.tasks {
-        Some(t) => list(t)
-            .iter()
-            .map(|t| registry::task(t))
-            .collect::<Result<Vec<_>>>()?,
-        None => pa_sim::Task::ALL.to_vec(),
+        Some(t) => {
+            let mut tasks = Vec::new();
+            for name in list(t) {
+                for task in registry::tasks(&name)? {
+                    if !tasks.contains(&task) {
+                        tasks.push(task);
+                    }
+                }
+            }
+            tasks
+        }
+        None => match which {
+            Experiment::One => pa_sim::Suite::Rlbench2.tasks(),
+            Experiment::Two => pa_sim::Suite::Physical.tasks(),
+            Experiment::FirstAttempt => {
+                vec![
+                    pa_sim::Task::PushCube,
+                    pa_sim::Task::PickCube,
+                    pa_sim::Task::LiftBall,
+                ]
+            }
+        },
     };
     let methods = list(args.methods.as_deref().unwrap_or(match which {
         Experiment::One => "single,iterative",
         Experiment::Two => "iterative",
-        Experiment::FirstAttempt => "iterative,iterative+k4,iterative+k4+rehearsal",
+        Experiment::FirstAttempt => {
+            "iterative,iterative+k4,iterative+k4+rehearsal,iterative+ahead,iterative+k4+rehearsal+ahead"
+        }
     }));
     for m in &methods {
         parse_method(m)?;
@@ -310,8 +344,13 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
                 models: Default::default(),
                 cancel: Default::default(),
                 candidates: m.candidates,
-                world_model_latency_s: args.world_model_latency,
                 rehearse: m.rehearse,
+                generate_ahead: m.ahead,
+                latency: Latency {
+                    world_model_s: args.world_model_latency,
+                    reasoner_s: args.reasoner_latency,
+                    real_time: args.real_time,
+                },
             };
             let runs = args.out.join("runs").join(method).join(name).join(view);
             let (s, dir) = run_episode(&episode, e, (**model).clone(), &runs)?;
@@ -330,6 +369,7 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
                     .iter()
                     .filter(|h| h.executed && h.verdict != pa_core::VerdictKind::Continue)
                     .count(),
+                ahead_dropped: s.ahead_dropped,
                 wall_time_s: s.wall_time_s,
                 run_dir: dir,
             };
@@ -359,7 +399,14 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
                 args.out.join("comparison.json"),
                 serde_json::to_string_pretty(&comparison)?,
             )?;
-            report_first_attempt(&comparison, args.world_model_latency)
+            report_first_attempt(
+                &comparison,
+                Latency {
+                    world_model_s: args.world_model_latency,
+                    reasoner_s: args.reasoner_latency,
+                    real_time: args.real_time,
+                },
+            )
         }
     };
     std::fs::write(args.out.join("report.md"), &report)?;
@@ -650,6 +697,8 @@ pub struct MethodComparison {
     pub method: String,
     /// Candidate videos per step.
     pub candidates: usize,
+    /// Whether the next subtask's videos were generated ahead.
+    pub generate_ahead: bool,
     /// Episodes run.
     pub episodes: usize,
     /// Fraction that succeeded in their first attempt, with a 95% Wilson interval.
@@ -660,6 +709,8 @@ pub struct MethodComparison {
     pub mean_attempts: f64,
     /// Executions whose step was not judged done, in all.
     pub wasted_executions: usize,
+    /// Batches of videos generated ahead and not used, in all.
+    pub ahead_dropped: usize,
     /// Mean wall time of an episode, seconds.
     pub mean_wall_time_s: f64,
     /// Mean wall time of the successful episodes, seconds.
@@ -681,14 +732,17 @@ fn compare_methods(methods: &[String], results: &[EpisodeResult]) -> Vec<MethodC
             let mean = |v: &mut dyn Iterator<Item = f64>, count: usize| {
                 v.sum::<f64>() / count.max(1) as f64
             };
+            let parsed = parse_method(m).unwrap_or_default();
             MethodComparison {
                 method: m.clone(),
-                candidates: parse_method(m).map(|p| p.candidates).unwrap_or(1),
+                candidates: parsed.candidates.max(1),
+                generate_ahead: parsed.ahead,
                 episodes: n,
                 first_attempt_success: rate(eps.iter().filter(|r| r.first_attempt_success).count()),
                 final_success: rate(successes.len()),
                 mean_attempts: mean(&mut eps.iter().map(|r| r.attempts as f64), n),
                 wasted_executions: eps.iter().map(|r| r.wasted_executions).sum(),
+                ahead_dropped: eps.iter().map(|r| r.ahead_dropped).sum(),
                 mean_wall_time_s: mean(&mut eps.iter().map(|r| r.wall_time_s), n),
                 mean_time_to_success_s: (!successes.is_empty()).then(|| {
                     mean(
@@ -701,13 +755,21 @@ fn compare_methods(methods: &[String], results: &[EpisodeResult]) -> Vec<MethodC
         .collect()
 }
 
-fn report_first_attempt(rows: &[MethodComparison], latency_s: f64) -> String {
-    let mut s = String::from("# First attempts: candidate videos per step\n\n");
+fn report_first_attempt(rows: &[MethodComparison], latency: Latency) -> String {
+    let mut s =
+        String::from("# First attempts and waiting: candidates per step, generating ahead\n\n");
     let _ = writeln!(
         s,
-        "Same tasks and seeds for every method; each video generation takes at least {latency_s} s (`--world-model-latency`). Rates with 95% Wilson intervals.\n"
+        "Same tasks and seeds for every method. Each video generation (or concurrent batch) takes at least {} s (`--world-model-latency`), each reasoner call at least {} s (`--reasoner-latency`); the robot {} (`--real-time`). Rates with 95% Wilson intervals.\n",
+        latency.world_model_s,
+        latency.reasoner_s,
+        if latency.real_time {
+            "moves in real time"
+        } else {
+            "moves as fast as the simulator runs"
+        }
     );
-    s.push_str("| method | K | episodes | first-attempt success | final success | mean attempts | wasted executions | mean wall time | mean time to success |\n|---|---|---|---|---|---|---|---|---|\n");
+    s.push_str("| method | K | ahead | episodes | first-attempt success | final success | mean attempts | wasted executions | ahead dropped | mean wall time | mean time to success |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
     let pct = |r: &[f64; 3]| {
         format!(
             "{:.0}% [{:.0}, {:.0}]",
@@ -719,14 +781,16 @@ fn report_first_attempt(rows: &[MethodComparison], latency_s: f64) -> String {
     for r in rows {
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {:.2} | {} | {:.1} s | {} |",
+            "| {} | {} | {} | {} | {} | {} | {:.2} | {} | {} | {:.1} s | {} |",
             r.method,
             r.candidates,
+            if r.generate_ahead { "on" } else { "off" },
             r.episodes,
             pct(&r.first_attempt_success),
             pct(&r.final_success),
             r.mean_attempts,
             r.wasted_executions,
+            r.ahead_dropped,
             r.mean_wall_time_s,
             r.mean_time_to_success_s
                 .map(|t| format!("{t:.1} s"))
@@ -734,20 +798,22 @@ fn report_first_attempt(rows: &[MethodComparison], latency_s: f64) -> String {
         );
     }
     if let Some(a) = rows.first() {
+        s.push('\n');
         for b in &rows[1..] {
-            let _ = writeln!(
+            let _ = write!(
                 s,
-                "\nWall time of {} relative to {}: {:.2}x.",
+                "- {} against {}: wall time {:.2}x",
                 b.method,
                 a.method,
                 b.mean_wall_time_s / a.mean_wall_time_s.max(1e-9)
             );
+            if let (Some(tb), Some(ta)) = (b.mean_time_to_success_s, a.mean_time_to_success_s) {
+                let _ = write!(s, ", time to success {:.2}x", tb / ta.max(1e-9));
+            }
+            s.push_str(".\n");
         }
     }
-    s.push_str("\n`+rehearsal` ranks the candidates by playing each on a clone of the simulated world: only a simulator (or a digital twin) can do that.\n");
-    s.push_str(
-        "\nGenerating ahead (`--generate-ahead`) is not built yet, so it is not compared here.\n",
-    );
+    s.push_str("\n`+rehearsal` ranks the candidates by playing each on a clone of the simulated world: only a simulator (or a digital twin) can do that. `+ahead` generates the next subtask's candidates from the predicted start while the robot executes and the step is judged; they are dropped when the step is not judged done or the robot stands elsewhere than predicted.\n");
     s
 }
 
@@ -763,7 +829,7 @@ mod tests {
                 max_attempts: 1,
                 noise: None,
                 candidates: 1,
-                rehearse: false
+                ..Default::default()
             }
         );
         assert_eq!(
@@ -772,7 +838,7 @@ mod tests {
                 max_attempts: 10,
                 noise: Some(2.5),
                 candidates: 1,
-                rehearse: false
+                ..Default::default()
             }
         );
         assert_eq!(
@@ -781,10 +847,12 @@ mod tests {
                 max_attempts: 10,
                 noise: Some(0.5),
                 candidates: 4,
-                rehearse: false
+                ..Default::default()
             }
         );
         assert!(parse_method("iterative+k4+rehearsal").unwrap().rehearse);
+        let ahead = parse_method("iterative+k4+ahead").unwrap();
+        assert!(ahead.ahead && !ahead.rehearse && ahead.candidates == 4);
         assert!(parse_method("iterative+fast").is_err());
         assert!(parse_method("single+k0").is_err());
         assert!(parse_method("single+kx").is_err());

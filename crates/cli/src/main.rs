@@ -8,6 +8,7 @@ mod registry;
 #[cfg(feature = "rerun")]
 mod rerun_export;
 mod run_cmd;
+mod tasks_cmd;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -30,8 +31,8 @@ enum Command {
     /// Collects data for, and trains, the embodiment adapter.
     #[command(subcommand)]
     Adapter(AdapterCommand),
-    /// Lists the known tasks.
-    Tasks,
+    /// Lists the known tasks (`--json`), or renders their scenes (`--render DIR`).
+    Tasks(tasks_cmd::TasksArgs),
     /// Rebuilds `report.html` of a run folder, or `index.html` of an
     /// evaluation folder (with the run pages it links to).
     Report {
@@ -162,10 +163,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Run(args) => run_cmd::run(args),
         Command::Eval(command) => eval_cmd::run(command),
-        Command::Tasks => {
-            print!("{}", registry::task_listing());
-            Ok(())
-        }
+        Command::Tasks(args) => tasks_cmd::run(args),
         Command::Prompts { out } => prompts(out.as_deref()),
         Command::Report { dir } => report(&dir),
         Command::Adapter(AdapterCommand::Collect {

@@ -42,17 +42,37 @@ pub fn task(text: &str) -> Result<Task> {
         .ok_or_else(|| anyhow!("unknown task \"{text}\"; known tasks:\n{}", task_listing()))
 }
 
-/// One line per task: id, instruction, success condition.
+/// The tasks `text` names: one task, or every task of a suite
+/// (`rlbench2`, `physical`).
+pub fn tasks(text: &str) -> Result<Vec<Task>> {
+    match pa_sim::Suite::find(text) {
+        Some(suite) => Ok(suite.tasks()),
+        None => task(text).map(|t| vec![t]),
+    }
+}
+
+/// One line per task: short name, suite, id, instruction, what varies and
+/// what success means.
 pub fn task_listing() -> String {
-    Task::ALL
-        .iter()
-        .map(|t| {
-            format!(
-                "  {:<10} \"{}\": {}\n",
-                t.id(),
-                t.instruction(),
-                t.success_condition()
-            )
-        })
-        .collect()
+    let mut s = format!(
+        "  {:<14} {:<9} {:<24} {:<30} {}\n",
+        "short", "suite", "id", "instruction", "success (varies: ...)"
+    );
+    for t in Task::ALL {
+        let i = t.info();
+        s.push_str(&format!(
+            "  {:<14} {:<9} {:<24} {:<30} {} (varies: {})\n",
+            i.short,
+            i.suite.id(),
+            i.id,
+            format!("\"{}\"", i.instruction),
+            i.success_condition,
+            i.variations
+        ));
+    }
+    s.push_str(&format!(
+        "  suites: {} (run --task SUITE runs each of its tasks once)\n",
+        pa_sim::Suite::ALL.map(|s| s.id()).join(", ")
+    ));
+    s
 }

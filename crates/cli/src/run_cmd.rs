@@ -9,7 +9,7 @@ use pa_agent::RunSummary;
 use pa_agent::{
     run_task, ConditioningSettings, LoopSettings, RunContext, RunRecord, SafetyVerifier, Stages,
 };
-use pa_core::{Cancel, Embodiment, Reasoner, WorldModel};
+use pa_core::{Cancel, Embodiment, Reasoner, Robot, WorldModel};
 use pa_models::ModelsConfig;
 use pa_sim::render::RenderOptions;
 use pa_sim::robot::lock;
@@ -65,6 +65,17 @@ pub struct RunArgs {
     /// (simulation only; with --candidates 2 or more).
     #[arg(long)]
     rehearse: bool,
+    /// Generate the next subtask's videos while the robot executes and the
+    /// reasoner judges the current one.
+    #[arg(long)]
+    generate_ahead: bool,
+    /// Seconds each reasoner call takes at least, as with a real API.
+    #[arg(long, default_value_t = 0.0)]
+    reasoner_latency: f64,
+    /// Let the simulated robot take as long as a real one: each execution
+    /// lasts its trajectory's duration in wall time.
+    #[arg(long)]
+    real_time: bool,
     /// Also write the run as a Rerun recording (needs `--features rerun`).
     #[arg(long, value_name = "FILE.rrd")]
     rerun: Option<PathBuf>,
@@ -81,13 +92,24 @@ pub fn run(args: RunArgs) -> Result<()> {
     if args.max_attempts == 0 {
         bail!("--max-attempts must be at least 1");
     }
-    if !(args.world_model_latency >= 0.0 && args.world_model_latency.is_finite()) {
-        bail!("--world-model-latency must be a non-negative number of seconds");
+    for (flag, value) in [
+        ("--world-model-latency", args.world_model_latency),
+        ("--reasoner-latency", args.reasoner_latency),
+    ] {
+        if !(value >= 0.0 && value.is_finite()) {
+            bail!("{flag} must be a non-negative number of seconds, got {value}");
+        }
     }
     if args.rerun.is_some() && !cfg!(feature = "rerun") {
         bail!("--rerun needs a build with Rerun: cargo run --release --features rerun -- run ...");
     }
-    let task = registry::task(&args.task)?;
+    let tasks = registry::tasks(&args.task)?;
+    if tasks.len() > 1 && args.rerun.is_some() {
+        bail!(
+            "--rerun records one task; give a task, not the suite \"{}\"",
+            args.task
+        );
+    }
     let e = registry::embodiment(&args.embodiment)?;
     // Keys, prompt files and workflows are checked before any work starts.
     let models = args.models.resolve(&args.data)?;
@@ -96,27 +118,75 @@ pub fn run(args: RunArgs) -> Result<()> {
         .map_err(|e| anyhow::anyhow!(e))?;
     let cancel = stop_on_ctrl_c();
     let model = adapter_cmd::cached_model(&args.data, &e, &args.view, args.adapter_samples)?;
-    let episode = Episode {
-        task,
-        requested: args.task.clone(),
-        seed: args.seed,
-        noise: args.noise,
-        max_attempts: args.max_attempts,
-        speed_scale: args.speed_scale,
-        view: args.view.clone(),
-        adapter_path: adapter_cmd::cache_dir(&args.data, &e, &args.view).join("model.json"),
-        models,
-        cancel,
-        candidates: args.candidates as usize,
-        world_model_latency_s: args.world_model_latency,
-        rehearse: args.rehearse,
-    };
-    eprintln!(
-        "running \"{}\" (seed {}) ...",
-        task.instruction(),
-        args.seed
-    );
-    let (summary, dir) = run_episode(&episode, &e, model, &args.out)?;
+    let mut outcomes = Vec::new();
+    for task in &tasks {
+        if cancel.is_cancelled() {
+            break;
+        }
+        let episode = Episode {
+            task: *task,
+            requested: args.task.clone(),
+            seed: args.seed,
+            noise: args.noise,
+            max_attempts: args.max_attempts,
+            speed_scale: args.speed_scale,
+            view: args.view.clone(),
+            adapter_path: adapter_cmd::cache_dir(&args.data, &e, &args.view).join("model.json"),
+            models: models.clone(),
+            cancel: cancel.clone(),
+            candidates: args.candidates as usize,
+            rehearse: args.rehearse,
+            generate_ahead: args.generate_ahead,
+            latency: Latency {
+                world_model_s: args.world_model_latency,
+                reasoner_s: args.reasoner_latency,
+                real_time: args.real_time,
+            },
+        };
+        eprintln!(
+            "running \"{}\" (seed {}) ...",
+            task.instruction(),
+            args.seed
+        );
+        let (summary, dir) = run_episode(&episode, &e, model.clone(), &args.out)?;
+        print_summary(*task, &summary);
+        #[cfg(feature = "rerun")]
+        if let Some(rrd) = &args.rerun {
+            crate::rerun_export::write(&dir, &e, rrd)?;
+            println!(
+                "rerun recording: {} (open with `rerun {}`)",
+                rrd.display(),
+                rrd.display()
+            );
+        }
+        println!("report: {}", dir.join("report.html").display());
+        outcomes.push((*task, summary, dir));
+    }
+    if outcomes.len() > 1 {
+        println!(
+            "\n{:<24} {:<8} {:>8} {:>10}",
+            "task", "result", "attempts", "executions"
+        );
+        for (task, s, _) in &outcomes {
+            println!(
+                "{:<24} {:<8} {:>8} {:>10}",
+                task.id(),
+                if s.success { "success" } else { "failure" },
+                s.attempts,
+                s.executions
+            );
+        }
+        let done = outcomes.iter().filter(|(_, s, _)| s.success).count();
+        println!("{done} of {} tasks succeeded", outcomes.len());
+    }
+    // The run folder last (of the last task), for scripts.
+    if let Some((_, _, dir)) = outcomes.last() {
+        println!("{}", dir.display());
+    }
+    Ok(())
+}
+
+fn print_summary(task: Task, summary: &RunSummary) {
     for s in &summary.history {
         println!(
             "attempt {:>2}  {:<36} {:<8} {}",
@@ -138,18 +208,6 @@ pub fn run(args: RunArgs) -> Result<()> {
         summary.executions,
         summary.wall_time_s
     );
-    #[cfg(feature = "rerun")]
-    if let Some(rrd) = &args.rerun {
-        crate::rerun_export::write(&dir, &e, rrd)?;
-        println!(
-            "rerun recording: {} (open with `rerun {}`)",
-            rrd.display(),
-            rrd.display()
-        );
-    }
-    println!("report: {}", dir.join("report.html").display());
-    println!("{}", dir.display());
-    Ok(())
 }
 
 /// One run of a task in the embedded world.
@@ -177,10 +235,23 @@ pub struct Episode {
     pub cancel: Cancel,
     /// Candidate videos per step.
     pub candidates: usize,
-    /// Seconds each video generation takes at least.
-    pub world_model_latency_s: f64,
     /// Rank candidates by rehearsal in the simulator.
     pub rehearse: bool,
+    /// Generate the next subtask's videos during execution and judging.
+    pub generate_ahead: bool,
+    /// Waits injected to make the stand-ins as slow as real models and robots.
+    pub latency: Latency,
+}
+
+/// Injected waits, for measuring wall time as a real setup would see it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct Latency {
+    /// Seconds each video generation (or concurrent batch) takes at least.
+    pub world_model_s: f64,
+    /// Seconds each reasoner call takes at least.
+    pub reasoner_s: f64,
+    /// Whether executions take their trajectory's duration in wall time.
+    pub real_time: bool,
 }
 
 /// A stop flag set by the first Ctrl-C (the run ends after the current
@@ -218,7 +289,15 @@ pub fn run_episode(
     let adapter = pa_adapter::KeypointAdapter::new(e, pa_adapter::marker_detector(e), model)?;
     let world = pa_sim::shared_world(e.clone(), task, episode.seed);
     lock(&world)?.settle(30);
-    let mut robot = SimRobot::new(world.clone(), camera.clone(), RenderOptions::default());
+    let mut robot: Box<dyn Robot> = Box::new(SimRobot::new(
+        world.clone(),
+        camera.clone(),
+        RenderOptions::default(),
+    ));
+    let latency = episode.latency;
+    if latency.real_time {
+        robot = Box::new(pa_agent::RealTime::new(robot, episode.cancel.clone()));
+    }
     let env = pa_models::config::process_env;
     let models = &episode.models;
     let mut reasoner: Box<dyn Reasoner> = match models
@@ -241,10 +320,17 @@ pub fn run_episode(
             },
         )),
     };
-    if episode.world_model_latency_s > 0.0 {
+    if latency.world_model_s > 0.0 {
         world_model = Box::new(pa_agent::WithLatency::new(
             world_model,
-            episode.world_model_latency_s,
+            latency.world_model_s,
+            episode.cancel.clone(),
+        ));
+    }
+    if latency.reasoner_s > 0.0 {
+        reasoner = Box::new(pa_agent::ReasonerWithLatency::new(
+            reasoner,
+            latency.reasoner_s,
             episode.cancel.clone(),
         ));
     }
@@ -262,6 +348,7 @@ pub fn run_episode(
         },
         cancel: episode.cancel.clone(),
         candidates: episode.candidates,
+        generate_ahead: episode.generate_ahead,
     };
     let mut record = RunRecord::create(out, task.id())?;
     record.write_json(
@@ -282,7 +369,8 @@ pub fn run_episode(
             "models": models,
             "candidates": episode.candidates,
             "candidate_judge": if episode.rehearse { "rehearsal in the simulator" } else { "verifier" },
-            "world_model_latency_s": episode.world_model_latency_s,
+            "generate_ahead": episode.generate_ahead,
+            "latency": latency,
             "robot": "simulated",
             "adapter": episode.adapter_path,
         }),
@@ -299,7 +387,7 @@ pub fn run_episode(
             world_model: world_model.as_mut(),
             adapter: &adapter,
             verifier: &verifier,
-            robot: &mut robot,
+            robot: robot.as_mut(),
             candidate_judge: rehearsal
                 .as_mut()
                 .map(|r| r as &mut dyn pa_core::CandidateJudge),

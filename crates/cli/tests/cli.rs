@@ -223,13 +223,28 @@ fn run_trains_the_adapter_once_and_leaves_a_complete_run_folder() {
         .iter()
         .map(|r| r["candidates"].as_u64().unwrap())
         .collect();
-    assert_eq!(ks, [1, 4, 4]);
+    assert_eq!(ks, [1, 4, 4, 1, 4]);
     assert_eq!(rows[2]["method"], "iterative+k4+rehearsal");
+    let ahead: Vec<bool> = rows
+        .iter()
+        .map(|r| r["generate_ahead"].as_bool().unwrap())
+        .collect();
+    assert_eq!(ahead, [false, false, false, true, true]);
     assert!(rows
         .iter()
         .all(|r| r["episodes"] == 2 && r["mean_wall_time_s"].as_f64().unwrap() >= 0.2));
     let report = std::fs::read_to_string(fa_dir.join("report.md")).unwrap();
-    assert!(report.contains("| iterative+k4 | 4 | 2 |"), "{report}");
+    assert!(
+        report.contains("| iterative+k4 | 4 | off | 2 |"),
+        "{report}"
+    );
+    assert!(
+        report.contains("| iterative+ahead | 1 | on | 2 |"),
+        "{report}"
+    );
+    // Generating ahead makes the same decisions on the same seeds.
+    let attempts = |i: usize| rows[i]["mean_attempts"].as_f64().unwrap();
+    assert_eq!(attempts(0), attempts(3));
 }
 
 #[test]

@@ -34,6 +34,7 @@ fn imagined_mp4(dir: &Path) -> (Vec<u8>, Vec<String>) {
             subtask: plan.subtasks[0].clone(),
             first_frame: now.image,
             seed: 1,
+            after: None,
         })
         .unwrap();
     let path = dir.join("served.mp4");

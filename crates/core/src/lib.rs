@@ -24,6 +24,6 @@ pub use kinematics::{DhChain, DhLink};
 pub use plan::{Plan, Subtask, Verdict, VerdictKind};
 pub use stages::{
     in_parallel, Adapter, AdapterOutput, CandidateJudge, Evidence, ExecutionReport, ModelCall,
-    Observation, Reasoner, Robot, VerificationReport, Verifier, VideoRequest, WorldModel,
+    Observation, Reasoner, Robot, VerificationReport, Verifier, VideoJob, VideoRequest, WorldModel,
 };
 pub use trajectory::{JointLimits, JointState, Trajectory};

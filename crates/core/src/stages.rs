@@ -61,7 +61,16 @@ pub struct VideoRequest {
     pub first_frame: Image,
     /// Seed of the generation, so candidates differ and runs repeat.
     pub seed: u64,
+    /// Set when the video is generated ahead: `first_frame` is then a
+    /// prediction of the scene after this trajectory has run from the
+    /// present state. A video service only sees the frame; a simulated
+    /// world model can play the trajectory to predict the scene itself.
+    pub after: Option<Trajectory>,
 }
+
+/// A job that [`WorldModel::prepare`] returned: it generates the requests it
+/// is given, from the present as it was when the job was prepared.
+pub type VideoJob<'a> = Box<dyn FnOnce(Vec<VideoRequest>) -> Vec<Result<Video>> + Send + 'a>;
 
 /// Imagines a video of the robot doing a subtask: an image-to-video model or
 /// its simulated stand-in. It hands over pixels only.
@@ -74,6 +83,14 @@ pub trait WorldModel: Send {
     /// service takes parallel requests); one result per request, in order.
     fn generate_batch(&mut self, requests: &[VideoRequest]) -> Vec<Result<Video>> {
         requests.iter().map(|r| self.generate(r)).collect()
+    }
+    /// Takes what the model needs of the present now and returns a job that
+    /// generates requests later, on another thread while the robot moves:
+    /// how the loop generates ahead (the requests are written in that thread
+    /// too). The default job calls [`WorldModel::generate_batch`]; a model
+    /// that reads the world's state (not just the frame) must read it here.
+    fn prepare(&mut self) -> VideoJob<'_> {
+        Box::new(move |requests| self.generate_batch(&requests))
     }
     /// The model calls made since the last drain, for the run record.
     fn drain_calls(&mut self) -> Vec<ModelCall> {

@@ -40,6 +40,7 @@ fn request() -> VideoRequest {
         },
         first_frame: Image::filled(32, 24, [100, 100, 100]),
         seed: 42,
+        after: None,
     }
 }
 
@@ -564,6 +565,7 @@ fn a_batch_of_candidates_is_sent_at_once() {
     let requests: Vec<VideoRequest> = (0..4)
         .map(|k| VideoRequest {
             seed: k,
+            after: None,
             ..request()
         })
         .collect();

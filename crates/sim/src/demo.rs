@@ -3,7 +3,7 @@
 //! with noise on targets and timing so imagined videos are imperfect the way
 //! generated videos are.
 
-use glam::{DMat4, DVec3};
+use glam::{DMat4, DVec2, DVec3};
 use pa_core::kinematics::origin;
 use pa_core::Embodiment;
 use rand::Rng;
@@ -11,8 +11,8 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
 use crate::ik::{solve_tcp, tcp_pointing_down};
-use crate::scene::SceneState;
-use crate::tasks::{nearest_quarter_turn, Step, BALL_RADIUS_M, CUBE_HALF_M};
+use crate::scene::{Hold, SceneObject, SceneState, Shape};
+use crate::tasks::{nearest_quarter_turn, Skill, Step, BOTH_LIFT_M, SINGLE_LIFT_M};
 
 /// How imperfect the imagined demonstrations are. Level 0 is a perfect
 /// demonstration; level 1 (the default) is what we take for a good video model.
@@ -236,6 +236,25 @@ impl<'a> Builder<'a> {
         self.push_segment(duration_s);
     }
 
+    /// Whether `arm` is more than 0.2 rad from its ready pose in any joint.
+    fn away_from_ready(&self, arm: usize) -> bool {
+        let o = self.e.arm_offset(arm);
+        let ready = &self.e.arms[arm].collection_centre_rad;
+        ready
+            .iter()
+            .zip(&self.q[o..o + ready.len()])
+            .any(|(r, q)| (r - q).abs() > 0.2)
+    }
+
+    /// Moves `arm` back to its ready pose in joint space, gripper open.
+    fn arm_to_ready(&mut self, arm: usize, duration_s: f64) {
+        let o = self.e.arm_offset(arm);
+        let ready = self.e.arms[arm].collection_centre_rad.clone();
+        self.q[o..o + ready.len()].copy_from_slice(&ready);
+        self.set_gripper(arm, false);
+        self.push_segment(duration_s);
+    }
+
     fn tcp_yaw(&self, arm: usize) -> f64 {
         let y = self.e.tcp(arm, &self.q).y_axis;
         y.y.atan2(y.x)
@@ -254,6 +273,72 @@ pub fn arm_for(e: &Embodiment, y_m: f64) -> usize {
         .unwrap_or(0)
 }
 
+/// The arm that holds the object with index `object` alone, if one does.
+fn holding_arm(scene: &SceneState, object: usize) -> Option<usize> {
+    scene.holds.iter().find_map(|h| match h {
+        Hold::Single { object: o, arm, .. } if *o == object => Some(*arm),
+        _ => None,
+    })
+}
+
+/// Whether a cuboid is a bar: much longer than wide, held by one end.
+fn bar_half_length_m(o: &SceneObject) -> Option<(f64, DVec3)> {
+    match o.shape {
+        Shape::Cuboid { half_extents_m: h } if h[0].max(h[1]) > 2.5 * h[0].min(h[1]) => {
+            let axis = if h[0] > h[1] { DVec3::X } else { DVec3::Y };
+            Some((h[0].max(h[1]), o.rotation * axis))
+        }
+        _ => None,
+    }
+}
+
+/// Where (x, y) one gripper closes on `o`: its centre, or for a bar the end
+/// nearer the arm's base at `base_m`.
+fn grasp_point(o: &SceneObject, base_m: DVec3) -> DVec3 {
+    match bar_half_length_m(o) {
+        Some((half, axis)) => {
+            let toward = if (base_m - o.position_m).dot(axis) > 0.0 {
+                axis
+            } else {
+                -axis
+            };
+            o.position_m + toward * (half - 0.025)
+        }
+        None => o.position_m,
+    }
+}
+
+/// The yaw of the finger travel that closes on `o`: across a box's short
+/// side (either way round for a square one), as near `reference` as that
+/// allows; `reference` itself for round objects.
+fn grasp_yaw(o: &SceneObject, reference: f64) -> f64 {
+    match o.shape {
+        Shape::Cuboid { half_extents_m: h } => {
+            let (_, _, object_yaw) = o.rotation.to_euler(glam::EulerRot::XYZ);
+            if (h[0] - h[1]).abs() < 1e-6 {
+                nearest_quarter_turn(object_yaw, reference)
+            } else {
+                let across = if h[0] < h[1] {
+                    object_yaw
+                } else {
+                    object_yaw + std::f64::consts::FRAC_PI_2
+                };
+                let half_turn = std::f64::consts::PI;
+                across + ((reference - across) / half_turn).round() * half_turn
+            }
+        }
+        Shape::Ball { .. } | Shape::Cylinder { .. } => reference,
+    }
+}
+
+/// Height of the tool point when one gripper grasps `o`: the object's
+/// centre, or just below its top for a tall object (the palm stays clear),
+/// never so low that the fingertips meet the table, metres.
+fn grasp_height_m(o: &SceneObject) -> f64 {
+    let top = o.position_m.z + o.shape.resting_half_height_m();
+    o.position_m.z.max(top - 0.045).max(0.025)
+}
+
 /// A demonstration of `step` starting from `scene`.
 pub fn demonstrate(
     e: &Embodiment,
@@ -263,76 +348,100 @@ pub fn demonstrate(
     rng: &mut ChaCha8Rng,
 ) -> Result<Script, String> {
     let mut b = Builder::new(e, scene.commanded(e), noise, rng);
-    let object = |name: &str| {
-        scene
-            .object(name)
-            .ok_or_else(|| format!("the scene has no {name}"))
-    };
-    match step {
-        Step::GraspCube => {
-            let cube = object("cube")?;
-            let arm = arm_for(e, cube.position_m.y);
-            let (_, _, cube_yaw) = cube.rotation.to_euler(glam::EulerRot::XYZ);
-            let yaw = nearest_quarter_turn(cube_yaw, b.tcp_yaw(arm));
+    let index = scene
+        .object_index(step.object)
+        .ok_or_else(|| format!("the scene has no {}", step.object))?;
+    let obj = &scene.objects[index];
+    match step.skill {
+        Skill::Grasp => {
+            let arm = arm_for(e, obj.position_m.y);
+            let yaw = grasp_yaw(obj, b.tcp_yaw(arm));
             let miss = b.maybe_miss();
-            let at = b.jitter_position(cube.position_m + miss);
+            let p = grasp_point(obj, origin(&e.arms[arm].world_from_base));
+            let at = b.jitter_position(DVec3::new(p.x, p.y, grasp_height_m(obj)) + miss);
             if scene.gripper_closed[arm] {
                 b.gripper(arm, false, 0.5);
+            }
+            // An idle other arm left out in the workspace goes back first.
+            for other in (0..e.arms.len()).filter(|o| *o != arm) {
+                if !scene.holds.iter().any(|h| h.involves(other)) && b.away_from_ready(other) {
+                    b.arm_to_ready(other, 1.2);
+                }
             }
             b.move_tcp(arm, tcp_pointing_down(at + DVec3::Z * 0.12, yaw), 1.4)?;
             b.move_tcp(arm, tcp_pointing_down(at, yaw), 1.0)?;
             b.gripper(arm, true, 0.6);
         }
-        Step::LiftCube => {
-            let cube = object("cube")?;
-            let arm = arm_for(e, cube.position_m.y);
+        Skill::Lift => {
+            let arm = holding_arm(scene, index).unwrap_or_else(|| arm_for(e, obj.position_m.y));
             let mut up = e.tcp(arm, &b.q);
             let p = origin(&up);
-            let goal = DVec3::new(p.x.clamp(0.25, 0.38), p.y, CUBE_HALF_M + 0.17);
+            let clearance = obj.position_m.z - obj.shape.resting_half_height_m();
+            let rise = (SINGLE_LIFT_M + 0.07 - clearance).max(0.0);
+            let goal = DVec3::new(p.x.clamp(0.25, 0.38), p.y, p.z + rise);
             up.w_axis = b.jitter_position(goal).extend(1.0);
             b.move_tcp(arm, up, 1.2)?;
             b.push_segment(0.3);
         }
-        Step::PushCubeToZone => {
-            let cube = object("cube")?;
+        Skill::PushToZone => {
             let zone = scene.zone.ok_or("the scene has no target zone")?;
-            let arm = arm_for(e, cube.position_m.y);
-            let c = cube.position_m;
+            let arm = arm_for(e, obj.position_m.y);
+            let c = obj.position_m;
             let goal = zone.centre_m.extend(c.z);
             let dir = (goal - c).normalize_or(DVec3::X);
-            // Finger travel along the push: the closed fingers meet the cube with
-            // the full width of their pads.
+            // Finger travel along the push: the closed fingers meet the object
+            // with the full width of their pads.
             let yaw = nearest_quarter_turn(dir.y.atan2(dir.x), b.tcp_yaw(arm));
-            let behind = 0.02 + 0.035;
+            let behind = half_extent_along(obj, dir) + 0.035;
             let miss = b.maybe_miss() * 0.6;
             let start = b.jitter_position(c - dir * behind + miss);
             let end = b.jitter_position(goal - dir * (behind - 0.01) + miss);
-            let tcp_height = 0.03;
             if !scene.gripper_closed[arm] {
                 b.gripper(arm, true, 0.5);
             }
-            let mut high = start;
-            high.z = tcp_height + 0.10;
-            b.move_tcp(arm, tcp_pointing_down(high, yaw), 1.3)?;
-            let mut low = start;
-            low.z = tcp_height;
-            b.move_tcp(arm, tcp_pointing_down(low, yaw), 0.8)?;
-            let mut through = end;
-            through.z = tcp_height;
-            b.move_tcp(arm, tcp_pointing_down(through, yaw), 1.6)?;
-            // Back off before rising, so the fingers do not drag the cube up.
-            let mut away = through - dir * 0.025;
-            b.move_tcp(arm, tcp_pointing_down(away, yaw), 0.4)?;
-            away.z += 0.10;
-            b.move_tcp(arm, tcp_pointing_down(away, yaw), 0.7)?;
+            push_along(&mut b, &[(arm, start, end)], dir, yaw)?;
         }
-        Step::GraspBall => {
-            let ball = object("ball")?;
-            let c = ball.position_m;
-            // Closed fingers press the ball from the robot's left and right.
-            let contact = BALL_RADIUS_M + e.arms[0].gripper.finger_width_m / 2.0 + 0.004;
+        Skill::PushBothToZone => {
+            let zone = scene.zone.ok_or("the scene has no target zone")?;
+            let c = obj.position_m;
+            let goal = zone.centre_m.extend(c.z);
+            let dir = (goal - c).normalize_or(DVec3::X);
+            let across = DVec3::Z.cross(dir);
+            let behind = half_extent_along(obj, dir) + 0.035;
+            let miss = b.maybe_miss() * 0.6;
+            let spread = 0.6 * obj.shape.half_width_y_m();
+            let paths: Vec<(usize, DVec3, DVec3)> = (0..2)
+                .map(|arm| {
+                    let s = if origin(&e.arms[arm].world_from_base).y > c.y {
+                        1.0
+                    } else {
+                        -1.0
+                    };
+                    let side = across * s * spread;
+                    let start = b.jitter_position(c - dir * behind + side + miss);
+                    let end = b.jitter_position(goal - dir * (behind - 0.01) + side + miss);
+                    (arm, start, end)
+                })
+                .collect();
+            let yaw = nearest_quarter_turn(dir.y.atan2(dir.x), b.tcp_yaw(0));
+            let left = b.set_gripper(0, true);
+            let right = b.set_gripper(1, true);
+            if left || right {
+                b.push_segment(0.5);
+            }
+            push_along(&mut b, &paths, dir, yaw)?;
+        }
+        Skill::GraspBoth => {
+            let c = obj.position_m;
+            // Closed fingers press the object from the robot's left and right.
+            let contact =
+                obj.shape.half_width_y_m() + e.arms[0].gripper.finger_width_m / 2.0 + 0.004;
+            let height = match obj.shape {
+                Shape::Ball { .. } => c.z,
+                Shape::Cuboid { .. } | Shape::Cylinder { .. } => c.z.max(0.03),
+            };
             let miss = b.maybe_miss();
-            let centre = b.jitter_position(c + miss * 0.7);
+            let centre = b.jitter_position(DVec3::new(c.x, c.y, height) + miss * 0.7);
             let side = |s: f64, extra: f64, lift: f64| {
                 let p = centre + DVec3::new(0.0, s * (contact + extra), lift);
                 tcp_pointing_down(p, 0.0)
@@ -347,12 +456,14 @@ pub fn demonstrate(
             b.move_both([side(1.0, 0.0, 0.0), side(-1.0, 0.0, 0.0)], 0.9)?;
             b.push_segment(0.3);
         }
-        Step::LiftBall => {
+        Skill::LiftBoth => {
             // Raise the grippers' midpoint, drawing it back over the middle
             // of the workspace, and keep each gripper's offset from it.
             let mut targets = [e.tcp(0, &b.q), e.tcp(1, &b.q)];
             let mid = (origin(&targets[0]) + origin(&targets[1])) / 2.0;
-            let goal = DVec3::new(mid.x.clamp(0.28, 0.36), mid.y, BALL_RADIUS_M + 0.21);
+            let clearance = obj.position_m.z - obj.shape.resting_half_height_m();
+            let rise = (BOTH_LIFT_M + 0.06 - clearance).max(0.0);
+            let goal = DVec3::new(mid.x.clamp(0.28, 0.36), mid.y, mid.z + rise);
             let shift = b.jitter_position(goal) - mid;
             for t in &mut targets {
                 t.w_axis += shift.extend(0.0);
@@ -360,6 +471,141 @@ pub fn demonstrate(
             b.move_both(targets, 1.5)?;
             b.push_segment(0.3);
         }
+        Skill::Wipe => {
+            let arm = holding_arm(scene, index)
+                .ok_or_else(|| format!("no gripper holds the {}", step.object))?;
+            let left = scene.stain.iter().filter(|c| !c.wiped);
+            let (lo, hi) = left.fold(
+                (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)),
+                |(lo, hi), c| (lo.min(c.centre_m), hi.max(c.centre_m)),
+            );
+            if !lo.is_finite() {
+                return Err("there is no liquid left to wipe".into());
+            }
+            // The tool point height that puts the held object's underside on
+            // the table.
+            let tcp = e.tcp(arm, &b.q);
+            let below_tcp = origin(&tcp).z - obj.position_m.z;
+            let press_z = 0.002 + obj.shape.resting_half_height_m() + below_tcp;
+            let yaw = b.tcp_yaw(arm);
+            let miss = b.maybe_miss() * 0.6;
+            // Strokes across y, one per row of spots along x.
+            let rows = (((hi.x - lo.x) / 0.03).ceil() as usize).max(1);
+            let stroke = |b: &mut Builder<'_>, k: usize| -> Result<(), String> {
+                let x = lo.x + (hi.x - lo.x) * k as f64 / rows as f64;
+                let (from, to) = if k.is_multiple_of(2) {
+                    (lo.y, hi.y)
+                } else {
+                    (hi.y, lo.y)
+                };
+                let at = |y: f64| DVec3::new(x, y, press_z) + miss;
+                if k == 0 {
+                    let start = b.jitter_position(at(from - 0.02) + DVec3::Z * 0.08);
+                    b.move_tcp(arm, tcp_pointing_down(start, yaw), 1.3)?;
+                    b.move_tcp(arm, tcp_pointing_down(at(from - 0.02), yaw), 0.8)?;
+                } else {
+                    b.move_tcp(arm, tcp_pointing_down(at(from), yaw), 0.4)?;
+                }
+                b.move_tcp(arm, tcp_pointing_down(at(to + 0.02), yaw), 0.9)?;
+                Ok(())
+            };
+            for k in 0..=rows {
+                stroke(&mut b, k)?;
+            }
+            let up = origin(&e.tcp(arm, &b.q)) + DVec3::Z * 0.08;
+            b.move_tcp(arm, tcp_pointing_down(up, yaw), 0.7)?;
+        }
+        Skill::HandOver => {
+            // The left arm gives, the right takes: each holds one end of the bar.
+            let (giver, taker) = (0, 1);
+            if holding_arm(scene, index) == Some(taker) && scene.held_by_arms(index) == 1 {
+                // The right gripper picked it up itself: only raising is left.
+                let mut up = e.tcp(taker, &b.q);
+                up.w_axis = b.jitter_position(origin(&up) + DVec3::Z * 0.12).extend(1.0);
+                b.move_tcp(taker, up, 1.0)?;
+                b.push_segment(0.3);
+                return Ok(b.script);
+            }
+            let object_in_tcp = scene
+                .holds
+                .iter()
+                .find_map(|h| match h {
+                    Hold::Single {
+                        object,
+                        arm,
+                        object_in_tcp,
+                    } if *object == index && *arm == giver => Some(*object_in_tcp),
+                    _ => None,
+                })
+                .ok_or_else(|| {
+                    format!(
+                        "the {} gripper does not hold the {}",
+                        e.arms[giver].name, step.object
+                    )
+                })?;
+            // The giver brings the object's centre to the middle, raised.
+            let mut giver_tcp = e.tcp(giver, &b.q);
+            let meet = b.jitter_position(DVec3::new(0.32, 0.0, 0.16));
+            let centre_from_tcp = giver_tcp.transform_vector3(object_in_tcp.w_axis.truncate());
+            giver_tcp.w_axis = (meet - centre_from_tcp).extend(1.0);
+            b.move_tcp(giver, giver_tcp, 1.4)?;
+            // The taker closes on the other end from above.
+            let object_at = e.tcp(giver, &b.q) * object_in_tcp;
+            let handed = SceneObject {
+                position_m: origin(&object_at),
+                rotation: glam::DQuat::from_mat4(&object_at),
+                ..obj.clone()
+            };
+            let yaw = grasp_yaw(&handed, b.tcp_yaw(taker));
+            let miss = b.maybe_miss() * 0.5;
+            let end = grasp_point(&handed, origin(&e.arms[taker].world_from_base));
+            let take = b.jitter_position(DVec3::new(end.x, end.y, grasp_height_m(&handed)) + miss);
+            if scene.gripper_closed[taker] {
+                b.gripper(taker, false, 0.4);
+            }
+            b.move_tcp(taker, tcp_pointing_down(take + DVec3::Z * 0.10, yaw), 1.4)?;
+            b.move_tcp(taker, tcp_pointing_down(take, yaw), 0.9)?;
+            b.gripper(taker, true, 0.6);
+            // The giver lets go and moves up, out of the way.
+            b.gripper(giver, false, 0.5);
+            let mut up = e.tcp(giver, &b.q);
+            up.w_axis += DVec3::new(0.0, 0.04, 0.08).extend(0.0);
+            b.move_tcp(giver, up, 0.8)?;
+            b.push_segment(0.3);
+        }
     }
     Ok(b.script)
+}
+
+/// Half the object's extent along the horizontal direction `dir`, metres.
+fn half_extent_along(o: &SceneObject, dir: DVec3) -> f64 {
+    match o.shape {
+        Shape::Cuboid { half_extents_m: h } => {
+            let local = o.rotation.inverse() * dir;
+            local.x.abs() * h[0] + local.y.abs() * h[1]
+        }
+        Shape::Ball { radius_m } | Shape::Cylinder { radius_m, .. } => radius_m,
+    }
+}
+
+/// Lowers each arm's closed gripper behind the object, pushes it from
+/// `start` to `end` along `dir`, backs off and rises: all arms together.
+fn push_along(
+    b: &mut Builder<'_>,
+    paths: &[(usize, DVec3, DVec3)],
+    dir: DVec3,
+    yaw: f64,
+) -> Result<(), String> {
+    let tcp_height = 0.03;
+    let at = |p: DVec3, z: f64| tcp_pointing_down(DVec3::new(p.x, p.y, z), yaw);
+    let poses = |f: &dyn Fn(DVec3, DVec3) -> DMat4| -> Vec<(usize, DMat4)> {
+        paths.iter().map(|(a, s, e)| (*a, f(*s, *e))).collect()
+    };
+    b.move_straight(&poses(&|s, _| at(s, tcp_height + 0.10)), 1.3)?;
+    b.move_straight(&poses(&|s, _| at(s, tcp_height)), 0.8)?;
+    b.move_straight(&poses(&|_, e| at(e, tcp_height)), 1.6)?;
+    // Back off before rising, so the fingers do not drag the object up.
+    b.move_straight(&poses(&|_, e| at(e - dir * 0.025, tcp_height)), 0.4)?;
+    b.move_straight(&poses(&|_, e| at(e - dir * 0.025, tcp_height + 0.10)), 0.7)?;
+    Ok(())
 }

@@ -63,9 +63,18 @@ pub fn solve_tcp(e: &Embodiment, arm: usize, target: &DMat4, seed: &[f64]) -> Op
 /// A tool pose pointing straight down at `position`, with the fingers closing
 /// along the horizontal direction at `yaw_rad` from the world x axis.
 pub fn tcp_pointing_down(position: DVec3, yaw_rad: f64) -> DMat4 {
-    // z (approach) is -Z world, y (finger travel) is horizontal at yaw.
-    let y = DVec3::new(yaw_rad.cos(), yaw_rad.sin(), 0.0);
-    let z = DVec3::NEG_Z;
+    tcp_pointing(
+        position,
+        DVec3::NEG_Z,
+        DVec3::new(yaw_rad.cos(), yaw_rad.sin(), 0.0),
+    )
+}
+
+/// A tool pose at `position` approaching along `approach` with the fingers
+/// travelling along `finger_travel` (made perpendicular to the approach).
+pub fn tcp_pointing(position: DVec3, approach: DVec3, finger_travel: DVec3) -> DMat4 {
+    let z = approach.normalize();
+    let y = (finger_travel - z * finger_travel.dot(z)).normalize();
     let x = y.cross(z);
     DMat4::from_cols(
         x.extend(0.0),

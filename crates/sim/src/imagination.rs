@@ -3,14 +3,17 @@
 //! subtask in the clone and renders the frames. Only pixels leave it: the
 //! adapter must read the motion from the frames.
 
-use pa_core::{Error, PinholeCamera, Result, Video, VideoRequest, WorldModel};
+use pa_core::{
+    Embodiment, Error, PinholeCamera, Result, Video, VideoJob, VideoRequest, WorldModel,
+};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::demo::{demonstrate, DemoNoise};
 use crate::render::{render, RenderOptions};
-use crate::robot::{lock, SharedWorld};
-use crate::tasks::Step;
+use crate::robot::{lock, play, SharedWorld};
+use crate::scene::SceneState;
+use crate::tasks::{scene_steps, step_for};
 use crate::world::{SimWorld, STEP_S};
 
 /// Frame rate of imagined videos (Wan 2.2 generates 16 frames per second).
@@ -43,37 +46,79 @@ impl WorldModel for ImaginationWorldModel {
     }
 
     fn generate(&mut self, request: &VideoRequest) -> Result<Video> {
-        self.imagine(request)
+        let present = self.present()?;
+        self.imagine(&present, request)
     }
 
     /// Imagines the videos in parallel threads: each works on its own clone
     /// of the world.
     fn generate_batch(&mut self, requests: &[VideoRequest]) -> Vec<Result<Video>> {
-        pa_core::in_parallel(requests, |r| self.imagine(r))
+        match self.present() {
+            Ok(present) => self.imagine_all(&present, requests),
+            Err(e) => requests
+                .iter()
+                .map(|_| Err(Error::WorldModel(e.to_string())))
+                .collect(),
+        }
+    }
+
+    /// Reads the world now, so the job imagines from this moment even if the
+    /// robot moves while it runs.
+    fn prepare(&mut self) -> VideoJob<'_> {
+        let present = self.present();
+        Box::new(move |requests| match present {
+            Ok(present) => self.imagine_all(&present, &requests),
+            Err(e) => requests
+                .iter()
+                .map(|_| Err(Error::WorldModel(e.to_string())))
+                .collect(),
+        })
+    }
+}
+
+/// The world as the imagination model starts from it.
+struct Present {
+    embodiment: Embodiment,
+    scene: SceneState,
+}
+
+impl ImaginationWorldModel {
+    /// The simulator's state now.
+    fn present(&self) -> Result<Present> {
+        let w = lock(&self.world)?;
+        Ok(Present {
+            embodiment: w.embodiment().clone(),
+            scene: w.snapshot(),
+        })
+    }
+
+    fn imagine_all(&self, present: &Present, requests: &[VideoRequest]) -> Vec<Result<Video>> {
+        pa_core::in_parallel(requests, |r| self.imagine(present, r))
             .into_iter()
             .map(|v| {
                 v.unwrap_or_else(|| Err(Error::WorldModel("an imagination thread panicked".into())))
             })
             .collect()
     }
-}
 
-impl ImaginationWorldModel {
-    /// One video of `request`'s subtask from the world's current state.
-    fn imagine(&self, request: &VideoRequest) -> Result<Video> {
+    /// One video of `request`'s subtask from `present`, or from the scene
+    /// after the request's predicted trajectory when it has one.
+    fn imagine(&self, present: &Present, request: &VideoRequest) -> Result<Video> {
         let subtask = &request.subtask;
-        let step = Step::from_name(&subtask.name)
-            .or_else(|| Step::interpret(&subtask.name))
-            .or_else(|| Step::interpret(&subtask.description))
-            .ok_or_else(|| {
-                Error::WorldModel(format!(
-                    "the imagination model cannot demonstrate \"{}\"",
-                    request.subtask.name
-                ))
-            })?;
-        let (embodiment, scene) = {
-            let w = lock(&self.world)?;
-            (w.embodiment().clone(), w.snapshot())
+        let step = step_for(subtask, &scene_steps(&present.scene)).ok_or_else(|| {
+            Error::WorldModel(format!(
+                "the imagination model cannot demonstrate \"{}\"",
+                request.subtask.name
+            ))
+        })?;
+        let embodiment = present.embodiment.clone();
+        let scene = match &request.after {
+            None => present.scene.clone(),
+            Some(trajectory) => {
+                let mut predicted = SimWorld::new(embodiment.clone(), present.scene.clone());
+                play(&mut predicted, trajectory)?;
+                predicted.snapshot()
+            }
         };
         let mut rng = ChaCha8Rng::seed_from_u64(request.seed);
         let script = demonstrate(&embodiment, &scene, step, self.noise, &mut rng)

@@ -24,7 +24,7 @@ pub use imagination::ImaginationWorldModel;
 pub use oracle::OracleReasoner;
 pub use rehearsal::Rehearsal;
 pub use robot::{SharedWorld, SimRobot};
-pub use tasks::{Step, Task};
+pub use tasks::{Skill, Step, Suite, Task};
 pub use world::SimWorld;
 
 /// A fresh shared simulator of embodiment `e` for `task` with seed `seed`.

@@ -6,9 +6,10 @@
 use pa_core::{Error, Observation, Plan, Reasoner, Result, Subtask, Verdict, VerdictKind};
 
 use crate::demo::arm_for;
+use crate::ik::{solve_tcp, tcp_pointing_down};
 use crate::robot::{lock, SharedWorld};
 use crate::scene::SceneState;
-use crate::tasks::{Step, Task, BALL_LIFT_M, CUBE_LIFT_M};
+use crate::tasks::{clearance_m, held_by_both, wiped_fraction, Skill, Step, Task};
 
 /// The oracle over a shared simulator.
 pub struct OracleReasoner {
@@ -30,11 +31,39 @@ impl OracleReasoner {
         })
     }
 
-    fn step_for(subtask: &Subtask) -> Result<Step> {
-        Step::from_name(&subtask.name).ok_or_else(|| {
-            Error::Reasoner(format!("the oracle knows no subtask \"{}\"", subtask.name))
-        })
+    fn step_for(task: Task, subtask: &Subtask) -> Result<Step> {
+        let name = subtask.name.trim().to_lowercase();
+        task.steps()
+            .into_iter()
+            .find(|s| s.name() == name)
+            .ok_or_else(|| {
+                Error::Reasoner(format!("the oracle knows no subtask \"{}\"", subtask.name))
+            })
     }
+}
+
+/// Why the task cannot be finished because an object it needs (and no
+/// gripper holds) lies where no arm can reach down to it, if one does.
+fn out_of_reach(e: &pa_core::Embodiment, scene: &SceneState, task: Task) -> Option<String> {
+    let ready = crate::ur3::ready_joints(e);
+    task.objects().into_iter().find_map(|name| {
+        let o = scene.object(name)?;
+        if scene.arms_holding(name) > 0 {
+            return None;
+        }
+        let above = o.position_m + glam::DVec3::Z * 0.06;
+        let reachable = (0..e.arms.len()).any(|arm| {
+            [0.0, std::f64::consts::FRAC_PI_2]
+                .iter()
+                .any(|yaw| solve_tcp(e, arm, &tcp_pointing_down(above, *yaw), &ready).is_some())
+        });
+        (!reachable).then(|| {
+            format!(
+                "the {name} lies out of the arms' reach (at {:.2}, {:.2} m)",
+                o.position_m.x, o.position_m.y
+            )
+        })
+    })
 }
 
 fn describe_scene(scene: &SceneState) -> String {
@@ -73,24 +102,24 @@ impl Reasoner for OracleReasoner {
 
     fn video_prompt(
         &mut self,
-        _instruction: &str,
+        instruction: &str,
         subtask: &Subtask,
         _now: &Observation,
     ) -> Result<String> {
-        let step = Self::step_for(subtask)?;
+        let task = Self::task_for(instruction)?;
+        let step = Self::step_for(task, subtask)?;
         let w = lock(&self.world)?;
         let scene = w.snapshot();
         let e = w.embodiment();
-        let (actor, still) = match step {
-            Step::GraspBall | Step::LiftBall => ("Both arms move together".to_string(), None),
-            _ => {
-                let y = scene.object("cube").map(|o| o.position_m.y).unwrap_or(0.0);
-                let a = arm_for(e, y);
-                (
-                    format!("The robot's {} arm moves", e.arms[a].name),
-                    Some(e.arms[1 - a].name.clone()),
-                )
-            }
+        let (actor, still) = if step.skill.bimanual() || e.arms.len() < 2 {
+            ("Both arms move together".to_string(), None)
+        } else {
+            let y = scene.object(step.object).map_or(0.0, |o| o.position_m.y);
+            let a = arm_for(e, y);
+            (
+                format!("The robot's {} arm moves", e.arms[a].name),
+                Some(e.arms[1 - a].name.clone()),
+            )
         };
         let mut prompt = format!(
             "Third-person view from a fixed camera of a bimanual UR3 robot (two six-joint arms with \
@@ -117,76 +146,103 @@ impl Reasoner for OracleReasoner {
         _after: &Observation,
     ) -> Result<Verdict> {
         let task = Self::task_for(instruction)?;
-        let step = Self::step_for(subtask)?;
-        let scene = lock(&self.world)?.snapshot();
-        if let Some(reason) = task.irrecoverable(&scene) {
+        let step = Self::step_for(task, subtask)?;
+        let (scene, out_of_reach) = {
+            let w = lock(&self.world)?;
+            let scene = w.snapshot();
+            let out = out_of_reach(w.embodiment(), &scene, task);
+            (scene, out)
+        };
+        if let Some(reason) = task.irrecoverable(&scene).or(out_of_reach) {
             return Ok(Verdict::new(VerdictKind::Abort, reason));
         }
-        let object = scene.object(task.object_name());
-        let held = scene.arms_holding(task.object_name());
-        let height = object
-            .map(|o| o.position_m.z - o.shape.resting_half_height_m())
-            .unwrap_or(0.0);
+        let o = step.object;
+        let held = scene.arms_holding(o);
+        let height = clearance_m(&scene, o);
+        // Something done earlier with another object came undone (a ball
+        // dropped while the other was picked): the plan must start again.
+        let steps = task.steps();
+        let order = |s: &Step| steps.iter().position(|x| x == s);
+        if let Some(undone) = task
+            .plan(&scene)
+            .into_iter()
+            .find(|s| s.object != step.object && order(s) < order(&step))
+        {
+            return Ok(Verdict::new(
+                VerdictKind::Replan,
+                format!(
+                    "\"{}\" has to be done again: the scene no longer shows it done",
+                    undone.name()
+                ),
+            ));
+        }
         if task.step_done(step, &scene) {
-            let reason = match step {
-                Step::GraspCube => "the cube is between the closed fingers".to_string(),
-                Step::GraspBall => "the ball is squeezed between both grippers".to_string(),
-                Step::PushCubeToZone => "the cube rests inside the target zone".to_string(),
-                Step::LiftCube | Step::LiftBall => {
-                    format!(
-                        "the {} is held {:.2} m above the table",
-                        task.object_name(),
-                        height
-                    )
+            let reason = match step.skill {
+                Skill::Grasp => format!("the {o} is between the closed fingers"),
+                Skill::GraspBoth => format!("the {o} is pressed between both grippers"),
+                Skill::PushToZone | Skill::PushBothToZone => {
+                    format!("the {o} rests inside the target zone")
                 }
+                Skill::Lift | Skill::LiftBoth => {
+                    format!("the {o} is held {height:.2} m above the table")
+                }
+                Skill::HandOver => format!("the right gripper alone holds the {o}"),
+                Skill::Wipe => format!(
+                    "the liquid is wiped up ({:.0}% of it)",
+                    100.0 * wiped_fraction(&scene)
+                ),
             };
             return Ok(Verdict::new(VerdictKind::Continue, reason));
         }
-        let verdict = match step {
-            Step::GraspCube | Step::GraspBall => Verdict::new(
+        let verdict = match step.skill {
+            Skill::Grasp | Skill::GraspBoth => Verdict::new(
+                VerdictKind::Retry,
+                format!("the grippers closed but the {o} was not caught; it is still on the table"),
+            ),
+            Skill::Lift if held == 0 => Verdict::new(
+                VerdictKind::Replan,
+                format!("the {o} is no longer in the gripper; it must be grasped again"),
+            ),
+            Skill::LiftBoth if !held_by_both(&scene, o) => Verdict::new(
+                VerdictKind::Replan,
+                format!("the {o} slipped from the grippers; it must be grasped again"),
+            ),
+            Skill::Lift | Skill::LiftBoth => Verdict::new(
                 VerdictKind::Retry,
                 format!(
-                    "the grippers closed but the {} was not caught; it is still on the table",
-                    task.object_name()
+                    "the {o} is held but only {height:.2} m above the table, below {:.2} m",
+                    task.lift_m()
                 ),
             ),
-            Step::LiftCube if held == 0 => Verdict::new(
-                VerdictKind::Replan,
-                "the cube is no longer in the gripper; it must be grasped again",
-            ),
-            Step::LiftBall if held < 2 => Verdict::new(
-                VerdictKind::Replan,
-                "the ball slipped from the grippers; it must be grasped again",
-            ),
-            Step::LiftCube | Step::LiftBall => {
-                let need = if step == Step::LiftCube {
-                    CUBE_LIFT_M
-                } else {
-                    BALL_LIFT_M
-                };
-                Verdict::new(
-                    VerdictKind::Retry,
-                    format!(
-                        "the {} is held but only {:.2} m above the table, below {:.2} m",
-                        task.object_name(),
-                        height,
-                        need
-                    ),
-                )
-            }
-            Step::PushCubeToZone => {
-                let gap = match (object, scene.zone) {
-                    (Some(o), Some(z)) => (o.position_m.truncate() - z.centre_m).length(),
+            Skill::PushToZone | Skill::PushBothToZone => {
+                let gap = match (scene.object(o), scene.zone) {
+                    (Some(obj), Some(z)) => (obj.position_m.truncate() - z.centre_m).length(),
                     _ => f64::NAN,
                 };
                 Verdict::new(
                     VerdictKind::Retry,
-                    format!(
-                        "the cube is {:.2} m from the zone's centre, not inside it",
-                        gap
-                    ),
+                    format!("the {o} is {gap:.2} m from the zone's centre, not inside it"),
                 )
             }
+            Skill::HandOver if held == 0 => Verdict::new(
+                VerdictKind::Replan,
+                format!("the {o} was dropped; it must be picked up again"),
+            ),
+            Skill::HandOver => Verdict::new(
+                VerdictKind::Retry,
+                format!("the {o} has not passed to the right gripper"),
+            ),
+            Skill::Wipe if held == 0 => Verdict::new(
+                VerdictKind::Replan,
+                format!("the {o} is no longer held; it must be grasped again"),
+            ),
+            Skill::Wipe => Verdict::new(
+                VerdictKind::Retry,
+                format!(
+                    "{:.0}% of the liquid is still on the table",
+                    100.0 * (1.0 - wiped_fraction(&scene))
+                ),
+            ),
         };
         Ok(verdict)
     }

@@ -6,7 +6,7 @@
 use pa_core::{CandidateJudge, Result, Subtask, Trajectory, Video};
 
 use crate::robot::{lock, play, SharedWorld};
-use crate::tasks::{Step, Task};
+use crate::tasks::{step_for, Task};
 use crate::world::SimWorld;
 
 /// Rehearses candidates of `task` in a clone of `world`.
@@ -28,15 +28,12 @@ impl CandidateJudge for Rehearsal {
     }
 
     fn score(&mut self, subtask: &Subtask, _video: &Video, trajectory: &Trajectory) -> Result<f64> {
-        let Some(step) = Step::from_name(&subtask.name)
-            .or_else(|| Step::interpret(&subtask.name))
-            .or_else(|| Step::interpret(&subtask.description))
-        else {
-            return Ok(0.5);
-        };
         let (embodiment, scene) = {
             let w = lock(&self.world)?;
             (w.embodiment().clone(), w.snapshot())
+        };
+        let Some(step) = step_for(subtask, &self.task.steps()) else {
+            return Ok(0.5);
         };
         let mut clone = SimWorld::new(embodiment, scene);
         play(&mut clone, trajectory)?;

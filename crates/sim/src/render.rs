@@ -9,7 +9,7 @@ use pa_core::embodiment::KeypointSite;
 use pa_core::kinematics::origin;
 use pa_core::{Embodiment, Image, PinholeCamera};
 
-use crate::scene::{SceneState, Shape, TABLE_X_RANGE_M, TABLE_Y_RANGE_M};
+use crate::scene::{SceneState, Shape, STAIN_CELL_M, TABLE_X_RANGE_M, TABLE_Y_RANGE_M};
 use crate::world::{finger_pose, PALM_DEPTH_M};
 
 /// Radius of a joint marker, metres (larger than the links, like a joint housing).
@@ -202,6 +202,7 @@ impl Pipeline for Flat {
 mod palette {
     pub const TABLE: [u8; 3] = [150, 118, 86];
     pub const ZONE: [u8; 3] = [84, 150, 96];
+    pub const LIQUID: [u8; 3] = [70, 60, 120];
     pub const LINK: [u8; 3] = [168, 172, 182];
     pub const BASE: [u8; 3] = [90, 96, 110];
     pub const GRIPPER: [u8; 3] = [70, 74, 84];
@@ -237,10 +238,28 @@ fn scene_layers(e: &Embodiment, scene: &SceneState, options: RenderOptions, eye:
             palette::ZONE,
         );
     }
+    for cell in scene.stain.iter().filter(|c| !c.wiped) {
+        let h = STAIN_CELL_M / 2.0;
+        let p = |sx: f64, sy: f64| cell.centre_m.extend(0.0015) + DVec3::new(sx * h, sy * h, 0.0);
+        m.quad(
+            p(-1., -1.),
+            p(1., -1.),
+            p(1., 1.),
+            p(-1., 1.),
+            palette::LIQUID,
+        );
+    }
     for o in &scene.objects {
         match o.shape {
             Shape::Cuboid { half_extents_m } => m.cuboid(&o.pose(), half_extents_m, o.color),
             Shape::Ball { radius_m } => m.sphere(o.position_m, radius_m, o.color, false),
+            Shape::Cylinder {
+                radius_m,
+                half_height_m,
+            } => {
+                let axis = o.rotation * DVec3::Z * half_height_m;
+                m.cylinder(o.position_m - axis, o.position_m + axis, radius_m, o.color);
+            }
         }
     }
     let surroundings = std::mem::take(&mut m);

@@ -26,6 +26,13 @@ pub enum Shape {
         /// Radius, metres.
         radius_m: f64,
     },
+    /// An upright cylinder: its axis is the body's z axis.
+    Cylinder {
+        /// Radius, metres.
+        radius_m: f64,
+        /// Half the height along the axis, metres.
+        half_height_m: f64,
+    },
 }
 
 impl Shape {
@@ -33,7 +40,7 @@ impl Shape {
     pub fn grasp_width_m(&self) -> f64 {
         match *self {
             Shape::Cuboid { half_extents_m: h } => 2.0 * h[0].min(h[1]),
-            Shape::Ball { radius_m } => 2.0 * radius_m,
+            Shape::Ball { radius_m } | Shape::Cylinder { radius_m, .. } => 2.0 * radius_m,
         }
     }
 
@@ -42,6 +49,54 @@ impl Shape {
         match *self {
             Shape::Cuboid { half_extents_m: h } => h[2],
             Shape::Ball { radius_m } => radius_m,
+            Shape::Cylinder { half_height_m, .. } => half_height_m,
+        }
+    }
+
+    /// Signed distance from a point in the body's frame to the surface,
+    /// metres (negative inside).
+    pub fn signed_distance_m(&self, p: DVec3) -> f64 {
+        match *self {
+            Shape::Cuboid { half_extents_m: h } => {
+                let q = p.abs() - DVec3::from(h);
+                q.max(DVec3::ZERO).length() + q.max_element().min(0.0)
+            }
+            Shape::Ball { radius_m } => p.length() - radius_m,
+            Shape::Cylinder {
+                radius_m,
+                half_height_m,
+            } => {
+                let d =
+                    glam::DVec2::new(p.truncate().length() - radius_m, p.z.abs() - half_height_m);
+                d.max(glam::DVec2::ZERO).length() + d.max_element().min(0.0)
+            }
+        }
+    }
+
+    /// Half the extent of the object posed at `pose` along the world
+    /// direction `dir`, metres.
+    pub fn half_extent_along(&self, pose: DMat4, dir: DVec3) -> f64 {
+        let local = pose.inverse().transform_vector3(dir).normalize_or_zero();
+        match *self {
+            Shape::Cuboid { half_extents_m: h } => {
+                local.x.abs() * h[0] + local.y.abs() * h[1] + local.z.abs() * h[2]
+            }
+            Shape::Ball { radius_m } => radius_m,
+            Shape::Cylinder {
+                radius_m,
+                half_height_m,
+            } => {
+                radius_m * (1.0 - local.z * local.z).max(0.0).sqrt() + half_height_m * local.z.abs()
+            }
+        }
+    }
+
+    /// Half the object's extent along the body's y axis, metres: where
+    /// two grippers pressing from the robot's left and right meet it.
+    pub fn half_width_y_m(&self) -> f64 {
+        match *self {
+            Shape::Cuboid { half_extents_m: h } => h[1],
+            Shape::Ball { radius_m } | Shape::Cylinder { radius_m, .. } => radius_m,
         }
     }
 }
@@ -131,6 +186,18 @@ impl Hold {
     }
 }
 
+/// Side of a square spot of spilled liquid, metres.
+pub const STAIN_CELL_M: f64 = 0.02;
+
+/// One spot of spilled liquid on the table top.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StainCell {
+    /// Centre (x, y) on the table, metres.
+    pub centre_m: DVec2,
+    /// Whether something held has been wiped over it.
+    pub wiped: bool,
+}
+
 /// Everything needed to rebuild the world exactly.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SceneState {
@@ -138,6 +205,9 @@ pub struct SceneState {
     pub objects: Vec<SceneObject>,
     /// The marked zone, if the task has one.
     pub zone: Option<TargetZone>,
+    /// Spilled liquid, if the task has some.
+    #[serde(default)]
+    pub stain: Vec<StainCell>,
     /// Robot joint vector (arm joints and gripper openings, embodiment order).
     pub joints: Vec<f64>,
     /// Whether each gripper is commanded closed.

@@ -9,7 +9,9 @@ use pa_core::kinematics::origin;
 use pa_core::Embodiment;
 use rapier3d::prelude::*;
 
-use crate::scene::{Hold, SceneObject, SceneState, Shape, TABLE_X_RANGE_M, TABLE_Y_RANGE_M};
+use crate::scene::{
+    Hold, SceneObject, SceneState, Shape, STAIN_CELL_M, TABLE_X_RANGE_M, TABLE_Y_RANGE_M,
+};
 
 /// Physics time step, seconds.
 pub const STEP_S: f64 = 1.0 / 120.0;
@@ -41,12 +43,19 @@ fn to_pose(t: &DMat4) -> Pose {
 }
 
 fn object_collider(o: &SceneObject) -> ColliderBuilder {
-    let builder = match o.shape {
-        Shape::Cuboid { half_extents_m: h } => {
-            ColliderBuilder::cuboid(h[0] as f32, h[1] as f32, h[2] as f32)
-        }
-        Shape::Ball { radius_m } => ColliderBuilder::ball(radius_m as f32),
-    };
+    let builder =
+        match o.shape {
+            Shape::Cuboid { half_extents_m: h } => {
+                ColliderBuilder::cuboid(h[0] as f32, h[1] as f32, h[2] as f32)
+            }
+            Shape::Ball { radius_m } => ColliderBuilder::ball(radius_m as f32),
+            // Rapier's cylinders stand along y; ours along the body's z.
+            Shape::Cylinder {
+                radius_m,
+                half_height_m,
+            } => ColliderBuilder::cylinder(half_height_m as f32, radius_m as f32)
+                .rotation(Vec3::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0)),
+        };
     builder.mass(o.mass_kg as f32).friction(o.friction as f32)
 }
 
@@ -225,6 +234,7 @@ impl SimWorld {
         events.extend(self.update_holds());
         self.place_kinematic_bodies();
         self.physics.step();
+        self.wipe();
         self.state.time_s += STEP_S;
         events
     }
@@ -313,16 +323,29 @@ impl SimWorld {
             let tcp_inv = tcps[a].inverse();
             for (i, obj) in self.state.objects.iter().enumerate() {
                 let width = obj.shape.grasp_width_m();
-                if width > arm.gripper.max_opening_m - 0.005 || self.state.held_by_arms(i) > 0 {
+                // An object held by the other gripper alone may be taken
+                // over (a handover); one held by both may not.
+                let taken = self.state.holds.iter().any(|h| {
+                    h.object() == i
+                        && match h {
+                            Hold::Both { .. } => true,
+                            Hold::Single { arm: b, .. } => *b == a,
+                        }
+                });
+                if width > arm.gripper.max_opening_m - 0.005 || taken {
                     continue;
                 }
-                // The object's centre lies between the finger pads: within the
-                // opening, overlapping the pads' width, and along their length.
+                // The object lies between the finger pads: its centre within
+                // the opening and along the pads' length, and its extent across
+                // the pads overlapping them (a bar may be held by one end).
                 let g = &arm.gripper;
                 let p = tcp_inv.transform_point3(positions[i]);
                 let pad_top = g.tcp_offset_m - PALM_DEPTH_M;
                 let pad_tip = g.finger_length_m - g.tcp_offset_m;
-                let between = p.x.abs() <= g.finger_width_m / 2.0 + width / 2.0
+                let across = obj
+                    .shape
+                    .half_extent_along(self.pose_of(i), tcps[a].x_axis.truncate());
+                let between = p.x.abs() <= g.finger_width_m / 2.0 + across
                     && p.y.abs() <= opening / 2.0
                     && p.z >= -pad_top
                     && p.z <= pad_tip + width / 4.0;
@@ -338,23 +361,35 @@ impl SimWorld {
                 }
             }
         }
-        // New two-handed grasps: both closed grippers pressing on opposite sides.
+        // New two-handed grasps: both closed grippers pressing on opposite
+        // sides of an object too wide for one gripper.
         if e.arms.len() == 2
             && self.state.gripper_closed.iter().all(|c| *c)
             && self.state.holds.is_empty()
         {
+            let narrowest_opening = e
+                .arms
+                .iter()
+                .map(|a| a.gripper.max_opening_m)
+                .fold(f64::INFINITY, f64::min);
             for (i, obj) in self.state.objects.iter().enumerate() {
-                let Shape::Ball { radius_m } = obj.shape else {
+                if obj.shape.grasp_width_m() <= narrowest_opening - 0.005 {
                     continue;
-                };
+                }
                 let c = positions[i];
+                let body_inv = self.pose_of(i).inverse();
+                let touching = |tcp: &DMat4| {
+                    let d = obj
+                        .shape
+                        .signed_distance_m(body_inv.transform_point3(origin(tcp)));
+                    (-0.02..=0.03).contains(&d)
+                };
                 let d0 = origin(&tcps[0]) - c;
                 let d1 = origin(&tcps[1]) - c;
-                let touching = |d: DVec3| {
-                    let l = d.length();
-                    l >= radius_m - 0.02 && l <= radius_m + 0.03
-                };
-                if touching(d0) && touching(d1) && d0.normalize().dot(d1.normalize()) < -0.6 {
+                if touching(&tcps[0])
+                    && touching(&tcps[1])
+                    && d0.normalize().dot(d1.normalize()) < -0.6
+                {
                     let mid = (origin(&tcps[0]) + origin(&tcps[1])) / 2.0;
                     self.state.holds.push(Hold::Both {
                         object: i,
@@ -382,6 +417,33 @@ impl SimWorld {
             }
         }
         events
+    }
+
+    /// Spots of liquid under a held object pressed to the table are wiped.
+    fn wipe(&mut self) {
+        if self.state.stain.iter().all(|c| c.wiped) {
+            return;
+        }
+        for i in 0..self.objects.len() {
+            if self.state.held_by_arms(i) == 0 {
+                continue;
+            }
+            let shape = self.state.objects[i].shape;
+            let pose = self.pose_of(i);
+            if origin(&pose).z - shape.resting_half_height_m() > 0.006 {
+                continue;
+            }
+            let inv = pose.inverse();
+            let (hx, hy) = match shape {
+                Shape::Cuboid { half_extents_m: h } => (h[0], h[1]),
+                Shape::Ball { radius_m } | Shape::Cylinder { radius_m, .. } => (radius_m, radius_m),
+            };
+            let reach = STAIN_CELL_M / 2.0;
+            for cell in self.state.stain.iter_mut().filter(|c| !c.wiped) {
+                let p = inv.transform_point3(cell.centre_m.extend(0.0));
+                cell.wiped = p.x.abs() <= hx + reach && p.y.abs() <= hy + reach;
+            }
+        }
     }
 
     fn pose_of(&self, object: usize) -> DMat4 {

@@ -47,8 +47,8 @@ fn verdicts_retry_a_missed_grasp_and_replan_a_lost_object() {
     let world = shared_world(ur3::embodiment(), Task::PickCube, 2);
     let mut oracle = OracleReasoner::new(world.clone());
     let o = observation();
-    let grasp = Step::GraspCube.subtask();
-    let lift = Step::LiftCube.subtask();
+    let grasp = Step::new(Skill::Grasp, "cube").subtask();
+    let lift = Step::new(Skill::Lift, "cube").subtask();
     let v = oracle.judge("pick the cube", &grasp, &o, &o).unwrap();
     assert_eq!(v.kind, VerdictKind::Retry, "{}", v.reason);
     let v = oracle.judge("pick the cube", &lift, &o, &o).unwrap();
@@ -60,7 +60,7 @@ fn verdict_aborts_when_the_object_left_the_table_and_continues_when_done() {
     let world = shared_world(ur3::embodiment(), Task::PushCube, 3);
     let mut oracle = OracleReasoner::new(world.clone());
     let o = observation();
-    let push = Step::PushCubeToZone.subtask();
+    let push = Step::new(Skill::PushToZone, "cube").subtask();
     let (e, mut scene) = {
         let w = lock(&world).unwrap();
         (w.embodiment().clone(), w.snapshot())
@@ -85,7 +85,11 @@ fn prompts_name_the_acting_arm_objects_and_constraints() {
     let world = shared_world(ur3::embodiment(), Task::PickCube, 4);
     let mut oracle = OracleReasoner::new(world);
     let p = oracle
-        .video_prompt("pick the cube", &Step::GraspCube.subtask(), &observation())
+        .video_prompt(
+            "pick the cube",
+            &Step::new(Skill::Grasp, "cube").subtask(),
+            &observation(),
+        )
         .unwrap();
     assert!(p.contains("bimanual UR3"));
     assert!(p.contains("the cube is at"));
@@ -133,4 +137,28 @@ fn the_simulated_robot_refuses_malformed_trajectories() {
         .positions
         .iter()
         .all(|q| q[2] <= limit + 1e-9));
+}
+
+#[test]
+fn an_object_out_of_reach_aborts_and_a_dropped_first_object_replans() {
+    let world = shared_world(ur3::embodiment(), Task::PickTwoBalls, 2);
+    let mut oracle = OracleReasoner::new(world.clone());
+    let o = observation();
+    let instruction = Task::PickTwoBalls.instruction();
+    let lift_right = Step::new(Skill::Lift, "right ball").subtask();
+    let (e, scene) = {
+        let w = lock(&world).unwrap();
+        (w.embodiment().clone(), w.snapshot())
+    };
+    // Nothing is held: judging the last step sends the plan back to the start.
+    let v = oracle.judge(instruction, &lift_right, &o, &o).unwrap();
+    assert_eq!(v.kind, VerdictKind::Replan, "{}", v.reason);
+    assert!(v.reason.contains("grasp the left ball"), "{}", v.reason);
+    // A ball rolled to the far edge of the table: no arm reaches it.
+    let mut far = scene;
+    far.objects[0].position_m = glam::DVec3::new(0.75, 0.0, far.objects[0].position_m.z);
+    *lock(&world).unwrap() = SimWorld::new(e, far);
+    let v = oracle.judge(instruction, &lift_right, &o, &o).unwrap();
+    assert_eq!(v.kind, VerdictKind::Abort, "{}", v.reason);
+    assert!(v.reason.contains("out of the arms' reach"), "{}", v.reason);
 }

@@ -21,6 +21,12 @@ fn play(w: &mut SimWorld, script: &Script) -> Vec<String> {
         .collect()
 }
 
+/// A perfect demonstration of `step` from `scene`.
+fn perfect(e: &pa_core::Embodiment, scene: &scene::SceneState, step: Step, seed: u64) -> Script {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    demonstrate(e, scene, step, DemoNoise { level: 0.0 }, &mut rng).unwrap()
+}
+
 /// Plays the task's perfect demonstration, subtask by subtask.
 fn scripted_success(task: Task, seed: u64) -> SimWorld {
     let mut w = world(task, seed);
@@ -41,10 +47,49 @@ fn scripted_success(task: Task, seed: u64) -> SimWorld {
 #[test]
 fn every_task_succeeds_with_a_perfect_demonstration() {
     for task in Task::ALL {
-        for seed in 1..=3 {
+        for seed in 1..=8 {
             let w = scripted_success(task, seed);
             assert!(task.success(&w.snapshot()), "{task:?} seed {seed}");
             assert!(task.irrecoverable(&w.snapshot()).is_none());
+        }
+    }
+}
+
+#[test]
+fn every_task_fails_when_its_objects_are_not_where_the_demonstration_went() {
+    for task in Task::ALL {
+        for seed in 1..=3 {
+            // The scripts of a perfect run ...
+            let mut twin = world(task, seed);
+            let e = twin.embodiment().clone();
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let mut scripts = Vec::new();
+            for step in task.plan(&twin.snapshot()) {
+                let script = demonstrate(
+                    &e,
+                    &twin.snapshot(),
+                    step,
+                    DemoNoise { level: 0.0 },
+                    &mut rng,
+                )
+                .unwrap();
+                play(&mut twin, &script);
+                scripts.push(script);
+            }
+            // ... played where every object lies 0.25 m to the side.
+            let mut scene = world(task, seed).snapshot();
+            for o in &mut scene.objects {
+                o.position_m.y += if o.position_m.y > 0.0 { -0.25 } else { 0.25 };
+            }
+            if let Some(z) = &mut scene.zone {
+                z.centre_m.y += if z.centre_m.y > 0.0 { -0.25 } else { 0.25 };
+            }
+            let mut w = SimWorld::new(e.clone(), scene);
+            w.settle(30);
+            for script in &scripts {
+                play(&mut w, script);
+            }
+            assert!(!task.success(&w.snapshot()), "{task:?} seed {seed}");
         }
     }
 }
@@ -66,25 +111,10 @@ fn a_cube_grasp_beside_the_cube_fails_and_lifting_without_it_fails() {
     let mut scene = w.snapshot();
     // Demonstrate on a cube imagined 6 cm away from the real one.
     scene.objects[0].position_m += DVec3::new(0.0, 0.06, 0.0);
-    let mut rng = ChaCha8Rng::seed_from_u64(5);
-    let grasp = demonstrate(
-        &e,
-        &scene,
-        Step::GraspCube,
-        DemoNoise { level: 0.0 },
-        &mut rng,
-    )
-    .unwrap();
+    let grasp = perfect(&e, &scene, Step::new(Skill::Grasp, "cube"), 1);
     play(&mut w, &grasp);
-    assert!(!task.step_done(Step::GraspCube, &w.snapshot()));
-    let lift = demonstrate(
-        &e,
-        &w.snapshot(),
-        Step::LiftCube,
-        DemoNoise { level: 0.0 },
-        &mut rng,
-    )
-    .unwrap();
+    assert!(!task.step_done(Step::new(Skill::Grasp, "cube"), &w.snapshot()));
+    let lift = perfect(&e, &w.snapshot(), Step::new(Skill::Lift, "cube"), 1);
     play(&mut w, &lift);
     assert!(!task.success(&w.snapshot()));
 }
@@ -99,15 +129,7 @@ fn a_cube_pushed_short_of_the_zone_fails() {
     if let Some(z) = scene.zone.as_mut() {
         z.centre_m.x -= 0.12;
     }
-    let mut rng = ChaCha8Rng::seed_from_u64(6);
-    let push = demonstrate(
-        &e,
-        &scene,
-        Step::PushCubeToZone,
-        DemoNoise { level: 0.0 },
-        &mut rng,
-    )
-    .unwrap();
+    let push = perfect(&e, &scene, Step::new(Skill::PushToZone, "cube"), 1);
     play(&mut w, &push);
     assert!(!task.success(&w.snapshot()));
 }
@@ -168,9 +190,10 @@ fn the_same_seed_gives_the_same_scene_and_video() {
             ImaginationWorldModel::new(shared.clone(), camera.clone(), DemoNoise { level: 1.0 });
         let request = pa_core::VideoRequest {
             prompt: String::new(),
-            subtask: Step::GraspCube.subtask(),
+            subtask: Step::new(Skill::Grasp, "cube").subtask(),
             first_frame: pa_core::Image::filled(2, 2, [0, 0, 0]),
             seed: 42,
+            after: None,
         };
         pa_core::WorldModel::generate(&mut wm, &request).unwrap()
     };
@@ -188,6 +211,49 @@ fn tasks_are_found_by_id_and_by_instruction() {
     assert_eq!(Task::find("push_cube"), Some(Task::PushCube));
     assert_eq!(Task::find("lift the ball"), Some(Task::LiftBall));
     assert_eq!(Task::find("fold the tissue"), None);
+    // Both of the benchmark's spellings, the paper's short names, old ids.
+    for name in [
+        "coordinated_push_box",
+        "bimanual_push_box",
+        "box",
+        "push the box",
+    ] {
+        assert_eq!(Task::find(name), Some(Task::PushBox), "{name}");
+    }
+    for name in [
+        "coordinated_lift_ball",
+        "bimanual_lift_ball",
+        "ball",
+        "lift_ball",
+    ] {
+        assert_eq!(Task::find(name), Some(Task::LiftBall), "{name}");
+    }
+    assert_eq!(Task::find("Bimanual-Pick-Plate"), Some(Task::PickPlate));
+    assert_eq!(Task::find("coordinated_lift_tray"), Some(Task::LiftTray));
+    // The most specific instruction wins; a different object is another task.
+    assert_eq!(
+        Task::find("lift the baking tray"),
+        Some(Task::LiftBakingTray)
+    );
+    assert_eq!(Task::find("Lift the tray, please"), Some(Task::LiftTray));
+    assert_eq!(Task::find("pick the ball"), Some(Task::PickBall));
+    assert_eq!(
+        Task::find("pick up the two balls"),
+        Some(Task::PickTwoBalls)
+    );
+    assert_eq!(Task::find("grab the thermos"), Some(Task::PickThermos));
+    // Every task is found by each of its names.
+    for task in Task::ALL {
+        let info = task.info();
+        for name in [info.id, info.short, info.instruction]
+            .into_iter()
+            .chain(info.aliases.iter().copied())
+        {
+            assert_eq!(Task::find(name), Some(task), "{name}");
+        }
+    }
+    assert_eq!(Suite::find("rlbench2").unwrap().tasks()[0], Task::PushBox);
+    assert!(Suite::Physical.tasks().contains(&Task::PickCube));
 }
 
 #[test]
@@ -196,24 +262,50 @@ fn a_vlm_s_own_words_for_a_subtask_are_understood() {
     let cases = [
         (
             "Grip the red block with the right gripper",
-            Some(Step::GraspCube),
+            Some(Step::new(Skill::Grasp, "cube")),
         ),
-        ("Reach for the cube", Some(Step::GraspCube)),
-        ("Raise the cube 10 cm", Some(Step::LiftCube)),
+        ("Reach for the cube", Some(Step::new(Skill::Grasp, "cube"))),
+        ("Raise the cube 10 cm", Some(Step::new(Skill::Lift, "cube"))),
         (
             "Slide the box into the green zone",
-            Some(Step::PushCubeToZone),
+            Some(Step::new(Skill::PushToZone, "cube")),
         ),
         (
             "Squeeze the ball between both grippers",
-            Some(Step::GraspBall),
+            Some(Step::new(Skill::GraspBoth, "ball")),
         ),
-        ("Lift the ball with both arms", Some(Step::LiftBall)),
+        (
+            "Lift the ball with both arms",
+            Some(Step::new(Skill::LiftBoth, "ball")),
+        ),
         ("Wave hello", None),
     ];
+    let steps: Vec<Step> = [Task::PickCube, Task::PushCube, Task::LiftBall]
+        .iter()
+        .flat_map(|t| t.steps())
+        .collect();
     for (text, want) in cases {
-        assert_eq!(Step::interpret(text), want, "{text}");
+        assert_eq!(Step::interpret(text, &steps), want, "{text}");
     }
+    // Objects with a side and objects of the new tasks.
+    let two = Task::PickTwoBalls.steps();
+    assert_eq!(
+        Step::interpret("Grab the right ball", &two),
+        Some(Step::new(Skill::Grasp, "right ball"))
+    );
+    assert_eq!(
+        Step::interpret("raise the left ball", &two),
+        Some(Step::new(Skill::Lift, "left ball"))
+    );
+    assert_eq!(Step::interpret("grab a ball", &two), None);
+    assert_eq!(
+        Step::interpret("Raise the tray together", &Task::LiftTray.steps()),
+        Some(Step::new(Skill::LiftBoth, "tray"))
+    );
+    assert_eq!(
+        Step::interpret("pick up the flask", &Task::PickThermos.steps()),
+        Some(Step::new(Skill::Grasp, "thermos"))
+    );
 }
 
 #[test]
@@ -223,15 +315,7 @@ fn rehearsal_scores_a_working_grasp_above_a_still_arm() {
     let w = world(Task::PickCube, 4);
     let e = w.embodiment().clone();
     let scene = w.snapshot();
-    let mut rng = ChaCha8Rng::seed_from_u64(4);
-    let script = demonstrate(
-        &e,
-        &scene,
-        Step::GraspCube,
-        DemoNoise { level: 0.0 },
-        &mut rng,
-    )
-    .unwrap();
+    let script = perfect(&e, &scene, Step::new(Skill::Grasp, "cube"), 1);
     let n = (script.duration_s() / 0.05) as usize + 1;
     let grasp = Trajectory {
         joint_names: e.joint_names(),
@@ -248,7 +332,7 @@ fn rehearsal_scores_a_working_grasp_above_a_still_arm() {
     let shared = Arc::new(Mutex::new(w));
     let mut judge = Rehearsal::new(shared.clone(), Task::PickCube);
     let subtask = Subtask {
-        name: Step::GraspCube.name().into(),
+        name: Step::new(Skill::Grasp, "cube").name(),
         description: "close on the cube".into(),
     };
     let video = Video {
@@ -259,4 +343,82 @@ fn rehearsal_scores_a_working_grasp_above_a_still_arm() {
     assert!(judge.score(&subtask, &video, &still).unwrap() < 0.5);
     // Rehearsing changes nothing in the world itself.
     assert_eq!(shared.lock().unwrap().snapshot(), scene);
+}
+
+/// Fraction of pixels that differ between two frames of the same size.
+fn differing_fraction(a: &pa_core::Image, b: &pa_core::Image) -> f64 {
+    let pixels = (a.width * a.height) as usize;
+    let differing = a
+        .rgb
+        .chunks(3)
+        .zip(b.rgb.chunks(3))
+        .filter(|(p, q)| p.iter().zip(*q).any(|(x, y)| x.abs_diff(*y) > 30))
+        .count();
+    differing as f64 / pixels as f64
+}
+
+#[test]
+fn a_video_prepared_ahead_starts_where_the_trajectory_will_have_left_the_world() {
+    use pa_core::WorldModel;
+    let camera = ur3::third_person_camera();
+    let shared = shared_world(ur3::embodiment(), Task::PickCube, 3);
+    robot::lock(&shared).unwrap().settle(30);
+    // The grasp the robot is about to execute, as a joint trajectory.
+    let (e, scene) = {
+        let w = robot::lock(&shared).unwrap();
+        (w.embodiment().clone(), w.snapshot())
+    };
+    let script = perfect(&e, &scene, Step::new(Skill::Grasp, "cube"), 1);
+    let samples = (script.duration_s() * 30.0).ceil() as usize + 1;
+    let grasp = pa_core::Trajectory {
+        joint_names: e.joint_names(),
+        times_s: (0..samples).map(|k| k as f64 / 30.0).collect(),
+        positions: (0..samples)
+            .map(|k| script.command_at(k as f64 / 30.0))
+            .collect(),
+    };
+    let lift = |after: Option<pa_core::Trajectory>| pa_core::VideoRequest {
+        prompt: String::new(),
+        subtask: Step::new(Skill::Lift, "cube").subtask(),
+        first_frame: pa_core::Image::filled(2, 2, [0, 0, 0]),
+        seed: 5,
+        after,
+    };
+    let mut wm =
+        ImaginationWorldModel::new(shared.clone(), camera.clone(), DemoNoise { level: 0.0 });
+    let before_grasp = wm.generate(&lift(None)).unwrap();
+    let ahead = {
+        let job = wm.prepare();
+        // The robot executes the grasp while the job waits.
+        robot::play(&mut robot::lock(&shared).unwrap(), &grasp).unwrap();
+        job(vec![lift(Some(grasp.clone()))]).pop().unwrap().unwrap()
+    };
+    assert!(
+        robot::lock(&shared)
+            .unwrap()
+            .snapshot()
+            .arms_holding("cube")
+            == 1
+    );
+    let after_grasp = wm.generate(&lift(None)).unwrap();
+    let first = |v: &pa_core::Video| v.frames[0].clone();
+    assert!(
+        differing_fraction(&first(&ahead), &first(&after_grasp)) < 0.01,
+        "the predicted start matches the real one"
+    );
+    assert!(
+        differing_fraction(&first(&ahead), &first(&before_grasp)) > 0.01,
+        "and differs from the start before the grasp"
+    );
+    // The job reads the world when it is prepared: the world changing while
+    // it waits (here the cube moved away) does not change what it imagines.
+    *robot::lock(&shared).unwrap() = SimWorld::new(e.clone(), scene.clone());
+    let job = wm.prepare();
+    let mut moved = scene.clone();
+    moved.objects[0].position_m.y += 0.1;
+    *robot::lock(&shared).unwrap() = SimWorld::new(e.clone(), moved);
+    assert_eq!(
+        job(vec![lift(Some(grasp.clone()))]).pop().unwrap().unwrap(),
+        ahead
+    );
 }

@@ -1,0 +1,319 @@
+//! Seeded initial scenes of every task: the robot at its ready pose and the
+//! task's objects placed at random within ranges the arms reach.
+
+use glam::{DQuat, DVec2, DVec3};
+use pa_core::Embodiment;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::Task;
+use crate::scene::{SceneObject, SceneState, Shape, StainCell, TargetZone, STAIN_CELL_M};
+
+/// Half size of the cube, metres.
+pub const CUBE_HALF_M: f64 = 0.02;
+/// Radius of the large ball: wider than a gripper opens, so it needs both
+/// arms, metres.
+pub const BALL_RADIUS_M: f64 = 0.07;
+/// Radius of the small balls one gripper picks, metres.
+pub const SMALL_BALL_RADIUS_M: f64 = 0.025;
+
+/// Colours an item can have (the benchmark varies them).
+const ITEM_COLOURS: [[u8; 3]; 5] = [
+    [60, 90, 200],
+    [60, 160, 70],
+    [210, 180, 40],
+    [150, 70, 170],
+    [230, 120, 40],
+];
+
+/// A dynamic object with the usual damping-free defaults.
+fn object(name: &str, shape: Shape, position_m: DVec3, yaw_rad: f64, mass_kg: f64) -> SceneObject {
+    SceneObject {
+        name: name.into(),
+        shape,
+        position_m,
+        rotation: DQuat::from_rotation_z(yaw_rad),
+        mass_kg,
+        friction: 0.7,
+        color: [172, 52, 48],
+    }
+}
+
+fn coloured(mut o: SceneObject, color: [u8; 3]) -> SceneObject {
+    o.color = color;
+    o
+}
+
+/// The tasks' cube (4 cm, red), centred at `position_m`.
+pub fn cube(position_m: DVec3, rotation: DQuat) -> SceneObject {
+    SceneObject {
+        rotation,
+        ..object(
+            "cube",
+            Shape::Cuboid {
+                half_extents_m: [CUBE_HALF_M; 3],
+            },
+            position_m,
+            0.0,
+            0.08,
+        )
+    }
+}
+
+/// The large ball (14 cm across, orange), centred at `position_m`.
+pub fn ball(position_m: DVec3) -> SceneObject {
+    SceneObject {
+        friction: 0.8,
+        ..coloured(
+            object(
+                "ball",
+                Shape::Ball {
+                    radius_m: BALL_RADIUS_M,
+                },
+                position_m,
+                0.0,
+                0.15,
+            ),
+            [206, 150, 72],
+        )
+    }
+}
+
+fn small_ball(name: &str, at: DVec2, color: [u8; 3]) -> SceneObject {
+    SceneObject {
+        friction: 0.9,
+        ..coloured(
+            object(
+                name,
+                Shape::Ball {
+                    radius_m: SMALL_BALL_RADIUS_M,
+                },
+                at.extend(SMALL_BALL_RADIUS_M),
+                0.0,
+                0.05,
+            ),
+            color,
+        )
+    }
+}
+
+/// A flat box resting on the table (trays, plates as boxes).
+fn slab(name: &str, half_m: [f64; 3], at: DVec2, yaw_rad: f64, mass_kg: f64) -> SceneObject {
+    object(
+        name,
+        Shape::Cuboid {
+            half_extents_m: half_m,
+        },
+        at.extend(half_m[2]),
+        yaw_rad,
+        mass_kg,
+    )
+}
+
+/// A point on the table: x in `x_m`, y in `y_m` on the side `side` (+1
+/// left, -1 right) of the robot's middle.
+fn placed(
+    rng: &mut ChaCha8Rng,
+    x_m: std::ops::Range<f64>,
+    side: f64,
+    y_m: std::ops::Range<f64>,
+) -> DVec2 {
+    DVec2::new(rng.random_range(x_m), side * rng.random_range(y_m))
+}
+
+impl Task {
+    /// A seeded initial scene: the robot at its ready pose, objects placed at
+    /// random within the task's ranges.
+    pub fn initial_scene(self, e: &Embodiment, seed: u64) -> SceneState {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x005e_ed0f_7a5c);
+        let side = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+        let mut zone = None;
+        let mut stain = Vec::new();
+        let objects = match self {
+            Task::PushCube => {
+                let p = DVec3::new(
+                    rng.random_range(0.27..0.33),
+                    side * rng.random_range(0.10..0.18),
+                    CUBE_HALF_M,
+                );
+                zone = Some(TargetZone {
+                    centre_m: DVec2::new(p.x + rng.random_range(0.12..0.15), p.y),
+                    half_extents_m: DVec2::new(0.05, 0.05),
+                });
+                vec![cube(p, DQuat::from_rotation_z(rng.random_range(-0.3..0.3)))]
+            }
+            Task::PickCube => {
+                let p = DVec3::new(
+                    rng.random_range(0.28..0.38),
+                    side * rng.random_range(0.06..0.18),
+                    CUBE_HALF_M,
+                );
+                vec![cube(p, DQuat::from_rotation_z(rng.random_range(-0.6..0.6)))]
+            }
+            Task::LiftBall => {
+                let p = DVec3::new(
+                    rng.random_range(0.30..0.36),
+                    rng.random_range(-0.03..0.03),
+                    BALL_RADIUS_M,
+                );
+                vec![ball(p)]
+            }
+            Task::PushBox => {
+                let at = DVec2::new(rng.random_range(0.25..0.29), rng.random_range(-0.02..0.02));
+                zone = Some(TargetZone {
+                    centre_m: DVec2::new(at.x + rng.random_range(0.11..0.14), at.y),
+                    half_extents_m: DVec2::new(0.06, 0.10),
+                });
+                vec![coloured(
+                    slab("box", [0.045, 0.09, 0.04], at, 0.0, 0.3),
+                    [150, 110, 70],
+                )]
+            }
+            Task::PickPlate => {
+                let at = DVec2::new(rng.random_range(0.30..0.35), rng.random_range(-0.02..0.02));
+                vec![SceneObject {
+                    friction: 0.8,
+                    ..coloured(
+                        object(
+                            "plate",
+                            Shape::Cylinder {
+                                radius_m: 0.085,
+                                half_height_m: 0.015,
+                            },
+                            at.extend(0.015),
+                            0.0,
+                            0.2,
+                        ),
+                        [235, 235, 225],
+                    )
+                }]
+            }
+            Task::LiftTray => {
+                let at = DVec2::new(rng.random_range(0.30..0.34), rng.random_range(-0.02..0.02));
+                let half = [0.06, 0.12, 0.012];
+                let tray = coloured(slab("tray", half, at, 0.0, 0.25), [120, 120, 130]);
+                let colour = ITEM_COLOURS[rng.random_range(0..ITEM_COLOURS.len())];
+                let item_at = at + DVec2::new(0.0, rng.random_range(-0.04..0.04));
+                let mut item =
+                    coloured(slab("item", [0.02, 0.02, 0.02], item_at, 0.0, 0.05), colour);
+                item.position_m.z += 2.0 * half[2];
+                vec![tray, item]
+            }
+            Task::HandoverItem | Task::HandoverItemEasy => {
+                // On the left arm's side, which picks it first.
+                let easy = self == Task::HandoverItemEasy;
+                let at = if easy {
+                    placed(&mut rng, 0.30..0.33, 1.0, 0.08..0.10)
+                } else {
+                    placed(&mut rng, 0.28..0.36, 1.0, 0.06..0.14)
+                };
+                let colour = if easy {
+                    ITEM_COLOURS[0]
+                } else {
+                    ITEM_COLOURS[rng.random_range(0..ITEM_COLOURS.len())]
+                };
+                // A bar across the robot, so each gripper can hold one end.
+                let yaw = if easy {
+                    0.0
+                } else {
+                    rng.random_range(-0.25..0.25)
+                };
+                vec![coloured(
+                    slab("item", [0.02, 0.10, 0.02], at, yaw, 0.1),
+                    colour,
+                )]
+            }
+            Task::LiftBakingTray => {
+                let at = DVec2::new(rng.random_range(0.30..0.34), rng.random_range(-0.02..0.02));
+                vec![SceneObject {
+                    friction: 0.8,
+                    ..coloured(
+                        slab(
+                            "baking tray",
+                            [0.07, 0.13, 0.012],
+                            at,
+                            rng.random_range(-0.08..0.08),
+                            0.3,
+                        ),
+                        [70, 70, 75],
+                    )
+                }]
+            }
+            Task::WipeLiquid => {
+                // The sponge beside the arm that wipes, the spill in front of it.
+                let at = placed(&mut rng, 0.26..0.30, side, 0.16..0.20);
+                let spill = placed(&mut rng, 0.32..0.36, side, 0.05..0.10);
+                let (nx, ny) = (rng.random_range(3..=4), rng.random_range(2..=3));
+                for i in 0..nx {
+                    for j in 0..ny {
+                        stain.push(StainCell {
+                            centre_m: spill + DVec2::new(i as f64, j as f64 * side) * STAIN_CELL_M,
+                            wiped: false,
+                        });
+                    }
+                }
+                vec![coloured(
+                    slab(
+                        "sponge",
+                        [0.035, 0.025, 0.015],
+                        at,
+                        rng.random_range(-0.3..0.3),
+                        0.03,
+                    ),
+                    [200, 210, 60],
+                )]
+            }
+            Task::PickBall => {
+                let at = placed(&mut rng, 0.28..0.36, side, 0.06..0.16);
+                vec![small_ball("ball", at, [60, 90, 200])]
+            }
+            Task::PickTwoBalls => {
+                let left = placed(&mut rng, 0.28..0.36, 1.0, 0.10..0.17);
+                let right = placed(&mut rng, 0.28..0.36, -1.0, 0.10..0.17);
+                vec![
+                    small_ball("left ball", left, [60, 90, 200]),
+                    small_ball("right ball", right, [60, 160, 70]),
+                ]
+            }
+            Task::PickThermos => {
+                let at = placed(&mut rng, 0.28..0.35, side, 0.08..0.16);
+                vec![coloured(
+                    object(
+                        "thermos",
+                        Shape::Cylinder {
+                            radius_m: 0.03,
+                            half_height_m: 0.07,
+                        },
+                        at.extend(0.07),
+                        0.0,
+                        0.25,
+                    ),
+                    [40, 110, 120],
+                )]
+            }
+            Task::PickToy => {
+                let at = placed(&mut rng, 0.28..0.37, side, 0.06..0.17);
+                let colour = ITEM_COLOURS[rng.random_range(0..ITEM_COLOURS.len())];
+                vec![coloured(
+                    slab(
+                        "toy",
+                        [0.03, 0.018, 0.025],
+                        at,
+                        rng.random_range(-0.6..0.6),
+                        0.06,
+                    ),
+                    colour,
+                )]
+            }
+        };
+        SceneState {
+            objects,
+            zone,
+            stain,
+            joints: crate::ur3::ready_joints(e),
+            gripper_closed: vec![false; e.arms.len()],
+            holds: Vec::new(),
+            time_s: 0.0,
+        }
+    }
+}

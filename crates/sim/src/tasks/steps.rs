@@ -1,0 +1,205 @@
+//! The subtasks the oracle plans and the imagination model demonstrates: a
+//! skill applied to a named object ("grasp the cube", "lift the tray with
+//! both arms").
+
+use pa_core::Subtask;
+use serde::Serialize;
+
+/// What a subtask does to its object.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Skill {
+    /// Close one gripper around the object.
+    Grasp,
+    /// Raise what one gripper holds.
+    Lift,
+    /// Push the object along the table into the target zone with one arm.
+    PushToZone,
+    /// Push a large object into the target zone with both arms side by side.
+    PushBothToZone,
+    /// Press an object too large for one gripper between both.
+    GraspBoth,
+    /// Raise what both grippers hold together.
+    LiftBoth,
+    /// The right gripper takes the object from the left, which lets go.
+    HandOver,
+    /// Rub the held object over the spilled liquid until it is gone.
+    Wipe,
+}
+
+impl Skill {
+    /// Every skill.
+    pub const ALL: [Skill; 8] = [
+        Skill::Grasp,
+        Skill::Lift,
+        Skill::PushToZone,
+        Skill::PushBothToZone,
+        Skill::GraspBoth,
+        Skill::LiftBoth,
+        Skill::HandOver,
+        Skill::Wipe,
+    ];
+
+    /// Whether the skill moves both arms.
+    pub fn bimanual(self) -> bool {
+        matches!(
+            self,
+            Skill::PushBothToZone | Skill::GraspBoth | Skill::LiftBoth | Skill::HandOver
+        )
+    }
+}
+
+/// One subtask: a skill and the object it acts on (an object name of the
+/// task's scene).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
+pub struct Step {
+    /// What is done.
+    pub skill: Skill,
+    /// To which object.
+    pub object: &'static str,
+}
+
+impl Step {
+    /// `skill` applied to `object`.
+    pub const fn new(skill: Skill, object: &'static str) -> Self {
+        Self { skill, object }
+    }
+
+    /// The subtask's name, as plans and prompts use it.
+    pub fn name(self) -> String {
+        let o = self.object;
+        match self.skill {
+            Skill::Grasp => format!("grasp the {o}"),
+            Skill::Lift => format!("lift the {o}"),
+            Skill::PushToZone => format!("push the {o} into the target zone"),
+            Skill::PushBothToZone => format!("push the {o} into the target zone with both arms"),
+            Skill::GraspBoth => format!("grasp the {o} with both grippers"),
+            Skill::LiftBoth => format!("lift the {o} with both arms"),
+            Skill::HandOver => format!("hand the {o} over to the right gripper"),
+            Skill::Wipe => format!("wipe the liquid with the {o}"),
+        }
+    }
+
+    /// What the subtask must achieve.
+    pub fn description(self) -> String {
+        let o = self.object;
+        match self.skill {
+            Skill::Grasp => format!(
+                "bring the open gripper above the {o}, lower it around the {o} and close the fingers on it"
+            ),
+            Skill::Lift => format!("raise the gripper holding the {o} well clear of the table"),
+            Skill::PushToZone => format!(
+                "move the closed gripper behind the {o} and push it along the table until it rests inside the green zone"
+            ),
+            Skill::PushBothToZone => format!(
+                "close both grippers, place them side by side behind the {o} and push it together along the table until it rests inside the green zone"
+            ),
+            Skill::GraspBoth => format!(
+                "close both grippers, place them on opposite sides of the {o} and press it between them"
+            ),
+            Skill::LiftBoth => {
+                format!("raise both grippers together, keeping the {o} pressed between them")
+            }
+            Skill::HandOver => format!(
+                "bring the {o} held by the left gripper to the middle, close the right gripper on it, then open the left gripper and move it away"
+            ),
+            Skill::Wipe => format!(
+                "press the held {o} flat on the table and rub it back and forth over the spilled liquid until none is left"
+            ),
+        }
+    }
+
+    /// The subtask as the core vocabulary carries it.
+    pub fn subtask(self) -> Subtask {
+        Subtask {
+            name: self.name(),
+            description: self.description(),
+        }
+    }
+
+    /// The step among `steps` that a free-text subtask most likely means,
+    /// from its verb and object: "Grip the red block" is the cube's grasp.
+    /// An exact name wins; otherwise the skill's verbs and the object's
+    /// words must both appear. Reaching for an object counts as grasping it.
+    pub fn interpret(text: &str, steps: &[Step]) -> Option<Step> {
+        let t = text.trim().to_lowercase();
+        if let Some(s) = steps.iter().find(|s| s.name() == t) {
+            return Some(*s);
+        }
+        let words: Vec<&str> = t
+            .split(|c: char| !c.is_alphanumeric())
+            .filter(|w| !w.is_empty())
+            .collect();
+        let any = |list: &[&str]| words.iter().any(|w| list.contains(w));
+        let both = any(&["both", "two", "bimanual", "together", "arms", "hands"]);
+        let push = any(&["push", "pushes", "slide", "slides", "shove", "nudge"]);
+        let lift = any(&["lift", "lifts", "raise", "raises", "elevate"]);
+        let hand = any(&["hand", "hands", "handover", "pass", "passes", "transfer"]);
+        let wipe = any(&[
+            "wipe", "wipes", "rub", "rubs", "clean", "cleans", "mop", "scrub",
+        ]);
+        let grasp = any(&[
+            "grasp",
+            "grasps",
+            "grip",
+            "grips",
+            "grab",
+            "grabs",
+            "close",
+            "closes",
+            "squeeze",
+            "squeezes",
+            "hold",
+            "holds",
+            "pick",
+            "picks",
+            "reach",
+            "reaches",
+            "approach",
+            "approaches",
+            "take",
+            "takes",
+        ]);
+        let skill_matches = |s: Skill| match s {
+            Skill::HandOver => hand,
+            Skill::PushToZone | Skill::PushBothToZone => push && !hand,
+            Skill::Lift | Skill::LiftBoth => lift && !push && !hand,
+            Skill::Grasp | Skill::GraspBoth => grasp && !lift && !push && !hand && !wipe,
+            Skill::Wipe => wipe,
+        };
+        let candidates: Vec<Step> = steps
+            .iter()
+            .copied()
+            .filter(|s| skill_matches(s.skill) && object_mentioned(s.object, &words))
+            .collect();
+        // Where a one-arm and a two-arm step both fit, the words decide.
+        candidates
+            .iter()
+            .find(|s| s.skill.bimanual() == both)
+            .or_else(|| candidates.first())
+            .copied()
+    }
+}
+
+/// Whether `words` name `object` (by its last word or a synonym of it).
+fn object_mentioned(object: &str, words: &[&str]) -> bool {
+    let head = object.rsplit(' ').next().unwrap_or(object);
+    let synonyms: &[&str] = match head {
+        "cube" => &["cube", "block", "box"],
+        "ball" => &["ball", "sphere", "balls"],
+        "box" => &["box", "crate", "carton"],
+        "plate" => &["plate", "dish", "disc"],
+        "tray" => &["tray", "sheet"],
+        "thermos" => &["thermos", "flask", "bottle"],
+        "toy" => &["toy", "figure"],
+        "item" => &["item", "object", "block", "cube"],
+        "sponge" => &["sponge", "cloth", "rag", "liquid", "spill"],
+        other => return words.contains(&other),
+    };
+    let qualifier_ok = match object.split_once(' ') {
+        // "left ball": the side must be named too.
+        Some((q, _)) if q == "left" || q == "right" => words.contains(&q),
+        _ => true,
+    };
+    qualifier_ok && words.iter().any(|w| synonyms.contains(w))
+}
