@@ -238,12 +238,9 @@ pub fn collect(
             let objects = scene_objects(e, &mut q, &mut rng);
             let scene = SceneState {
                 objects,
-                zone: None,
-                stain: Vec::new(),
                 joints: q.clone(),
                 gripper_closed: vec![false; e.arms.len()],
-                holds: Vec::new(),
-                time_s: 0.0,
+                ..Default::default()
             };
             let frame = render(e, &scene, &camera, RenderOptions { markers: true });
             let detected = detector.detect(&frame);

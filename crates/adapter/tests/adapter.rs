@@ -22,13 +22,9 @@ fn detected_markers_sit_where_the_camera_model_projects_the_keypoints() {
     for _ in 0..20 {
         let q = random_configuration(&e, &ready, &mut rng);
         let scene = SceneState {
-            objects: vec![],
-            zone: None,
-            stain: vec![],
             joints: q.clone(),
             gripper_closed: vec![false; 2],
-            holds: vec![],
-            time_s: 0.0,
+            ..Default::default()
         };
         let frame = render(&e, &scene, camera, RenderOptions { markers: true });
         let projected = project_keypoints(&e, camera, &q);

@@ -5,10 +5,17 @@
 
 use pa_core::{Embodiment, JointLimits, Trajectory};
 
-/// A gripper is commanded closed where the imagined opening is below this
-/// fraction of its widest: a gripper closed on an object stops at the
+/// A gripper is commanded closed where the imagined opening falls below
+/// this fraction of its widest: a gripper closed on an object stops at the
 /// object's width, so "closed" does not mean near zero.
 pub const GRIPPER_CLOSED_BELOW: f64 = 0.7;
+/// A closed gripper is commanded open again only where the imagined opening
+/// rises above this fraction of its widest: a gripper holding a wide object
+/// (a 6 cm thermos in a 10 cm gripper) reads close to the closing threshold,
+/// and the adapter's noise must not drop it.
+pub const GRIPPER_OPEN_ABOVE: f64 = 0.85;
+/// Consecutive waypoints past a threshold before the command changes.
+pub const GRIPPER_DEBOUNCE_WAYPOINTS: usize = 3;
 
 /// How the raw trajectory is conditioned.
 #[derive(Clone, Debug, PartialEq)]
@@ -135,12 +142,23 @@ pub fn condition(
         ));
     }
     for &(g, max) in &model.grippers {
+        // From the measured state, with hysteresis and a short debounce.
+        let mut closed = start
+            .get(g)
+            .is_some_and(|s| *s < GRIPPER_CLOSED_BELOW * max);
+        let mut streak = 0;
         for row in &mut positions {
-            row[g] = if row[g] < GRIPPER_CLOSED_BELOW * max {
-                0.0
+            let crossing = if closed {
+                row[g] > GRIPPER_OPEN_ABOVE * max
             } else {
-                max
+                row[g] < GRIPPER_CLOSED_BELOW * max
             };
+            streak = if crossing { streak + 1 } else { 0 };
+            if streak >= GRIPPER_DEBOUNCE_WAYPOINTS {
+                closed = !closed;
+                streak = 0;
+            }
+            row[g] = if closed { 0.0 } else { max };
         }
     }
     let mut clamped = 0;
@@ -288,6 +306,43 @@ mod tests {
         };
         let (t, _) = condition(&raw, &[0.0, 0.1], &model(), &off);
         assert!((t.positions[1][0] - 0.2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_gripper_holding_something_wide_is_not_dropped_by_noise() {
+        // Holding a 6 cm object in a 10 cm gripper: readings around 0.06 with
+        // single spikes past the closing threshold, then a real opening.
+        let readings = [
+            0.06, 0.075, 0.06, 0.09, 0.062, 0.078, 0.061, 0.06, 0.095, 0.097, 0.099, 0.1,
+        ];
+        let raw = Trajectory {
+            joint_names: vec!["j".into(), "g".into()],
+            times_s: (0..readings.len()).map(|k| k as f64 * 0.1).collect(),
+            positions: readings.iter().map(|g| vec![0.0, *g]).collect(),
+        };
+        let settings = ConditioningSettings {
+            smoothing_window: 1,
+            ..Default::default()
+        };
+        let (t, _) = condition(&raw, &[0.0, 0.06], &model(), &settings);
+        let commands: Vec<f64> = t.positions.iter().map(|r| r[1]).collect();
+        // Closed (0) through the noise, open (0.1) after three readings past 0.085.
+        assert_eq!(
+            commands,
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.1, 0.1]
+        );
+        // An open gripper closes on the third reading in a row below 0.07.
+        let closing = Trajectory {
+            positions: [0.1, 0.06, 0.1, 0.06, 0.06, 0.06, 0.06]
+                .iter()
+                .map(|g| vec![0.0, *g])
+                .collect(),
+            times_s: (0..7).map(|k| k as f64 * 0.1).collect(),
+            ..raw
+        };
+        let (t, _) = condition(&closing, &[0.0, 0.1], &model(), &settings);
+        let commands: Vec<f64> = t.positions.iter().map(|r| r[1]).collect();
+        assert_eq!(commands, [0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.0, 0.0]);
     }
 
     #[test]

@@ -17,12 +17,69 @@ fn assert_succeeded(out: &std::process::Output) {
 }
 
 #[test]
-fn tasks_lists_the_three_tasks() {
+fn tasks_are_listed_as_text_and_json_and_drawn_as_a_gallery() {
     let out = bin().arg("tasks").output().unwrap();
-    assert!(out.status.success());
+    assert_succeeded(&out);
     let text = String::from_utf8(out.stdout).unwrap();
-    for t in ["push_cube", "pick_cube", "lift_ball", "pick the cube"] {
+    for t in [
+        "push_cube",
+        "pick_cube",
+        "coordinated_lift_ball",
+        "\"pick the cube\"",
+        "rlbench2",
+        "physical",
+    ] {
         assert!(text.contains(t), "{t} missing from:\n{text}");
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let out = bin()
+        .args(["tasks", "--json", "--render"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert_succeeded(&out);
+    let tasks: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let tasks = tasks.as_array().unwrap();
+    assert!(tasks.len() >= 15);
+    let buttons = tasks
+        .iter()
+        .find(|t| t["short"] == "buttons")
+        .expect("the buttons task is listed");
+    assert_eq!(buttons["suite"], "rlbench2");
+    assert_eq!(buttons["aliases"][0], "bimanual_dual_push_buttons");
+    // One PNG per task, each a real image of the scene, and a page showing them.
+    let page = std::fs::read_to_string(dir.path().join("index.html")).unwrap();
+    for t in tasks {
+        let id = t["id"].as_str().unwrap();
+        let png = std::fs::read(dir.path().join(format!("{id}.png"))).unwrap();
+        assert_eq!(&png[1..4], b"PNG", "{id}");
+        assert!(png.len() > 5_000, "{id}: {} bytes", png.len());
+        assert!(page.contains(&format!("src=\"{id}.png\"")), "{id}");
+    }
+}
+
+#[test]
+fn a_suite_runs_each_of_its_tasks_once() {
+    let data = tempfile::tempdir().unwrap();
+    let runs = tempfile::tempdir().unwrap();
+    let out = bin()
+        .args(["run", "--task", "rlbench2", "--max-attempts", "1"])
+        .args(["--adapter-samples", "400", "--data"])
+        .arg(data.path())
+        .arg("--out")
+        .arg(runs.path())
+        .output()
+        .unwrap();
+    assert_succeeded(&out);
+    let text = String::from_utf8(out.stdout).unwrap();
+    let suite = pa_sim::Suite::Rlbench2.tasks();
+    assert!(
+        text.contains(&format!("of {} tasks succeeded", suite.len())),
+        "{text}"
+    );
+    assert_eq!(walk_count(runs.path()), suite.len());
+    for task in suite {
+        assert!(text.contains(task.id()), "{} missing:\n{text}", task.id());
     }
 }
 

@@ -11,7 +11,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
 use crate::ik::{solve_tcp, tcp_pointing_down};
-use crate::scene::{Hold, SceneObject, SceneState, Shape};
+use crate::scene::{Button, Hold, SceneObject, SceneState, Shape, BUTTON_TRAVEL_M};
 use crate::tasks::{nearest_quarter_turn, Skill, Step, BOTH_LIFT_M, SINGLE_LIFT_M};
 
 /// How imperfect the imagined demonstrations are. Level 0 is a perfect
@@ -335,8 +335,8 @@ fn grasp_yaw(o: &SceneObject, reference: f64) -> f64 {
 /// centre, or just below its top for a tall object (the palm stays clear),
 /// never so low that the fingertips meet the table, metres.
 fn grasp_height_m(o: &SceneObject) -> f64 {
-    let top = o.position_m.z + o.shape.resting_half_height_m();
-    o.position_m.z.max(top - 0.045).max(0.025)
+    let top = o.position_m.z + o.half_height_m();
+    o.position_m.z.max(top - 0.02).max(0.025)
 }
 
 /// A demonstration of `step` starting from `scene`.
@@ -348,11 +348,16 @@ pub fn demonstrate(
     rng: &mut ChaCha8Rng,
 ) -> Result<Script, String> {
     let mut b = Builder::new(e, scene.commanded(e), noise, rng);
+    if step.skill == Skill::PressBoth {
+        press_buttons(&mut b, scene)?;
+        return Ok(b.script);
+    }
     let index = scene
         .object_index(step.object)
         .ok_or_else(|| format!("the scene has no {}", step.object))?;
     let obj = &scene.objects[index];
     match step.skill {
+        Skill::PressBoth => press_buttons(&mut b, scene)?,
         Skill::Grasp => {
             let arm = arm_for(e, obj.position_m.y);
             let yaw = grasp_yaw(obj, b.tcp_yaw(arm));
@@ -376,7 +381,7 @@ pub fn demonstrate(
             let arm = holding_arm(scene, index).unwrap_or_else(|| arm_for(e, obj.position_m.y));
             let mut up = e.tcp(arm, &b.q);
             let p = origin(&up);
-            let clearance = obj.position_m.z - obj.shape.resting_half_height_m();
+            let clearance = obj.position_m.z - obj.half_height_m();
             let rise = (SINGLE_LIFT_M + 0.07 - clearance).max(0.0);
             let goal = DVec3::new(p.x.clamp(0.25, 0.38), p.y, p.z + rise);
             up.w_axis = b.jitter_position(goal).extend(1.0);
@@ -461,7 +466,7 @@ pub fn demonstrate(
             // of the workspace, and keep each gripper's offset from it.
             let mut targets = [e.tcp(0, &b.q), e.tcp(1, &b.q)];
             let mid = (origin(&targets[0]) + origin(&targets[1])) / 2.0;
-            let clearance = obj.position_m.z - obj.shape.resting_half_height_m();
+            let clearance = obj.position_m.z - obj.half_height_m();
             let rise = (BOTH_LIFT_M + 0.06 - clearance).max(0.0);
             let goal = DVec3::new(mid.x.clamp(0.28, 0.36), mid.y, mid.z + rise);
             let shift = b.jitter_position(goal) - mid;
@@ -486,7 +491,7 @@ pub fn demonstrate(
             // the table.
             let tcp = e.tcp(arm, &b.q);
             let below_tcp = origin(&tcp).z - obj.position_m.z;
-            let press_z = 0.002 + obj.shape.resting_half_height_m() + below_tcp;
+            let press_z = 0.004 + obj.half_height_m() + below_tcp;
             let yaw = b.tcp_yaw(arm);
             let miss = b.maybe_miss() * 0.6;
             // Strokes across y, one per row of spots along x.
@@ -575,6 +580,42 @@ pub fn demonstrate(
         }
     }
     Ok(b.script)
+}
+
+/// Both closed grippers press one target button each (the one on the
+/// arm's side), together, and rise again.
+fn press_buttons(b: &mut Builder<'_>, scene: &SceneState) -> Result<(), String> {
+    let e = b.e;
+    let mut targets: Vec<&Button> = scene.buttons.iter().filter(|t| t.target).collect();
+    if targets.len() != 2 || e.arms.len() != 2 {
+        return Err("pressing two buttons together needs two arms and two target buttons".into());
+    }
+    // The button further toward an arm's side goes to that arm.
+    targets.sort_by(|p, q| q.centre_m.y.total_cmp(&p.centre_m.y));
+    let left_first = origin(&e.arms[0].world_from_base).y > origin(&e.arms[1].world_from_base).y;
+    if !left_first {
+        targets.reverse();
+    }
+    // Fingertips a few millimetres into the cap's travel.
+    let tip_below_tcp = e.arms[0].gripper.finger_length_m - e.arms[0].gripper.tcp_offset_m;
+    let press_z = Button::rest_top_m() - 0.6 * BUTTON_TRAVEL_M + tip_below_tcp;
+    let yaws = [b.tcp_yaw(0), b.tcp_yaw(1)];
+    let mut at = [DVec3::ZERO; 2];
+    for (arm, t) in targets.iter().enumerate() {
+        let miss = b.maybe_miss() * 0.6;
+        at[arm] = b.jitter_position(t.centre_m.extend(press_z) + miss);
+    }
+    let pose = |arm: usize, lift: f64| tcp_pointing_down(at[arm] + DVec3::Z * lift, yaws[arm]);
+    let left = b.set_gripper(0, true);
+    let right = b.set_gripper(1, true);
+    if left || right {
+        b.push_segment(0.5);
+    }
+    b.move_both([pose(0, 0.10), pose(1, 0.10)], 1.4)?;
+    b.move_both([pose(0, 0.0), pose(1, 0.0)], 0.9)?;
+    b.push_segment(0.4);
+    b.move_both([pose(0, 0.10), pose(1, 0.10)], 0.8)?;
+    Ok(())
 }
 
 /// Half the object's extent along the horizontal direction `dir`, metres.

@@ -66,6 +66,17 @@ fn out_of_reach(e: &pa_core::Embodiment, scene: &SceneState, task: Task) -> Opti
     })
 }
 
+/// The target buttons' colours, "red and blue".
+fn target_names(scene: &SceneState) -> String {
+    scene
+        .buttons
+        .iter()
+        .filter(|b| b.target)
+        .map(|b| b.colour_name.as_str())
+        .collect::<Vec<_>>()
+        .join(" and ")
+}
+
 fn describe_scene(scene: &SceneState) -> String {
     let mut parts: Vec<String> = scene
         .objects
@@ -81,6 +92,21 @@ fn describe_scene(scene: &SceneState) -> String {
         parts.push(format!(
             "a green target zone is marked at x {:.2} m, y {:.2} m",
             z.centre_m.x, z.centre_m.y
+        ));
+    }
+    for b in &scene.buttons {
+        parts.push(format!(
+            "a {} button{} is at x {:.2} m, y {:.2} m",
+            b.colour_name,
+            if b.target { " (a target)" } else { "" },
+            b.centre_m.x,
+            b.centre_m.y
+        ));
+    }
+    if !scene.stain.is_empty() {
+        parts.push(format!(
+            "spilled liquid covers {} spots of 2 cm on the table",
+            scene.stain.iter().filter(|c| !c.wiped).count()
         ));
     }
     parts.join("; ")
@@ -191,6 +217,9 @@ impl Reasoner for OracleReasoner {
                     "the liquid is wiped up ({:.0}% of it)",
                     100.0 * wiped_fraction(&scene)
                 ),
+                Skill::PressBoth => {
+                    format!("the {} buttons were pressed together", target_names(&scene))
+                }
             };
             return Ok(Verdict::new(VerdictKind::Continue, reason));
         }
@@ -236,6 +265,26 @@ impl Reasoner for OracleReasoner {
                 VerdictKind::Replan,
                 format!("the {o} is no longer held; it must be grasped again"),
             ),
+            Skill::PressBoth => {
+                let pressed: Vec<&str> = scene
+                    .buttons
+                    .iter()
+                    .filter(|b| b.target && b.travel_m > 0.0)
+                    .map(|b| b.colour_name.as_str())
+                    .collect();
+                Verdict::new(
+                    VerdictKind::Retry,
+                    format!(
+                        "the {} buttons were not pressed in together{}",
+                        target_names(&scene),
+                        if pressed.is_empty() {
+                            String::new()
+                        } else {
+                            format!(" ({} is still pressed)", pressed.join(" and "))
+                        }
+                    ),
+                )
+            }
             Skill::Wipe => Verdict::new(
                 VerdictKind::Retry,
                 format!(

@@ -9,7 +9,10 @@ use pa_core::embodiment::KeypointSite;
 use pa_core::kinematics::origin;
 use pa_core::{Embodiment, Image, PinholeCamera};
 
-use crate::scene::{SceneState, Shape, STAIN_CELL_M, TABLE_X_RANGE_M, TABLE_Y_RANGE_M};
+use crate::scene::{
+    Button, SceneState, Shape, BUTTON_CAP_HEIGHT_M, BUTTON_CAP_RADIUS_M, BUTTON_HOUSING_HEIGHT_M,
+    BUTTON_HOUSING_RADIUS_M, STAIN_CELL_M, TABLE_X_RANGE_M, TABLE_Y_RANGE_M,
+};
 use crate::world::{finger_pose, PALM_DEPTH_M};
 
 /// Radius of a joint marker, metres (larger than the links, like a joint housing).
@@ -236,6 +239,22 @@ fn scene_layers(e: &Embodiment, scene: &SceneState, options: RenderOptions, eye:
             p(1., 1.),
             p(-1., 1.),
             palette::ZONE,
+        );
+    }
+    for b in &scene.buttons {
+        let c = b.centre_m;
+        m.cylinder(
+            c.extend(0.0),
+            c.extend(BUTTON_HOUSING_HEIGHT_M),
+            BUTTON_HOUSING_RADIUS_M,
+            palette::BASE,
+        );
+        let top = Button::rest_top_m() - b.travel_m;
+        m.cylinder(
+            c.extend(top - BUTTON_CAP_HEIGHT_M),
+            c.extend(top),
+            BUTTON_CAP_RADIUS_M,
+            b.colour,
         );
     }
     for cell in scene.stain.iter().filter(|c| !c.wiped) {

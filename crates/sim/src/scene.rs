@@ -125,6 +125,12 @@ impl SceneObject {
     pub fn pose(&self) -> DMat4 {
         DMat4::from_rotation_translation(self.rotation, self.position_m)
     }
+
+    /// Half the object's vertical extent as it lies now (a toppled
+    /// thermos is lower than a standing one), metres.
+    pub fn half_height_m(&self) -> f64 {
+        self.shape.half_extent_along(self.pose(), DVec3::Z)
+    }
 }
 
 /// A marked rectangle on the table top (no collider).
@@ -198,8 +204,49 @@ pub struct StainCell {
     pub wiped: bool,
 }
 
-/// Everything needed to rebuild the world exactly.
+/// Radius of a push button's housing, metres.
+pub const BUTTON_HOUSING_RADIUS_M: f64 = 0.035;
+/// Height of a push button's housing above the table, metres.
+pub const BUTTON_HOUSING_HEIGHT_M: f64 = 0.02;
+/// Radius of a push button's cap, metres.
+pub const BUTTON_CAP_RADIUS_M: f64 = 0.02;
+/// Height of a push button's cap, metres.
+pub const BUTTON_CAP_HEIGHT_M: f64 = 0.012;
+/// How far a cap can be pressed in, metres.
+pub const BUTTON_TRAVEL_M: f64 = 0.008;
+/// Travel beyond which a button counts as pressed (the benchmark's), metres.
+pub const BUTTON_PRESSED_M: f64 = 0.001;
+
+/// A push button on the table: a fixed housing and a cap on a prismatic
+/// joint with a spring that pushes it back out.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Button {
+    /// The colour's name, as instructions and prompts use it.
+    pub colour_name: String,
+    /// The cap's colour for the renderer.
+    pub colour: [u8; 3],
+    /// Centre (x, y) on the table, metres.
+    pub centre_m: DVec2,
+    /// Whether the task asks for this button.
+    pub target: bool,
+    /// How far the cap is pressed in now, metres (0 at rest).
+    pub travel_m: f64,
+}
+
+impl Button {
+    /// Whether the cap is pressed in past the benchmark's threshold.
+    pub fn pressed(&self) -> bool {
+        self.travel_m > BUTTON_PRESSED_M
+    }
+
+    /// Height of the cap's top at rest, metres.
+    pub fn rest_top_m() -> f64 {
+        BUTTON_HOUSING_HEIGHT_M + BUTTON_CAP_HEIGHT_M
+    }
+}
+
+/// Everything needed to rebuild the world exactly.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct SceneState {
     /// Objects on the table.
     pub objects: Vec<SceneObject>,
@@ -208,6 +255,12 @@ pub struct SceneState {
     /// Spilled liquid, if the task has some.
     #[serde(default)]
     pub stain: Vec<StainCell>,
+    /// Push buttons, if the task has some.
+    #[serde(default)]
+    pub buttons: Vec<Button>,
+    /// Whether every target button has been pressed in at one instant.
+    #[serde(default)]
+    pub targets_pressed_together: bool,
     /// Robot joint vector (arm joints and gripper openings, embodiment order).
     pub joints: Vec<f64>,
     /// Whether each gripper is commanded closed.

@@ -10,13 +10,17 @@ use pa_core::Embodiment;
 use rapier3d::prelude::*;
 
 use crate::scene::{
-    Hold, SceneObject, SceneState, Shape, STAIN_CELL_M, TABLE_X_RANGE_M, TABLE_Y_RANGE_M,
+    Button, Hold, SceneObject, SceneState, Shape, BUTTON_CAP_HEIGHT_M, BUTTON_CAP_RADIUS_M,
+    BUTTON_HOUSING_HEIGHT_M, BUTTON_HOUSING_RADIUS_M, BUTTON_TRAVEL_M, STAIN_CELL_M,
+    TABLE_X_RANGE_M, TABLE_Y_RANGE_M,
 };
 
 /// Physics time step, seconds.
 pub const STEP_S: f64 = 1.0 / 120.0;
 /// Radius of the UR3 link capsules, metres (the embodiment carries it).
 pub const LINK_RADIUS_M: f64 = 0.022;
+/// Least overlap along the fingers between a grasped object and the pads, metres.
+pub const MIN_PAD_OVERLAP_M: f64 = 0.015;
 /// Height of the palm along the tool axis, metres.
 pub const PALM_DEPTH_M: f64 = 0.03;
 
@@ -33,8 +37,15 @@ pub struct SimWorld {
     embodiment: Embodiment,
     physics: PhysicsWorld,
     objects: Vec<RigidBodyHandle>,
+    /// The cap of each button (its housing is fixed).
+    button_caps: Vec<RigidBodyHandle>,
     arms: Vec<ArmBodies>,
     state: SceneState,
+}
+
+/// Height of a button cap's centre when pressed in by `travel_m`, metres.
+fn cap_centre_z_m(travel_m: f64) -> f64 {
+    BUTTON_HOUSING_HEIGHT_M + BUTTON_CAP_HEIGHT_M / 2.0 - travel_m
 }
 
 fn to_pose(t: &DMat4) -> Pose {
@@ -107,6 +118,12 @@ impl SimWorld {
             })
             .collect();
 
+        let button_caps = state
+            .buttons
+            .iter()
+            .map(|b| Self::insert_button(&mut physics, b))
+            .collect();
+
         let arms = (0..embodiment.arms.len())
             .map(|a| Self::insert_arm(&mut physics, &embodiment, a, &state.joints))
             .collect();
@@ -115,6 +132,7 @@ impl SimWorld {
             embodiment,
             physics,
             objects,
+            button_caps,
             arms,
             state,
         };
@@ -124,6 +142,57 @@ impl SimWorld {
                 .set_body_type(RigidBodyType::KinematicPositionBased, true);
         }
         world
+    }
+
+    /// A fixed housing and a cap on a vertical prismatic joint, limited to
+    /// the button's travel, with a stiff spring back to rest.
+    fn insert_button(physics: &mut PhysicsWorld, b: &Button) -> RigidBodyHandle {
+        let c = b.centre_m;
+        let housing_z = BUTTON_HOUSING_HEIGHT_M / 2.0;
+        let housing = physics.insert_body(RigidBodyBuilder::fixed().translation(Vec3::new(
+            c.x as f32,
+            c.y as f32,
+            housing_z as f32,
+        )));
+        let upright = Vec3::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0);
+        physics.insert_collider(
+            ColliderBuilder::cylinder(housing_z as f32, BUTTON_HOUSING_RADIUS_M as f32)
+                .rotation(upright),
+            Some(housing),
+        );
+        let cap = physics.insert_body(
+            RigidBodyBuilder::dynamic()
+                .translation(Vec3::new(
+                    c.x as f32,
+                    c.y as f32,
+                    cap_centre_z_m(b.travel_m) as f32,
+                ))
+                // The spring holds the cap up; only a finger moves it.
+                .gravity_scale(0.0)
+                .can_sleep(false),
+        );
+        physics.insert_collider(
+            ColliderBuilder::cylinder(
+                (BUTTON_CAP_HEIGHT_M / 2.0) as f32,
+                BUTTON_CAP_RADIUS_M as f32,
+            )
+            .rotation(upright)
+            .mass(0.01)
+            .friction(0.8),
+            Some(cap),
+        );
+        let rest = (cap_centre_z_m(0.0) - housing_z) as f32;
+        physics.insert_impulse_joint(
+            housing,
+            cap,
+            PrismaticJointBuilder::new(Vec3::Z)
+                .local_anchor1(Vec3::new(0.0, 0.0, rest))
+                .local_anchor2(Vec3::ZERO)
+                .limits([-(BUTTON_TRAVEL_M as f32), 0.0])
+                .motor_position(0.0, 2000.0, 60.0)
+                .contacts_enabled(false),
+        );
+        cap
     }
 
     fn insert_arm(physics: &mut PhysicsWorld, e: &Embodiment, a: usize, q: &[f64]) -> ArmBodies {
@@ -193,7 +262,16 @@ impl SimWorld {
             o.position_m = body.translation().as_dvec3();
             o.rotation = body.rotation().as_dquat().normalize();
         }
+        for (k, b) in s.buttons.iter_mut().enumerate() {
+            b.travel_m = self.button_travel_m(k);
+        }
         s
+    }
+
+    /// How far button `k`'s cap is pressed in, from its height, metres.
+    fn button_travel_m(&self, k: usize) -> f64 {
+        let z = self.physics.bodies[self.button_caps[k]].translation().z as f64;
+        (cap_centre_z_m(0.0) - z).clamp(0.0, BUTTON_TRAVEL_M)
     }
 
     /// Measured joint vector (arm joints in radians, gripper openings in metres).
@@ -235,6 +313,13 @@ impl SimWorld {
         self.place_kinematic_bodies();
         self.physics.step();
         self.wipe();
+        for k in 0..self.state.buttons.len() {
+            self.state.buttons[k].travel_m = self.button_travel_m(k);
+        }
+        let mut targets = self.state.buttons.iter().filter(|b| b.target).peekable();
+        if targets.peek().is_some() && targets.all(Button::pressed) {
+            self.state.targets_pressed_together = true;
+        }
         self.state.time_s += STEP_S;
         events
     }
@@ -345,10 +430,15 @@ impl SimWorld {
                 let across = obj
                     .shape
                     .half_extent_along(self.pose_of(i), tcps[a].x_axis.truncate());
+                // Along the fingers, the object and the pads overlap by at
+                // least this much (a tall object may stand below the tips).
+                let along = obj
+                    .shape
+                    .half_extent_along(self.pose_of(i), tcps[a].z_axis.truncate());
+                let overlap = (pad_tip).min(p.z + along) - (-pad_top).max(p.z - along);
                 let between = p.x.abs() <= g.finger_width_m / 2.0 + across
                     && p.y.abs() <= opening / 2.0
-                    && p.z >= -pad_top
-                    && p.z <= pad_tip + width / 4.0;
+                    && overlap >= MIN_PAD_OVERLAP_M.min(along);
                 if between && opening <= width + 0.006 {
                     let object_in_tcp = tcp_inv * self.pose_of(i);
                     self.state.holds.push(Hold::Single {
@@ -430,7 +520,7 @@ impl SimWorld {
             }
             let shape = self.state.objects[i].shape;
             let pose = self.pose_of(i);
-            if origin(&pose).z - shape.resting_half_height_m() > 0.006 {
+            if origin(&pose).z - shape.half_extent_along(pose, DVec3::Z) > 0.006 {
                 continue;
             }
             let inv = pose.inverse();

@@ -84,6 +84,9 @@ fn every_task_fails_when_its_objects_are_not_where_the_demonstration_went() {
             if let Some(z) = &mut scene.zone {
                 z.centre_m.y += if z.centre_m.y > 0.0 { -0.25 } else { 0.25 };
             }
+            for b in &mut scene.buttons {
+                b.centre_m.x += 0.12;
+            }
             let mut w = SimWorld::new(e.clone(), scene);
             w.settle(30);
             for script in &scripts {
@@ -421,4 +424,50 @@ fn a_video_prepared_ahead_starts_where_the_trajectory_will_have_left_the_world()
         job(vec![lift(Some(grasp.clone()))]).pop().unwrap().unwrap(),
         ahead
     );
+}
+
+#[test]
+fn buttons_are_sprung_joints_and_both_targets_must_be_in_at_once() {
+    let task = Task::DualPushButtons;
+    let w = scripted_success(task, 4);
+    let after = w.snapshot();
+    assert!(after.targets_pressed_together);
+    // The springs pushed the caps back out once the fingers rose.
+    assert!(
+        after.buttons.iter().all(|b| b.travel_m < 0.0005),
+        "{:?}",
+        after.buttons
+    );
+    // With one target out of its gripper's way, only one is pressed: no success.
+    let mut w = world(task, 4);
+    let e = w.embodiment().clone();
+    let plan_scene = w.snapshot();
+    let script = perfect(
+        &e,
+        &plan_scene,
+        Step::new(Skill::PressBoth, "target buttons"),
+        1,
+    );
+    let mut moved = plan_scene.clone();
+    let k = moved.buttons.iter().position(|b| b.target).unwrap();
+    moved.buttons[k].centre_m.x += 0.12;
+    w = SimWorld::new(e, moved);
+    let mut deepest = 0.0f64;
+    let steps = (script.duration_s() / STEP_S) as usize;
+    for i in 0..steps {
+        w.step(&script.command_at(i as f64 * STEP_S));
+        let s = w.snapshot();
+        let (_, other) = s
+            .buttons
+            .iter()
+            .enumerate()
+            .find(|(i, b)| b.target && *i != k)
+            .unwrap();
+        deepest = deepest.max(other.travel_m);
+    }
+    assert!(
+        deepest > scene::BUTTON_PRESSED_M,
+        "the other target was pressed ({deepest} m)"
+    );
+    assert!(!task.success(&w.snapshot()));
 }

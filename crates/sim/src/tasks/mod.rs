@@ -92,6 +92,8 @@ pub enum Goal {
         /// Clearance required, metres.
         lift_m: f64,
     },
+    /// Every target button was pressed in at the same instant.
+    PressButtons,
     /// At least `fraction` of the spilled liquid's spots are wiped with the
     /// held tool.
     Wipe {
@@ -128,6 +130,9 @@ pub enum Task {
     PushBox,
     /// RLBench2 "ball": lift the large ball with both arms.
     LiftBall,
+    /// RLBench2 "buttons": press the two target buttons (of three, in
+    /// colours drawn from 18) at the same time.
+    DualPushButtons,
     /// RLBench2 "plate": lift the plate with both arms.
     PickPlate,
     /// RLBench2 "tray": lift the tray with the item on it with both arms.
@@ -179,11 +184,15 @@ pub struct TaskInfo {
 
 const TWO_BALLS: &[&str] = &["left ball", "right ball"];
 
+/// What subtasks on a scene's target buttons call them.
+pub const TARGET_BUTTONS: &str = "target buttons";
+
 impl Task {
     /// Every task, the benchmark's first, each suite in the paper's order.
-    pub const ALL: [Task; 14] = [
+    pub const ALL: [Task; 15] = [
         Task::PushBox,
         Task::LiftBall,
+        Task::DualPushButtons,
         Task::PickPlate,
         Task::HandoverItem,
         Task::LiftTray,
@@ -228,6 +237,16 @@ impl Task {
                         lift_m: BALL_LIFT_M,
                         riders: &[],
                     },
+                ),
+                Task::DualPushButtons => (
+                    "dual_push_buttons",
+                    &["bimanual_dual_push_buttons"][..],
+                    "buttons",
+                    Suite::Rlbench2,
+                    "push the two target buttons at the same time",
+                    "both target buttons are pressed in (past 0.001 m of travel) at the same instant",
+                    "button positions; which two are targets; colours (3 of 18)",
+                    Goal::PressButtons,
                 ),
                 Task::PickPlate => (
                     "bimanual_pick_plate",
@@ -459,6 +478,7 @@ impl Task {
     /// The objects the task is about: the ones whose loss ends it.
     pub fn objects(self) -> Vec<&'static str> {
         match self.goal() {
+            Goal::PressButtons => vec![],
             Goal::Push { object, .. } => vec![object],
             Goal::Pick { objects, .. } => objects.to_vec(),
             Goal::HandOver { object, .. } => vec![object],
@@ -477,6 +497,7 @@ impl Task {
     /// Every step the task's plans can contain.
     pub fn steps(self) -> Vec<Step> {
         match self.goal() {
+            Goal::PressButtons => vec![Step::new(Skill::PressBoth, TARGET_BUTTONS)],
             Goal::Push { object, both } => vec![Step::new(
                 if both {
                     Skill::PushBothToZone
@@ -506,6 +527,7 @@ impl Task {
     /// Whether the task is achieved in `scene`.
     pub fn success(self, scene: &SceneState) -> bool {
         match self.goal() {
+            Goal::PressButtons => scene.targets_pressed_together,
             Goal::Push { object, .. } => in_zone(scene, object),
             Goal::Pick { objects, lift_m } => objects
                 .iter()
@@ -551,6 +573,7 @@ impl Task {
     /// The subtasks still to do from `scene`, in order.
     pub fn plan(self, scene: &SceneState) -> Vec<Step> {
         match self.goal() {
+            Goal::PressButtons => self.steps(),
             Goal::Push { .. } => self.steps(),
             Goal::Pick { objects, lift_m } => objects
                 .iter()
@@ -589,9 +612,11 @@ impl Task {
             Skill::Grasp => scene.arms_holding(o) >= 1,
             Skill::GraspBoth => held_by_both(scene, o),
             Skill::Lift => scene.arms_holding(o) >= 1 && clearance_m(scene, o) >= self.lift_m(),
-            Skill::LiftBoth | Skill::PushToZone | Skill::PushBothToZone | Skill::Wipe => {
-                self.success(scene)
-            }
+            Skill::LiftBoth
+            | Skill::PushToZone
+            | Skill::PushBothToZone
+            | Skill::Wipe
+            | Skill::PressBoth => self.success(scene),
             Skill::HandOver => {
                 held_by_right_alone(scene, o) && clearance_m(scene, o) >= self.lift_m()
             }
@@ -601,7 +626,7 @@ impl Task {
     /// The clearance the task's lifts need, metres (0 for pushes and wipes).
     pub fn lift_m(self) -> f64 {
         match self.goal() {
-            Goal::Push { .. } | Goal::Wipe { .. } => 0.0,
+            Goal::Push { .. } | Goal::Wipe { .. } | Goal::PressButtons => 0.0,
             Goal::Pick { lift_m, .. }
             | Goal::HandOver { lift_m, .. }
             | Goal::LiftBoth { lift_m, .. } => lift_m,
@@ -615,11 +640,15 @@ pub fn scene_steps(scene: &SceneState) -> Vec<Step> {
     let mut names: Vec<&'static str> = Task::ALL.iter().flat_map(|t| t.objects()).collect();
     names.sort_unstable();
     names.dedup();
-    names
+    let mut steps: Vec<Step> = names
         .into_iter()
         .filter(|n| scene.object(n).is_some())
         .flat_map(|n| Skill::ALL.map(|s| Step::new(s, n)))
-        .collect()
+        .collect();
+    if scene.buttons.iter().any(|b| b.target) {
+        steps.push(Step::new(Skill::PressBoth, TARGET_BUTTONS));
+    }
+    steps
 }
 
 /// The step among `steps` that `subtask` means: by its name, else by what
@@ -655,7 +684,7 @@ fn content_words(text: &str) -> Vec<String> {
 pub fn clearance_m(scene: &SceneState, name: &str) -> f64 {
     scene
         .object(name)
-        .map_or(0.0, |o| o.position_m.z - o.shape.resting_half_height_m())
+        .map_or(0.0, |o| o.position_m.z - o.half_height_m())
 }
 
 /// Whether the object called `name` rests inside the target zone.

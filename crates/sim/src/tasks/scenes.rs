@@ -7,7 +7,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::Task;
-use crate::scene::{SceneObject, SceneState, Shape, StainCell, TargetZone, STAIN_CELL_M};
+use crate::scene::{Button, SceneObject, SceneState, Shape, StainCell, TargetZone, STAIN_CELL_M};
 
 /// Half size of the cube, metres.
 pub const CUBE_HALF_M: f64 = 0.02;
@@ -24,6 +24,28 @@ const ITEM_COLOURS: [[u8; 3]; 5] = [
     [210, 180, 40],
     [150, 70, 170],
     [230, 120, 40],
+];
+
+/// The benchmark's button colours (18 of them), by name.
+pub const BUTTON_COLOURS: [(&str, [u8; 3]); 18] = [
+    ("red", [220, 40, 40]),
+    ("maroon", [120, 20, 30]),
+    ("lime", [140, 230, 60]),
+    ("green", [40, 150, 60]),
+    ("blue", [40, 70, 220]),
+    ("navy", [20, 30, 110]),
+    ("yellow", [240, 220, 40]),
+    ("cyan", [40, 220, 230]),
+    ("magenta", [220, 40, 200]),
+    ("silver", [190, 190, 200]),
+    ("gray", [110, 110, 115]),
+    ("orange", [245, 140, 30]),
+    ("olive", [120, 120, 30]),
+    ("purple", [120, 40, 150]),
+    ("teal", [30, 120, 120]),
+    ("azure", [60, 150, 240]),
+    ("violet", [170, 110, 230]),
+    ("rose", [240, 120, 160]),
 ];
 
 /// A dynamic object with the usual damping-free defaults.
@@ -129,6 +151,7 @@ impl Task {
         let side = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
         let mut zone = None;
         let mut stain = Vec::new();
+        let mut buttons = Vec::new();
         let objects = match self {
             Task::PushCube => {
                 let p = DVec3::new(
@@ -157,6 +180,28 @@ impl Task {
                     BALL_RADIUS_M,
                 );
                 vec![ball(p)]
+            }
+            Task::DualPushButtons => {
+                let mut names: Vec<usize> = (0..BUTTON_COLOURS.len()).collect();
+                let mut chosen = Vec::new();
+                for _ in 0..3 {
+                    chosen.push(names.remove(rng.random_range(0..names.len())));
+                }
+                let skip = rng.random_range(0..3);
+                for (k, colour) in chosen.into_iter().enumerate() {
+                    let (name, rgb) = BUTTON_COLOURS[colour];
+                    buttons.push(Button {
+                        colour_name: name.into(),
+                        colour: rgb,
+                        centre_m: DVec2::new(
+                            rng.random_range(0.28..0.34),
+                            (1.0 - k as f64) * 0.16 + rng.random_range(-0.02..0.02),
+                        ),
+                        target: k != skip,
+                        travel_m: 0.0,
+                    });
+                }
+                Vec::new()
             }
             Task::PushBox => {
                 let at = DVec2::new(rng.random_range(0.25..0.29), rng.random_range(-0.02..0.02));
@@ -255,7 +300,7 @@ impl Task {
                 vec![coloured(
                     slab(
                         "sponge",
-                        [0.035, 0.025, 0.015],
+                        [0.035, 0.025, 0.03],
                         at,
                         rng.random_range(-0.3..0.3),
                         0.03,
@@ -310,10 +355,10 @@ impl Task {
             objects,
             zone,
             stain,
+            buttons,
             joints: crate::ur3::ready_joints(e),
             gripper_closed: vec![false; e.arms.len()],
-            holds: Vec::new(),
-            time_s: 0.0,
+            ..Default::default()
         }
     }
 }

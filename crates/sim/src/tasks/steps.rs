@@ -25,11 +25,13 @@ pub enum Skill {
     HandOver,
     /// Rub the held object over the spilled liquid until it is gone.
     Wipe,
+    /// Press two buttons at once, one with each closed gripper.
+    PressBoth,
 }
 
 impl Skill {
     /// Every skill.
-    pub const ALL: [Skill; 8] = [
+    pub const ALL: [Skill; 9] = [
         Skill::Grasp,
         Skill::Lift,
         Skill::PushToZone,
@@ -38,13 +40,18 @@ impl Skill {
         Skill::LiftBoth,
         Skill::HandOver,
         Skill::Wipe,
+        Skill::PressBoth,
     ];
 
     /// Whether the skill moves both arms.
     pub fn bimanual(self) -> bool {
         matches!(
             self,
-            Skill::PushBothToZone | Skill::GraspBoth | Skill::LiftBoth | Skill::HandOver
+            Skill::PushBothToZone
+                | Skill::GraspBoth
+                | Skill::LiftBoth
+                | Skill::HandOver
+                | Skill::PressBoth
         )
     }
 }
@@ -77,6 +84,7 @@ impl Step {
             Skill::LiftBoth => format!("lift the {o} with both arms"),
             Skill::HandOver => format!("hand the {o} over to the right gripper"),
             Skill::Wipe => format!("wipe the liquid with the {o}"),
+            Skill::PressBoth => format!("press the {o} together"),
         }
     }
 
@@ -105,6 +113,9 @@ impl Step {
             ),
             Skill::Wipe => format!(
                 "press the held {o} flat on the table and rub it back and forth over the spilled liquid until none is left"
+            ),
+            Skill::PressBoth => format!(
+                "close both grippers, bring each above one of the {o} and press both down at the same time, then raise them"
             ),
         }
     }
@@ -135,6 +146,8 @@ impl Step {
         let push = any(&["push", "pushes", "slide", "slides", "shove", "nudge"]);
         let lift = any(&["lift", "lifts", "raise", "raises", "elevate"]);
         let hand = any(&["hand", "hands", "handover", "pass", "passes", "transfer"]);
+        let button = any(&["button", "buttons"]);
+        let press = any(&["press", "presses", "hit", "tap", "depress"]);
         let wipe = any(&[
             "wipe", "wipes", "rub", "rubs", "clean", "cleans", "mop", "scrub",
         ]);
@@ -162,7 +175,8 @@ impl Step {
         ]);
         let skill_matches = |s: Skill| match s {
             Skill::HandOver => hand,
-            Skill::PushToZone | Skill::PushBothToZone => push && !hand,
+            Skill::PushToZone | Skill::PushBothToZone => push && !hand && !button,
+            Skill::PressBoth => button && (press || push),
             Skill::Lift | Skill::LiftBoth => lift && !push && !hand,
             Skill::Grasp | Skill::GraspBoth => grasp && !lift && !push && !hand && !wipe,
             Skill::Wipe => wipe,
@@ -194,6 +208,7 @@ fn object_mentioned(object: &str, words: &[&str]) -> bool {
         "toy" => &["toy", "figure"],
         "item" => &["item", "object", "block", "cube"],
         "sponge" => &["sponge", "cloth", "rag", "liquid", "spill"],
+        "buttons" => &["button", "buttons"],
         other => return words.contains(&other),
     };
     let qualifier_ok = match object.split_once(' ') {
