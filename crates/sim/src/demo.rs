@@ -476,6 +476,56 @@ pub fn demonstrate(
             b.move_both(targets, 1.5)?;
             b.push_segment(0.3);
         }
+        Skill::Sweep => {
+            let arm = holding_arm(scene, index)
+                .ok_or_else(|| format!("no gripper holds the {}", step.object))?;
+            let zone = scene.zone.ok_or("the scene has no dustpan")?;
+            let dirt: Vec<DVec2> = scene
+                .objects
+                .iter()
+                .filter(|o| o.name.starts_with("dirt") && !zone.contains(o.position_m))
+                .map(|o| o.position_m.truncate())
+                .collect();
+            if dirt.is_empty() {
+                return Err("there is no dirt left outside the dustpan".into());
+            }
+            let centroid = dirt.iter().copied().sum::<DVec2>() / dirt.len() as f64;
+            let dir = (zone.centre_m - centroid).normalize_or(DVec2::X);
+            let behind = dirt
+                .iter()
+                .map(|p| (*p - centroid).dot(dir))
+                .fold(f64::INFINITY, f64::min);
+            // Turn the tool about the vertical so the brush's long side faces
+            // the sweep; the held brush keeps its offset from the tool point,
+            // its underside sliding just above the table.
+            let long_axis = bar_half_length_m(obj).map_or(DVec3::Y, |(_, axis)| axis);
+            let across = dir.perp();
+            let mut turn = across.y.atan2(across.x) - long_axis.y.atan2(long_axis.x);
+            turn = (turn + std::f64::consts::FRAC_PI_2).rem_euclid(std::f64::consts::PI)
+                - std::f64::consts::FRAC_PI_2;
+            let spin = DMat4::from_rotation_z(turn);
+            let tcp = e.tcp(arm, &b.q);
+            let brush_from_tcp = spin.transform_vector3(obj.position_m - origin(&tcp));
+            let mut turned = obj.clone();
+            turned.rotation = glam::DQuat::from_rotation_z(turn) * obj.rotation;
+            let brush_z = obj.half_height_m() + 0.003;
+            let half_depth = half_extent_along(&turned, dir.extend(0.0));
+            let tool_at = |c: DVec2, lift: f64| {
+                let mut t = spin * tcp;
+                t.w_axis = (c.extend(brush_z + lift) - brush_from_tcp).extend(1.0);
+                t
+            };
+            let miss = b.maybe_miss().truncate() * 0.5;
+            let start = centroid + dir * (behind - half_depth - 0.02) + miss;
+            let end = zone.centre_m + dir * (zone.half_extents_m.x * 0.3 - half_depth) + miss;
+            let start = b.jitter_position(start.extend(0.0)).truncate();
+            let end = b.jitter_position(end.extend(0.0)).truncate();
+            b.move_tcp(arm, tool_at(start, 0.08), 1.3)?;
+            b.move_tcp(arm, tool_at(start, 0.0), 0.8)?;
+            b.move_tcp(arm, tool_at(end, 0.0), 1.8)?;
+            b.move_tcp(arm, tool_at(end - dir * 0.02, 0.0), 0.4)?;
+            b.move_tcp(arm, tool_at(end - dir * 0.02, 0.08), 0.7)?;
+        }
         Skill::Wipe => {
             let arm = holding_arm(scene, index)
                 .ok_or_else(|| format!("no gripper holds the {}", step.object))?;

@@ -9,7 +9,7 @@ use crate::demo::arm_for;
 use crate::ik::{solve_tcp, tcp_pointing_down};
 use crate::robot::{lock, SharedWorld};
 use crate::scene::SceneState;
-use crate::tasks::{clearance_m, held_by_both, wiped_fraction, Skill, Step, Task};
+use crate::tasks::{clearance_m, held_by_both, in_zone, wiped_fraction, Skill, Step, Task};
 
 /// The oracle over a shared simulator.
 pub struct OracleReasoner {
@@ -220,6 +220,7 @@ impl Reasoner for OracleReasoner {
                 Skill::PressBoth => {
                     format!("the {} buttons were pressed together", target_names(&scene))
                 }
+                Skill::Sweep => "all the dirt is in the dustpan".to_string(),
             };
             return Ok(Verdict::new(VerdictKind::Continue, reason));
         }
@@ -261,6 +262,21 @@ impl Reasoner for OracleReasoner {
                 VerdictKind::Retry,
                 format!("the {o} has not passed to the right gripper"),
             ),
+            Skill::Sweep if held == 0 => Verdict::new(
+                VerdictKind::Replan,
+                format!("the {o} is no longer held; it must be grasped again"),
+            ),
+            Skill::Sweep => {
+                let outside = scene
+                    .objects
+                    .iter()
+                    .filter(|d| d.name.starts_with("dirt") && !in_zone(&scene, &d.name))
+                    .count();
+                Verdict::new(
+                    VerdictKind::Retry,
+                    format!("{outside} pieces of dirt are still outside the dustpan"),
+                )
+            }
             Skill::Wipe if held == 0 => Verdict::new(
                 VerdictKind::Replan,
                 format!("the {o} is no longer held; it must be grasped again"),

@@ -94,6 +94,14 @@ pub enum Goal {
     },
     /// Every target button was pressed in at the same instant.
     PressButtons,
+    /// Every piece of dirt rests inside the dustpan (the zone), swept there
+    /// with the held tool.
+    Sweep {
+        /// The object swept with.
+        tool: &'static str,
+        /// The pieces of dirt.
+        dirt: &'static [&'static str],
+    },
     /// At least `fraction` of the spilled liquid's spots are wiped with the
     /// held tool.
     Wipe {
@@ -137,6 +145,8 @@ pub enum Task {
     PickPlate,
     /// RLBench2 "tray": lift the tray with the item on it with both arms.
     LiftTray,
+    /// RLBench2 "dust": sweep the five pieces of dirt into the dustpan.
+    SweepToDustpan,
     /// RLBench2 "handover": pass the item (one of five colours) from the
     /// left gripper to the right.
     HandoverItem,
@@ -184,17 +194,21 @@ pub struct TaskInfo {
 
 const TWO_BALLS: &[&str] = &["left ball", "right ball"];
 
+/// The five pieces of dirt of the dustpan task.
+pub const DIRT: &[&str] = &["dirt 1", "dirt 2", "dirt 3", "dirt 4", "dirt 5"];
+
 /// What subtasks on a scene's target buttons call them.
 pub const TARGET_BUTTONS: &str = "target buttons";
 
 impl Task {
     /// Every task, the benchmark's first, each suite in the paper's order.
-    pub const ALL: [Task; 15] = [
+    pub const ALL: [Task; 16] = [
         Task::PushBox,
         Task::LiftBall,
         Task::DualPushButtons,
         Task::PickPlate,
         Task::HandoverItem,
+        Task::SweepToDustpan,
         Task::LiftTray,
         Task::HandoverItemEasy,
         Task::WipeLiquid,
@@ -300,6 +314,19 @@ impl Task {
                     Goal::HandOver {
                         object: "item",
                         lift_m: HANDOVER_LIFT_M,
+                    },
+                ),
+                Task::SweepToDustpan => (
+                    "bimanual_sweep_to_dustpan",
+                    &["sweep_to_dustpan"][..],
+                    "dust",
+                    Suite::Rlbench2,
+                    "sweep the dirt to the dustpan",
+                    "all 5 pieces of dirt rest inside the dustpan (the marked area)",
+                    "dirt positions; brush side; dustpan distance",
+                    Goal::Sweep {
+                        tool: "brush",
+                        dirt: DIRT,
                     },
                 ),
                 Task::WipeLiquid => (
@@ -479,6 +506,9 @@ impl Task {
     pub fn objects(self) -> Vec<&'static str> {
         match self.goal() {
             Goal::PressButtons => vec![],
+            Goal::Sweep { tool, dirt } => {
+                std::iter::once(tool).chain(dirt.iter().copied()).collect()
+            }
             Goal::Push { object, .. } => vec![object],
             Goal::Pick { objects, .. } => objects.to_vec(),
             Goal::HandOver { object, .. } => vec![object],
@@ -498,6 +528,9 @@ impl Task {
     pub fn steps(self) -> Vec<Step> {
         match self.goal() {
             Goal::PressButtons => vec![Step::new(Skill::PressBoth, TARGET_BUTTONS)],
+            Goal::Sweep { tool, .. } => {
+                vec![Step::new(Skill::Grasp, tool), Step::new(Skill::Sweep, tool)]
+            }
             Goal::Push { object, both } => vec![Step::new(
                 if both {
                     Skill::PushBothToZone
@@ -528,6 +561,7 @@ impl Task {
     pub fn success(self, scene: &SceneState) -> bool {
         match self.goal() {
             Goal::PressButtons => scene.targets_pressed_together,
+            Goal::Sweep { dirt, .. } => dirt.iter().all(|d| in_zone(scene, d)),
             Goal::Push { object, .. } => in_zone(scene, object),
             Goal::Pick { objects, lift_m } => objects
                 .iter()
@@ -574,6 +608,10 @@ impl Task {
     pub fn plan(self, scene: &SceneState) -> Vec<Step> {
         match self.goal() {
             Goal::PressButtons => self.steps(),
+            Goal::Sweep { tool, .. } if scene.arms_holding(tool) >= 1 => {
+                vec![Step::new(Skill::Sweep, tool)]
+            }
+            Goal::Sweep { .. } => self.steps(),
             Goal::Push { .. } => self.steps(),
             Goal::Pick { objects, lift_m } => objects
                 .iter()
@@ -616,6 +654,7 @@ impl Task {
             | Skill::PushToZone
             | Skill::PushBothToZone
             | Skill::Wipe
+            | Skill::Sweep
             | Skill::PressBoth => self.success(scene),
             Skill::HandOver => {
                 held_by_right_alone(scene, o) && clearance_m(scene, o) >= self.lift_m()
@@ -626,7 +665,7 @@ impl Task {
     /// The clearance the task's lifts need, metres (0 for pushes and wipes).
     pub fn lift_m(self) -> f64 {
         match self.goal() {
-            Goal::Push { .. } | Goal::Wipe { .. } | Goal::PressButtons => 0.0,
+            Goal::Push { .. } | Goal::Wipe { .. } | Goal::PressButtons | Goal::Sweep { .. } => 0.0,
             Goal::Pick { lift_m, .. }
             | Goal::HandOver { lift_m, .. }
             | Goal::LiftBoth { lift_m, .. } => lift_m,

@@ -284,6 +284,42 @@ impl Task {
                     )
                 }]
             }
+            Task::SweepToDustpan => {
+                // Dirt in a loose patch, the dustpan beyond it, the brush
+                // beside the arm that sweeps.
+                let patch = placed(&mut rng, 0.27..0.30, side, 0.05..0.09);
+                zone = Some(TargetZone {
+                    centre_m: patch + DVec2::new(rng.random_range(0.13..0.15), 0.0),
+                    half_extents_m: DVec2::new(0.045, 0.07),
+                });
+                let mut objects: Vec<SceneObject> = super::DIRT
+                    .iter()
+                    .map(|name| {
+                        let at = patch
+                            + DVec2::new(
+                                rng.random_range(-0.02..0.02),
+                                rng.random_range(-0.035..0.035),
+                            );
+                        coloured(
+                            slab(name, [0.006; 3], at, rng.random_range(-0.8..0.8), 0.005),
+                            [90, 70, 50],
+                        )
+                    })
+                    .collect();
+                // Lengthwise beside the patch, on the outer side.
+                let brush_at = placed(&mut rng, 0.30..0.33, side, 0.19..0.21);
+                objects.push(coloured(
+                    slab(
+                        "brush",
+                        [0.015, 0.06, 0.035],
+                        brush_at,
+                        std::f64::consts::FRAC_PI_2,
+                        0.05,
+                    ),
+                    [200, 60, 60],
+                ));
+                objects
+            }
             Task::WipeLiquid => {
                 // The sponge beside the arm that wipes, the spill in front of it.
                 let at = placed(&mut rng, 0.26..0.30, side, 0.16..0.20);

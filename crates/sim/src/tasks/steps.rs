@@ -27,11 +27,13 @@ pub enum Skill {
     Wipe,
     /// Press two buttons at once, one with each closed gripper.
     PressBoth,
+    /// Push the loose dirt along the table into the dustpan with the held brush.
+    Sweep,
 }
 
 impl Skill {
     /// Every skill.
-    pub const ALL: [Skill; 9] = [
+    pub const ALL: [Skill; 10] = [
         Skill::Grasp,
         Skill::Lift,
         Skill::PushToZone,
@@ -41,6 +43,7 @@ impl Skill {
         Skill::HandOver,
         Skill::Wipe,
         Skill::PressBoth,
+        Skill::Sweep,
     ];
 
     /// Whether the skill moves both arms.
@@ -85,6 +88,7 @@ impl Step {
             Skill::HandOver => format!("hand the {o} over to the right gripper"),
             Skill::Wipe => format!("wipe the liquid with the {o}"),
             Skill::PressBoth => format!("press the {o} together"),
+            Skill::Sweep => format!("sweep the dirt into the dustpan with the {o}"),
         }
     }
 
@@ -117,6 +121,9 @@ impl Step {
             Skill::PressBoth => format!(
                 "close both grippers, bring each above one of the {o} and press both down at the same time, then raise them"
             ),
+            Skill::Sweep => format!(
+                "lower the held {o} behind the dirt until it touches the table and drag it across the table so the dirt slides into the dustpan"
+            ),
         }
     }
 
@@ -147,6 +154,7 @@ impl Step {
         let lift = any(&["lift", "lifts", "raise", "raises", "elevate"]);
         let hand = any(&["hand", "hands", "handover", "pass", "passes", "transfer"]);
         let button = any(&["button", "buttons"]);
+        let sweep = any(&["sweep", "sweeps", "brush", "broom", "dustpan"]);
         let press = any(&["press", "presses", "hit", "tap", "depress"]);
         let wipe = any(&[
             "wipe", "wipes", "rub", "rubs", "clean", "cleans", "mop", "scrub",
@@ -180,6 +188,7 @@ impl Step {
             Skill::Lift | Skill::LiftBoth => lift && !push && !hand,
             Skill::Grasp | Skill::GraspBoth => grasp && !lift && !push && !hand && !wipe,
             Skill::Wipe => wipe,
+            Skill::Sweep => sweep && !grasp_only(&words),
         };
         let candidates: Vec<Step> = steps
             .iter()
@@ -193,6 +202,15 @@ impl Step {
             .or_else(|| candidates.first())
             .copied()
     }
+}
+
+/// Whether the words ask only to take hold of something ("grab the brush").
+fn grasp_only(words: &[&str]) -> bool {
+    let grasp = ["grasp", "grip", "grab", "pick", "take", "hold", "reach"];
+    words.iter().any(|w| grasp.contains(w))
+        && !words
+            .iter()
+            .any(|w| ["sweep", "sweeps", "dustpan", "dirt"].contains(w))
 }
 
 /// Whether `words` name `object` (by its last word or a synonym of it).
@@ -209,6 +227,7 @@ fn object_mentioned(object: &str, words: &[&str]) -> bool {
         "item" => &["item", "object", "block", "cube"],
         "sponge" => &["sponge", "cloth", "rag", "liquid", "spill"],
         "buttons" => &["button", "buttons"],
+        "brush" => &["brush", "broom", "dirt", "dustpan"],
         other => return words.contains(&other),
     };
     let qualifier_ok = match object.split_once(' ') {
