@@ -524,6 +524,29 @@ fn report_exp1(results: &[EpisodeResult]) -> String {
         );
         rates_by_method.push(rates);
     }
+    // The paper's rows for the same tasks, matched by the paper's short names.
+    let columns: Vec<Option<usize>> = tasks
+        .iter()
+        .map(|t| {
+            let short = pa_sim::Task::find(t)?.info().short;
+            pa_eval::published::RLBENCH2_TASKS
+                .iter()
+                .position(|c| *c == short)
+        })
+        .collect();
+    if columns.iter().any(Option::is_some) {
+        for (platform, rates) in pa_eval::published::TABLE_II {
+            let cells: Vec<String> = columns
+                .iter()
+                .map(|c| c.map_or("-".into(), |i| format!("{:.0}%", rates[i])))
+                .collect();
+            let _ = writeln!(
+                s,
+                "| paper: PhysicalAgent | {platform} | - | {} | - |",
+                cells.join(" | ")
+            );
+        }
+    }
     match one_way_anova(&rates_by_method) {
         Some(a) => {
             let _ = writeln!(
@@ -820,6 +843,46 @@ fn report_first_attempt(rows: &[MethodComparison], latency: Latency) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn experiment_one_shows_the_papers_rate_beside_ours_for_the_same_task() {
+        let episode = |task: &str, success: bool, seed: u64| EpisodeResult {
+            method: "iterative".into(),
+            task: task.into(),
+            embodiment: "ur3-bimanual".into(),
+            view: "third-person".into(),
+            seed,
+            success,
+            attempts: 1,
+            first_attempt_success: success,
+            executions: 1,
+            wasted_executions: 0,
+            ahead_dropped: 0,
+            wall_time_s: 1.0,
+            run_dir: PathBuf::from("x"),
+        };
+        let results = vec![
+            episode("coordinated_lift_ball", true, 1),
+            episode("coordinated_lift_ball", false, 2),
+            episode("pick_cube", true, 1),
+        ];
+        let report = report_exp1(&results);
+        assert!(
+            report.contains(
+                "| iterative | ur3-bimanual | third-person | 50% [9, 91] | 100% [21, 100] |"
+            ),
+            "{report}"
+        );
+        // The paper's ball column on each platform; no column for pick_cube.
+        assert!(
+            report.contains("| paper: PhysicalAgent | bimanual UR3 | - | 55% | - | - |"),
+            "{report}"
+        );
+        assert!(
+            report.contains("| paper: PhysicalAgent | Unitree G1 | - | 57% | - | - |"),
+            "{report}"
+        );
+    }
 
     #[test]
     fn methods_name_a_budget_and_an_optional_noise() {
