@@ -118,6 +118,26 @@ pub struct SceneObject {
     pub friction: f64,
     /// Colour for the renderer.
     pub color: [u8; 3],
+    /// The revolute joint this object turns on, if it is a hinged part of
+    /// another (a laptop's lid).
+    #[serde(default)]
+    pub hinge: Option<Hinge>,
+}
+
+/// A revolute joint between an object and the one it is hinged to. At an
+/// angle of 0 the two bodies share their orientation.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Hinge {
+    /// Index of the object this one turns on.
+    pub parent: usize,
+    /// A point on the hinge axis in the parent's frame, metres.
+    pub anchor_in_parent_m: DVec3,
+    /// The same point in this object's frame, metres.
+    pub anchor_in_self_m: DVec3,
+    /// The hinge axis, in both bodies' frames.
+    pub axis: DVec3,
+    /// The range of the joint angle, radians.
+    pub limits_rad: [f64; 2],
 }
 
 impl SceneObject {
@@ -294,6 +314,17 @@ impl SceneState {
     /// Index of the object called `name`.
     pub fn object_index(&self, name: &str) -> Option<usize> {
         self.objects.iter().position(|o| o.name == name)
+    }
+
+    /// The object that `object` is (through its hinges) a part of.
+    pub fn root_of(&self, mut object: usize) -> usize {
+        for _ in 0..self.objects.len() {
+            match self.objects.get(object).and_then(|o| o.hinge) {
+                Some(h) if h.parent < self.objects.len() => object = h.parent,
+                _ => break,
+            }
+        }
+        object
     }
 
     /// The object called `name`.

@@ -99,7 +99,7 @@ impl SimWorld {
             Some(table),
         );
 
-        let objects = state
+        let objects: Vec<RigidBodyHandle> = state
             .objects
             .iter()
             .map(|o| {
@@ -117,6 +117,25 @@ impl SimWorld {
                 body
             })
             .collect();
+
+        // Hinged parts turn on revolute joints with their limits.
+        for (i, o) in state.objects.iter().enumerate() {
+            let Some(h) = o
+                .hinge
+                .filter(|h| h.parent < objects.len() && h.parent != i)
+            else {
+                continue;
+            };
+            physics.insert_impulse_joint(
+                objects[h.parent],
+                objects[i],
+                RevoluteJointBuilder::new(h.axis.as_vec3())
+                    .local_anchor1(h.anchor_in_parent_m.as_vec3())
+                    .local_anchor2(h.anchor_in_self_m.as_vec3())
+                    .limits([h.limits_rad[0] as f32, h.limits_rad[1] as f32])
+                    .contacts_enabled(false),
+            );
+        }
 
         let button_caps = state
             .buttons
@@ -480,13 +499,18 @@ impl SimWorld {
                     && touching(&tcps[1])
                     && d0.normalize().dot(d1.normalize()) < -0.6
                 {
+                    // Pressing a hinged part holds what it is hinged to.
+                    let root = self.state.root_of(i);
                     let mid = (origin(&tcps[0]) + origin(&tcps[1])) / 2.0;
                     self.state.holds.push(Hold::Both {
-                        object: i,
-                        offset_from_midpoint_m: c - mid,
+                        object: root,
+                        offset_from_midpoint_m: positions[root] - mid,
                         separation_m: (d0 - d1).length(),
                     });
-                    events.push(format!("both grippers grasped the {}", obj.name));
+                    events.push(format!(
+                        "both grippers grasped the {}",
+                        self.state.objects[root].name
+                    ));
                     break;
                 }
             }

@@ -471,3 +471,40 @@ fn buttons_are_sprung_joints_and_both_targets_must_be_in_at_once() {
     );
     assert!(!task.success(&w.snapshot()));
 }
+
+#[test]
+fn the_laptop_lid_turns_on_its_hinge_and_falls_shut() {
+    let e = ur3::embodiment();
+    let mut scene = Task::PickLaptop.initial_scene(&e, 3);
+    let lid = scene.object_index("lid").unwrap();
+    let hinge = scene.objects[lid].hinge.unwrap();
+    let base = scene.objects[hinge.parent].clone();
+    // Open the lid by a radian about its hinge, then let go.
+    let turn = glam::DQuat::from_axis_angle(base.rotation * hinge.axis, 1.0);
+    let pivot = base.pose().transform_point3(hinge.anchor_in_parent_m);
+    let o = &mut scene.objects[lid];
+    o.position_m = pivot + turn * (o.position_m - pivot);
+    o.rotation = turn * o.rotation;
+    let opened_z = o.position_m.z;
+    let mut w = SimWorld::new(e, scene);
+    w.settle(240);
+    let after = w.snapshot();
+    let lid_now = &after.objects[lid];
+    // It swung down about the hinge (not fell free): shut on the base, its
+    // hinge edge where it was.
+    assert!(
+        lid_now.position_m.z < opened_z - 0.03,
+        "{:?}",
+        lid_now.position_m
+    );
+    let edge = lid_now.pose().transform_point3(hinge.anchor_in_self_m);
+    assert!(
+        (edge - pivot).length() < 0.005,
+        "hinge moved by {:?}",
+        edge - pivot
+    );
+    let angle = lid_now
+        .rotation
+        .angle_between(after.objects[hinge.parent].rotation);
+    assert!(angle < 0.05, "the lid is still open by {angle} rad");
+}

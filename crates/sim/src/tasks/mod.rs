@@ -145,6 +145,9 @@ pub enum Task {
     PickPlate,
     /// RLBench2 "tray": lift the tray with the item on it with both arms.
     LiftTray,
+    /// RLBench2 "laptop": lift the closed laptop (its lid on a hinge) with
+    /// both arms.
+    PickLaptop,
     /// RLBench2 "dust": sweep the five pieces of dirt into the dustpan.
     SweepToDustpan,
     /// RLBench2 "handover": pass the item (one of five colours) from the
@@ -202,12 +205,13 @@ pub const TARGET_BUTTONS: &str = "target buttons";
 
 impl Task {
     /// Every task, the benchmark's first, each suite in the paper's order.
-    pub const ALL: [Task; 16] = [
+    pub const ALL: [Task; 17] = [
         Task::PushBox,
         Task::LiftBall,
         Task::DualPushButtons,
         Task::PickPlate,
         Task::HandoverItem,
+        Task::PickLaptop,
         Task::SweepToDustpan,
         Task::LiftTray,
         Task::HandoverItemEasy,
@@ -314,6 +318,20 @@ impl Task {
                     Goal::HandOver {
                         object: "item",
                         lift_m: HANDOVER_LIFT_M,
+                    },
+                ),
+                Task::PickLaptop => (
+                    "bimanual_pick_laptop",
+                    &["pick_laptop"][..],
+                    "laptop",
+                    Suite::Rlbench2,
+                    "pick up the laptop",
+                    "the closed laptop is held by both grippers and its lid, on its hinge, is at least 0.15 m above the table",
+                    "laptop position and yaw",
+                    Goal::LiftBoth {
+                        object: "laptop",
+                        lift_m: BOTH_LIFT_M,
+                        riders: &["lid"],
                     },
                 ),
                 Task::SweepToDustpan => (

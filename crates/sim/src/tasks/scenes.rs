@@ -7,7 +7,9 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::Task;
-use crate::scene::{Button, SceneObject, SceneState, Shape, StainCell, TargetZone, STAIN_CELL_M};
+use crate::scene::{
+    Button, Hinge, SceneObject, SceneState, Shape, StainCell, TargetZone, STAIN_CELL_M,
+};
 
 /// Half size of the cube, metres.
 pub const CUBE_HALF_M: f64 = 0.02;
@@ -58,6 +60,7 @@ fn object(name: &str, shape: Shape, position_m: DVec3, yaw_rad: f64, mass_kg: f6
         mass_kg,
         friction: 0.7,
         color: [172, 52, 48],
+        hinge: None,
     }
 }
 
@@ -213,6 +216,25 @@ impl Task {
                     slab("box", [0.045, 0.09, 0.04], at, 0.0, 0.3),
                     [150, 110, 70],
                 )]
+            }
+            Task::PickLaptop => {
+                // A closed laptop: a base and a lid on a hinge along its far
+                // edge, which gravity keeps shut against the hinge's limit.
+                let at = placed(&mut rng, 0.31..0.34, 1.0, -0.02..0.02);
+                let yaw = rng.random_range(-0.15..0.15);
+                let base_half = [0.08, 0.11, 0.008];
+                let lid_half = [0.08, 0.11, 0.005];
+                let base = coloured(slab("laptop", base_half, at, yaw, 0.4), [60, 62, 70]);
+                let mut lid = coloured(slab("lid", lid_half, at, yaw, 0.15), [150, 155, 165]);
+                lid.position_m.z += 2.0 * base_half[2];
+                lid.hinge = Some(Hinge {
+                    parent: 0,
+                    anchor_in_parent_m: DVec3::new(base_half[0], 0.0, base_half[2]),
+                    anchor_in_self_m: DVec3::new(lid_half[0], 0.0, -lid_half[2]),
+                    axis: DVec3::Y,
+                    limits_rad: [0.0, 1.9],
+                });
+                vec![base, lid]
             }
             Task::PickPlate => {
                 let at = DVec2::new(rng.random_range(0.30..0.35), rng.random_range(-0.02..0.02));

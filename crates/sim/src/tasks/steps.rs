@@ -228,6 +228,7 @@ fn object_mentioned(object: &str, words: &[&str]) -> bool {
         "sponge" => &["sponge", "cloth", "rag", "liquid", "spill"],
         "buttons" => &["button", "buttons"],
         "brush" => &["brush", "broom", "dirt", "dustpan"],
+        "laptop" => &["laptop", "computer", "notebook"],
         other => return words.contains(&other),
     };
     let qualifier_ok = match object.split_once(' ') {
