@@ -12,7 +12,9 @@ use rand_distr::{Distribution, Normal};
 
 use crate::ik::{solve_tcp, tcp_pointing_down};
 use crate::scene::{Button, Hold, SceneObject, SceneState, Shape, BUTTON_TRAVEL_M};
-use crate::tasks::{nearest_quarter_turn, Skill, Step, BOTH_LIFT_M, SINGLE_LIFT_M};
+use crate::tasks::{
+    clearance_m, nearest_quarter_turn, Skill, Step, BOTH_LIFT_M, DIRT, SINGLE_LIFT_M,
+};
 
 /// How imperfect the imagined demonstrations are. Level 0 is a perfect
 /// demonstration; level 1 (the default) is what we take for a good video model.
@@ -357,7 +359,8 @@ pub fn demonstrate(
         .ok_or_else(|| format!("the scene has no {}", step.object))?;
     let obj = &scene.objects[index];
     match step.skill {
-        Skill::PressBoth => press_buttons(&mut b, scene)?,
+        // Buttons are not objects; pressing them was handled above.
+        Skill::PressBoth => {}
         Skill::Grasp => {
             let arm = arm_for(e, obj.position_m.y);
             let yaw = grasp_yaw(obj, b.tcp_yaw(arm));
@@ -381,7 +384,7 @@ pub fn demonstrate(
             let arm = holding_arm(scene, index).unwrap_or_else(|| arm_for(e, obj.position_m.y));
             let mut up = e.tcp(arm, &b.q);
             let p = origin(&up);
-            let clearance = obj.position_m.z - obj.half_height_m();
+            let clearance = clearance_m(scene, step.object);
             let rise = (SINGLE_LIFT_M + 0.07 - clearance).max(0.0);
             let goal = DVec3::new(p.x.clamp(0.25, 0.38), p.y, p.z + rise);
             up.w_axis = b.jitter_position(goal).extend(1.0);
@@ -397,7 +400,7 @@ pub fn demonstrate(
             // Finger travel along the push: the closed fingers meet the object
             // with the full width of their pads.
             let yaw = nearest_quarter_turn(dir.y.atan2(dir.x), b.tcp_yaw(arm));
-            let behind = half_extent_along(obj, dir) + 0.035;
+            let behind = obj.shape.half_extent_along(obj.pose(), dir) + 0.035;
             let miss = b.maybe_miss() * 0.6;
             let start = b.jitter_position(c - dir * behind + miss);
             let end = b.jitter_position(goal - dir * (behind - 0.01) + miss);
@@ -412,7 +415,7 @@ pub fn demonstrate(
             let goal = zone.centre_m.extend(c.z);
             let dir = (goal - c).normalize_or(DVec3::X);
             let across = DVec3::Z.cross(dir);
-            let behind = half_extent_along(obj, dir) + 0.035;
+            let behind = obj.shape.half_extent_along(obj.pose(), dir) + 0.035;
             let miss = b.maybe_miss() * 0.6;
             let spread = 0.6 * obj.shape.half_width_y_m();
             let paths: Vec<(usize, DVec3, DVec3)> = (0..2)
@@ -466,7 +469,7 @@ pub fn demonstrate(
             // of the workspace, and keep each gripper's offset from it.
             let mut targets = [e.tcp(0, &b.q), e.tcp(1, &b.q)];
             let mid = (origin(&targets[0]) + origin(&targets[1])) / 2.0;
-            let clearance = obj.position_m.z - obj.half_height_m();
+            let clearance = clearance_m(scene, step.object);
             let rise = (BOTH_LIFT_M + 0.06 - clearance).max(0.0);
             let goal = DVec3::new(mid.x.clamp(0.28, 0.36), mid.y, mid.z + rise);
             let shift = b.jitter_position(goal) - mid;
@@ -483,7 +486,7 @@ pub fn demonstrate(
             let dirt: Vec<DVec2> = scene
                 .objects
                 .iter()
-                .filter(|o| o.name.starts_with("dirt") && !zone.contains(o.position_m))
+                .filter(|o| DIRT.contains(&o.name.as_str()) && !zone.contains(o.position_m))
                 .map(|o| o.position_m.truncate())
                 .collect();
             if dirt.is_empty() {
@@ -509,7 +512,9 @@ pub fn demonstrate(
             let mut turned = obj.clone();
             turned.rotation = glam::DQuat::from_rotation_z(turn) * obj.rotation;
             let brush_z = obj.half_height_m() + 0.003;
-            let half_depth = half_extent_along(&turned, dir.extend(0.0));
+            let half_depth = turned
+                .shape
+                .half_extent_along(turned.pose(), dir.extend(0.0));
             let tool_at = |c: DVec2, lift: f64| {
                 let mut t = spin * tcp;
                 t.w_axis = (c.extend(brush_z + lift) - brush_from_tcp).extend(1.0);
@@ -666,17 +671,6 @@ fn press_buttons(b: &mut Builder<'_>, scene: &SceneState) -> Result<(), String> 
     b.push_segment(0.4);
     b.move_both([pose(0, 0.10), pose(1, 0.10)], 0.8)?;
     Ok(())
-}
-
-/// Half the object's extent along the horizontal direction `dir`, metres.
-fn half_extent_along(o: &SceneObject, dir: DVec3) -> f64 {
-    match o.shape {
-        Shape::Cuboid { half_extents_m: h } => {
-            let local = o.rotation.inverse() * dir;
-            local.x.abs() * h[0] + local.y.abs() * h[1]
-        }
-        Shape::Ball { radius_m } | Shape::Cylinder { radius_m, .. } => radius_m,
-    }
 }
 
 /// Lowers each arm's closed gripper behind the object, pushes it from

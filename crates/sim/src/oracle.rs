@@ -9,7 +9,7 @@ use crate::demo::arm_for;
 use crate::ik::{solve_tcp, tcp_pointing_down};
 use crate::robot::{lock, SharedWorld};
 use crate::scene::SceneState;
-use crate::tasks::{clearance_m, held_by_both, in_zone, wiped_fraction, Skill, Step, Task};
+use crate::tasks::{clearance_m, held_by_both, in_zone, wiped_fraction, Skill, Step, Task, DIRT};
 
 /// The oracle over a shared simulator.
 pub struct OracleReasoner {
@@ -267,11 +267,7 @@ impl Reasoner for OracleReasoner {
                 format!("the {o} is no longer held; it must be grasped again"),
             ),
             Skill::Sweep => {
-                let outside = scene
-                    .objects
-                    .iter()
-                    .filter(|d| d.name.starts_with("dirt") && !in_zone(&scene, &d.name))
-                    .count();
+                let outside = DIRT.iter().filter(|d| !in_zone(&scene, d)).count();
                 Verdict::new(
                     VerdictKind::Retry,
                     format!("{outside} pieces of dirt are still outside the dustpan"),

@@ -53,20 +53,26 @@ fn to_pose(t: &DMat4) -> Pose {
     Pose::from_parts(translation.as_vec3(), rotation.as_quat())
 }
 
+/// A cylinder standing along the body's z axis (rapier's stand along y).
+fn upright_cylinder(half_height_m: f64, radius_m: f64) -> ColliderBuilder {
+    ColliderBuilder::cylinder(half_height_m as f32, radius_m as f32).rotation(Vec3::new(
+        std::f32::consts::FRAC_PI_2,
+        0.0,
+        0.0,
+    ))
+}
+
 fn object_collider(o: &SceneObject) -> ColliderBuilder {
-    let builder =
-        match o.shape {
-            Shape::Cuboid { half_extents_m: h } => {
-                ColliderBuilder::cuboid(h[0] as f32, h[1] as f32, h[2] as f32)
-            }
-            Shape::Ball { radius_m } => ColliderBuilder::ball(radius_m as f32),
-            // Rapier's cylinders stand along y; ours along the body's z.
-            Shape::Cylinder {
-                radius_m,
-                half_height_m,
-            } => ColliderBuilder::cylinder(half_height_m as f32, radius_m as f32)
-                .rotation(Vec3::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0)),
-        };
+    let builder = match o.shape {
+        Shape::Cuboid { half_extents_m: h } => {
+            ColliderBuilder::cuboid(h[0] as f32, h[1] as f32, h[2] as f32)
+        }
+        Shape::Ball { radius_m } => ColliderBuilder::ball(radius_m as f32),
+        Shape::Cylinder {
+            radius_m,
+            half_height_m,
+        } => upright_cylinder(half_height_m, radius_m),
+    };
     builder.mass(o.mass_kg as f32).friction(o.friction as f32)
 }
 
@@ -173,10 +179,8 @@ impl SimWorld {
             c.y as f32,
             housing_z as f32,
         )));
-        let upright = Vec3::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0);
         physics.insert_collider(
-            ColliderBuilder::cylinder(housing_z as f32, BUTTON_HOUSING_RADIUS_M as f32)
-                .rotation(upright),
+            upright_cylinder(housing_z, BUTTON_HOUSING_RADIUS_M),
             Some(housing),
         );
         let cap = physics.insert_body(
@@ -191,13 +195,9 @@ impl SimWorld {
                 .can_sleep(false),
         );
         physics.insert_collider(
-            ColliderBuilder::cylinder(
-                (BUTTON_CAP_HEIGHT_M / 2.0) as f32,
-                BUTTON_CAP_RADIUS_M as f32,
-            )
-            .rotation(upright)
-            .mass(0.01)
-            .friction(0.8),
+            upright_cylinder(BUTTON_CAP_HEIGHT_M / 2.0, BUTTON_CAP_RADIUS_M)
+                .mass(0.01)
+                .friction(0.8),
             Some(cap),
         );
         let rest = (cap_centre_z_m(0.0) - housing_z) as f32;
@@ -281,9 +281,7 @@ impl SimWorld {
             o.position_m = body.translation().as_dvec3();
             o.rotation = body.rotation().as_dquat().normalize();
         }
-        for (k, b) in s.buttons.iter_mut().enumerate() {
-            b.travel_m = self.button_travel_m(k);
-        }
+        // Button travel is read into the state after every physics step.
         s
     }
 
@@ -443,23 +441,20 @@ impl SimWorld {
                 // the opening and along the pads' length, and its extent across
                 // the pads overlapping them (a bar may be held by one end).
                 let g = &arm.gripper;
+                let pose = self.pose_of(i);
                 let p = tcp_inv.transform_point3(positions[i]);
                 let pad_top = g.tcp_offset_m - PALM_DEPTH_M;
                 let pad_tip = g.finger_length_m - g.tcp_offset_m;
-                let across = obj
-                    .shape
-                    .half_extent_along(self.pose_of(i), tcps[a].x_axis.truncate());
+                let across = obj.shape.half_extent_along(pose, tcps[a].x_axis.truncate());
                 // Along the fingers, the object and the pads overlap by at
                 // least this much (a tall object may stand below the tips).
-                let along = obj
-                    .shape
-                    .half_extent_along(self.pose_of(i), tcps[a].z_axis.truncate());
+                let along = obj.shape.half_extent_along(pose, tcps[a].z_axis.truncate());
                 let overlap = (pad_tip).min(p.z + along) - (-pad_top).max(p.z - along);
                 let between = p.x.abs() <= g.finger_width_m / 2.0 + across
                     && p.y.abs() <= opening / 2.0
                     && overlap >= MIN_PAD_OVERLAP_M.min(along);
                 if between && opening <= width + 0.006 {
-                    let object_in_tcp = tcp_inv * self.pose_of(i);
+                    let object_in_tcp = tcp_inv * pose;
                     self.state.holds.push(Hold::Single {
                         object: i,
                         arm: a,
@@ -548,10 +543,8 @@ impl SimWorld {
                 continue;
             }
             let inv = pose.inverse();
-            let (hx, hy) = match shape {
-                Shape::Cuboid { half_extents_m: h } => (h[0], h[1]),
-                Shape::Ball { radius_m } | Shape::Cylinder { radius_m, .. } => (radius_m, radius_m),
-            };
+            let hx = shape.half_extent_along(pose, pose.x_axis.truncate());
+            let hy = shape.half_extent_along(pose, pose.y_axis.truncate());
             let reach = STAIN_CELL_M / 2.0;
             for cell in self.state.stain.iter_mut().filter(|c| !c.wiped) {
                 let p = inv.transform_point3(cell.centre_m.extend(0.0));
