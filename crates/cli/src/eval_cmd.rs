@@ -16,7 +16,7 @@ use pa_eval::stats::{mean_t_interval, one_way_anova, wilson};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::run_cmd::{run_episode, Episode, Latency};
+use crate::run_cmd::{run_episode, Episode, Latency, LatencyArgs};
 use crate::{adapter_cmd, registry};
 
 /// The eval subcommands.
@@ -73,15 +73,9 @@ pub struct ExperimentArgs {
     /// Samples to collect when an adapter must be trained first.
     #[arg(long, default_value_t = 10_000)]
     adapter_samples: usize,
-    /// Seconds each video generation takes at least, as with a real API.
-    #[arg(long, default_value_t = 0.0)]
-    world_model_latency: f64,
-    /// Seconds each reasoner call takes at least, as with a real API.
-    #[arg(long, default_value_t = 0.0)]
-    reasoner_latency: f64,
-    /// Let the simulated robot take as long as a real one.
-    #[arg(long)]
-    real_time: bool,
+    /// Waits that make the stand-ins as slow as real models and robots.
+    #[command(flatten)]
+    latency: LatencyArgs,
 }
 
 /// One episode's outcome, as `results.json` and `results.csv` hold it.
@@ -271,6 +265,7 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
     for m in &methods {
         parse_method(m)?;
     }
+    let latency = args.latency.resolve()?;
     let episodes = args.episodes.unwrap_or(match which {
         Experiment::One => 30,
         Experiment::Two => 1,
@@ -346,11 +341,7 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
                 candidates: m.candidates,
                 rehearse: m.rehearse,
                 generate_ahead: m.ahead,
-                latency: Latency {
-                    world_model_s: args.world_model_latency,
-                    reasoner_s: args.reasoner_latency,
-                    real_time: args.real_time,
-                },
+                latency,
             };
             let runs = args.out.join("runs").join(method).join(name).join(view);
             let (s, dir) = run_episode(&episode, e, (**model).clone(), &runs)?;
@@ -399,14 +390,7 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
                 args.out.join("comparison.json"),
                 serde_json::to_string_pretty(&comparison)?,
             )?;
-            report_first_attempt(
-                &comparison,
-                Latency {
-                    world_model_s: args.world_model_latency,
-                    reasoner_s: args.reasoner_latency,
-                    real_time: args.real_time,
-                },
-            )
+            report_first_attempt(&comparison, latency)
         }
     };
     std::fs::write(args.out.join("report.md"), &report)?;

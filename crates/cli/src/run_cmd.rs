@@ -58,9 +58,6 @@ pub struct RunArgs {
     /// verifier accepts is executed.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=16))]
     candidates: u32,
-    /// Seconds each video generation takes at least, as with a real API.
-    #[arg(long, default_value_t = 0.0)]
-    world_model_latency: f64,
     /// Rank candidates by rehearsing each in a clone of the simulated world
     /// (simulation only; with --candidates 2 or more).
     #[arg(long)]
@@ -69,13 +66,9 @@ pub struct RunArgs {
     /// reasoner judges the current one.
     #[arg(long)]
     generate_ahead: bool,
-    /// Seconds each reasoner call takes at least, as with a real API.
-    #[arg(long, default_value_t = 0.0)]
-    reasoner_latency: f64,
-    /// Let the simulated robot take as long as a real one: each execution
-    /// lasts its trajectory's duration in wall time.
-    #[arg(long)]
-    real_time: bool,
+    /// Waits that make the stand-ins as slow as real models and robots.
+    #[command(flatten)]
+    latency: LatencyArgs,
     /// Also write the run as a Rerun recording (needs `--features rerun`).
     #[arg(long, value_name = "FILE.rrd")]
     rerun: Option<PathBuf>,
@@ -92,14 +85,7 @@ pub fn run(args: RunArgs) -> Result<()> {
     if args.max_attempts == 0 {
         bail!("--max-attempts must be at least 1");
     }
-    for (flag, value) in [
-        ("--world-model-latency", args.world_model_latency),
-        ("--reasoner-latency", args.reasoner_latency),
-    ] {
-        if !(value >= 0.0 && value.is_finite()) {
-            bail!("{flag} must be a non-negative number of seconds, got {value}");
-        }
-    }
+    let latency = args.latency.resolve()?;
     if args.rerun.is_some() && !cfg!(feature = "rerun") {
         bail!("--rerun needs a build with Rerun: cargo run --release --features rerun -- run ...");
     }
@@ -137,11 +123,7 @@ pub fn run(args: RunArgs) -> Result<()> {
             candidates: args.candidates as usize,
             rehearse: args.rehearse,
             generate_ahead: args.generate_ahead,
-            latency: Latency {
-                world_model_s: args.world_model_latency,
-                reasoner_s: args.reasoner_latency,
-                real_time: args.real_time,
-            },
+            latency,
         };
         eprintln!(
             "running \"{}\" (seed {}) ...",
@@ -241,6 +223,42 @@ pub struct Episode {
     pub generate_ahead: bool,
     /// Waits injected to make the stand-ins as slow as real models and robots.
     pub latency: Latency,
+}
+
+/// The flags that make the stand-ins as slow as real models and robots,
+/// shared by `run` and the experiments.
+#[derive(Args, Clone, Debug)]
+pub struct LatencyArgs {
+    /// Seconds each video generation takes at least, as with a real API.
+    #[arg(long, default_value_t = 0.0)]
+    world_model_latency: f64,
+    /// Seconds each reasoner call takes at least, as with a real API.
+    #[arg(long, default_value_t = 0.0)]
+    reasoner_latency: f64,
+    /// Let the simulated robot take as long as a real one: each execution
+    /// lasts its trajectory's duration in wall time.
+    #[arg(long)]
+    real_time: bool,
+}
+
+impl LatencyArgs {
+    /// The waits, or an error naming a flag that is not a non-negative
+    /// number of seconds.
+    pub fn resolve(&self) -> Result<Latency> {
+        for (flag, value) in [
+            ("--world-model-latency", self.world_model_latency),
+            ("--reasoner-latency", self.reasoner_latency),
+        ] {
+            if !(value >= 0.0 && value.is_finite()) {
+                bail!("{flag} must be a non-negative number of seconds, got {value}");
+            }
+        }
+        Ok(Latency {
+            world_model_s: self.world_model_latency,
+            reasoner_s: self.reasoner_latency,
+            real_time: self.real_time,
+        })
+    }
 }
 
 /// Injected waits, for measuring wall time as a real setup would see it.
