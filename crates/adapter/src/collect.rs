@@ -92,11 +92,12 @@ fn sample_arm(e: &Embodiment, arm: usize, seed_q: &[f64], rng: &mut ChaCha8Rng) 
     let a = &e.arms[arm];
     if rng.random_bool(0.75) {
         // A tool pose over the table, mostly pointing down, solved by IK.
+        let b = &e.collection_box;
         let p = DVec3::new(
-            rng.random_range(0.10..0.50),
-            rng.random_range(-0.38..0.38),
+            rng.random_range(b.min_m[0]..b.max_m[0]),
+            rng.random_range(b.min_m[1]..b.max_m[1]),
             // Denser near the table, where grasps happen.
-            0.34 * rng.random_range(0.0f64..1.0).powf(1.5),
+            b.min_m[2] + (b.max_m[2] - b.min_m[2]) * rng.random_range(0.0f64..1.0).powf(1.5),
         );
         let tilt = DMat4::from_quat(DQuat::from_euler(
             glam::EulerRot::XYZ,
@@ -140,10 +141,19 @@ fn sample_gripper(max_opening_m: f64, rng: &mut ChaCha8Rng) -> f64 {
 pub fn random_configuration(e: &Embodiment, ready: &[f64], rng: &mut ChaCha8Rng) -> Vec<f64> {
     let mut q = ready.to_vec();
     for _ in 0..50 {
+        if let Some(t) = &e.torso {
+            for (j, v) in q[..t.joint_names.len()].iter_mut().enumerate() {
+                let (c, h) = (t.collection_centre_rad[j], t.collection_half_range_rad[j]);
+                *v = rng
+                    .random_range(c - h..=c + h)
+                    .clamp(t.limits[j].lower, t.limits[j].upper);
+            }
+        }
+        let seed = q.clone();
         for arm in 0..e.arms.len() {
             let o = e.arm_offset(arm);
             let n = e.arms[arm].joint_names.len();
-            let qa = sample_arm(e, arm, ready, rng);
+            let qa = sample_arm(e, arm, &seed, rng);
             q[o..o + n].copy_from_slice(&qa);
             q[o + n] = sample_gripper(e.arms[arm].gripper.max_opening_m, rng);
         }
@@ -202,8 +212,15 @@ pub fn collect(
     progress: &ProgressBar,
 ) -> Result<(), AdapterError> {
     let camera = e
-        .camera(&options.view)
-        .ok_or_else(|| AdapterError::Config(format!("{} has no {} camera", e.name, options.view)))?
+        .named_camera(&options.view)
+        .ok_or_else(|| {
+            AdapterError::Config(format!(
+                "{} has no \"{}\" camera (views: {})",
+                e.name,
+                options.view,
+                e.views().join(", ")
+            ))
+        })?
         .clone();
     if options.samples < 2 {
         return Err(AdapterError::Config("collect at least 2 samples".into()));
@@ -242,6 +259,7 @@ pub fn collect(
                 gripper_closed: vec![false; e.arms.len()],
                 ..Default::default()
             };
+            let camera = e.place_camera(&camera, &q);
             let frame = render(e, &scene, &camera, RenderOptions { markers: true });
             let detected = detector.detect(&frame);
             if options.save_frames {

@@ -14,7 +14,7 @@ use rand::SeedableRng;
 #[test]
 fn detected_markers_sit_where_the_camera_model_projects_the_keypoints() {
     let e = pa_sim::ur3::embodiment();
-    let camera = e.camera("third-person").unwrap();
+    let camera = &e.named_camera("third-person").unwrap().camera;
     let ready = pa_sim::ur3::ready_joints(&e);
     let detector = marker_detector(&e);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
@@ -52,7 +52,7 @@ fn detected_markers_sit_where_the_camera_model_projects_the_keypoints() {
 #[test]
 fn markers_are_not_found_in_a_frame_rendered_without_them() {
     let e = pa_sim::ur3::embodiment();
-    let camera = e.camera("third-person").unwrap();
+    let camera = &e.named_camera("third-person").unwrap().camera;
     let scene = pa_sim::Task::PickCube.initial_scene(&e, 1);
     let frame = render(&e, &scene, camera, RenderOptions { markers: false });
     assert!(marker_detector(&e)
@@ -119,7 +119,7 @@ fn collection_writes_the_csv_layout_and_training_learns_from_it() {
 
     // Applied to a video, it gives one waypoint per frame, timed by the fps.
     let adapter = KeypointAdapter::new(&e, marker_detector(&e), back).unwrap();
-    let camera = e.camera("third-person").unwrap();
+    let camera = &e.named_camera("third-person").unwrap().camera;
     let scene = pa_sim::Task::PickCube.initial_scene(&e, 2);
     let frame = render(&e, &scene, camera, RenderOptions::default());
     let video = pa_core::Video {

@@ -192,17 +192,21 @@ impl Robot for FakeRobot {
 fn embodiment() -> Embodiment {
     Embodiment {
         name: "fake-arm".into(),
+        torso: None,
         arms: vec![ArmDescription {
             name: "only".into(),
             joint_names: vec!["j".into()],
-            chain: DhChain {
-                links: vec![DhLink {
-                    d_m: 0.0,
-                    a_m: 0.3,
-                    alpha_rad: 0.0,
-                    theta_offset_rad: 0.0,
-                }],
-            },
+            chain: JointChain::from_dh(
+                &DhChain {
+                    links: vec![DhLink {
+                        d_m: 0.0,
+                        a_m: 0.3,
+                        alpha_rad: 0.0,
+                        theta_offset_rad: 0.0,
+                    }],
+                },
+                &["j".to_string()],
+            ),
             world_from_base: glam::DMat4::IDENTITY,
             limits: vec![JointLimits {
                 lower: -1.0,
@@ -226,6 +230,7 @@ fn embodiment() -> Embodiment {
         keypoints: vec![],
         skeleton: vec![],
         cameras: vec![],
+        collection_box: Default::default(),
     }
 }
 

@@ -277,10 +277,7 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
     let mut models = BTreeMap::new();
     let embodiments = match &args.embodiments {
         Some(e) => list(e),
-        None => registry::EMBODIMENTS
-            .iter()
-            .map(|e| e.to_string())
-            .collect(),
+        None => vec![pa_sim::ur3::NAME.to_string()],
     };
     for name in embodiments {
         let e = registry::embodiment(&name)?;

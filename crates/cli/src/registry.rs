@@ -4,18 +4,10 @@ use anyhow::{anyhow, Result};
 use pa_core::Embodiment;
 use pa_sim::Task;
 
-/// Names of every embodiment the command line knows.
-pub const EMBODIMENTS: [&str; 1] = [pa_sim::ur3::NAME];
-
-/// The embodiment called `name`.
+/// The embodiment called `name`: a shipped one (`ur3-bimanual`, `g1`,
+/// `gr1`) or the path of an embodiment file.
 pub fn embodiment(name: &str) -> Result<Embodiment> {
-    match name {
-        pa_sim::ur3::NAME => Ok(pa_sim::ur3::embodiment()),
-        other => Err(anyhow!(
-            "unknown embodiment \"{other}\"; known: {}",
-            EMBODIMENTS.join(", ")
-        )),
-    }
+    Ok(pa_embodiment::find(name)?)
 }
 
 /// The embedded world's table and the box the tools must stay in, for the

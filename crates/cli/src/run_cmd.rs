@@ -301,8 +301,15 @@ pub fn run_episode(
 ) -> Result<(RunSummary, PathBuf)> {
     let task = episode.task;
     let camera = e
-        .camera(&episode.view)
-        .with_context(|| format!("{} has no \"{}\" camera", e.name, episode.view))?
+        .named_camera(&episode.view)
+        .with_context(|| {
+            format!(
+                "{} has no \"{}\" camera (views: {})",
+                e.name,
+                episode.view,
+                e.views().join(", ")
+            )
+        })?
         .clone();
     let adapter = pa_adapter::KeypointAdapter::new(e, pa_adapter::marker_detector(e), model)?;
     let world = pa_sim::shared_world(e.clone(), task, episode.seed);

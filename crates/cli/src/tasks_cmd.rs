@@ -23,9 +23,12 @@ pub struct TasksArgs {
     /// Seed of the scenes rendered.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Embodiment whose scenes are rendered.
+    /// Embodiment whose scenes are rendered (a shipped name or a file).
     #[arg(long, default_value = pa_sim::ur3::NAME)]
     embodiment: String,
+    /// Camera view the scenes are rendered from.
+    #[arg(long, default_value = "third-person")]
+    view: String,
 }
 
 /// Lists, prints as JSON, or renders the tasks.
@@ -37,18 +40,24 @@ pub fn run(args: TasksArgs) -> Result<()> {
         print!("{}", registry::task_listing());
     }
     if let Some(dir) = &args.render {
-        let written = render_gallery(dir, &args.embodiment, args.seed)?;
+        let written = render_gallery(dir, &args.embodiment, &args.view, args.seed)?;
         eprintln!("{written} scenes in {}", dir.join("index.html").display());
     }
     Ok(())
 }
 
 /// Writes `DIR/<id>.png` for every task and an index page; returns how many.
-fn render_gallery(dir: &Path, embodiment: &str, seed: u64) -> Result<usize> {
+fn render_gallery(dir: &Path, embodiment: &str, view: &str, seed: u64) -> Result<usize> {
     let e = registry::embodiment(embodiment)?;
     let camera = e
-        .camera("third-person")
-        .context("the embodiment has no third-person camera")?
+        .named_camera(view)
+        .with_context(|| {
+            format!(
+                "{} has no \"{view}\" camera (views: {})",
+                e.name,
+                e.views().join(", ")
+            )
+        })?
         .clone();
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let mut page = String::from(
@@ -61,7 +70,9 @@ fn render_gallery(dir: &Path, embodiment: &str, seed: u64) -> Result<usize> {
         for task in suite.tasks() {
             let mut world = pa_sim::SimWorld::new(e.clone(), task.initial_scene(&e, seed));
             world.settle(30);
-            let image = render(&e, &world.snapshot(), &camera, RenderOptions::default());
+            let scene = world.snapshot();
+            let placed = e.place_camera(&camera, &scene.joints);
+            let image = render(&e, &scene, &placed, RenderOptions::default());
             let file = format!("{}.png", task.id());
             image::save_buffer(
                 dir.join(&file),

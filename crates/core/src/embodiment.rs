@@ -5,7 +5,8 @@ use glam::{DMat4, DVec3};
 use serde::{Deserialize, Serialize};
 
 use crate::kinematics::origin;
-use crate::{DhChain, JointLimits, PinholeCamera};
+use crate::kinematics::JointChain;
+use crate::{JointLimits, PinholeCamera};
 
 /// A parallel gripper at the end of an arm, driven as one prismatic joint whose
 /// position is the finger opening in metres.
@@ -27,20 +28,24 @@ pub struct GripperDescription {
     pub speed_m_per_s: f64,
 }
 
-/// One arm: a DH chain mounted somewhere in the world, with a gripper.
+/// One arm: a chain of revolute joints mounted on the world (or on the
+/// torso, when the robot has one), with a gripper.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ArmDescription {
     /// "left" or "right" (the robot's own sides).
     pub name: String,
     /// Names of the arm joints, base outwards.
     pub joint_names: Vec<String>,
-    /// Kinematics of the arm.
-    pub chain: DhChain,
-    /// Mounting pose: arm base frame in world coordinates.
+    /// Kinematics of the arm, base link to tip (flange) link. The tip frame's
+    /// z axis is the tool's approach direction, its y axis the finger travel.
+    pub chain: JointChain,
+    /// Mounting pose of the arm's base link: in the world, or in the torso's
+    /// tip frame when the embodiment has a torso.
     pub world_from_base: DMat4,
     /// Limits of each arm joint.
     pub limits: Vec<JointLimits>,
-    /// Centre of the range sampled for adapter data collection, radians.
+    /// Ready pose, and the centre of the range sampled for adapter data
+    /// collection, radians.
     pub collection_centre_rad: Vec<f64>,
     /// Half-width of that range per joint, radians.
     pub collection_half_range_rad: Vec<f64>,
@@ -56,12 +61,52 @@ fn default_link_radius_m() -> f64 {
     0.03
 }
 
+/// Joints between the world and the arms (a humanoid's waist): they move
+/// both arms' bases together. Their positions come first in the joint vector.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TorsoDescription {
+    /// Names of the torso joints, base outwards.
+    pub joint_names: Vec<String>,
+    /// Kinematics from the robot's root to the link the arms hang from.
+    pub chain: JointChain,
+    /// The torso's base link in the world.
+    pub world_from_base: DMat4,
+    /// Limits of each torso joint.
+    pub limits: Vec<JointLimits>,
+    /// Ready pose and centre of the collection range, radians.
+    pub collection_centre_rad: Vec<f64>,
+    /// Half-width of the collection range per joint, radians.
+    pub collection_half_range_rad: Vec<f64>,
+    /// Radius of the capsules standing for the torso's links, metres.
+    #[serde(default = "default_link_radius_m")]
+    pub link_radius_m: f64,
+}
+
+/// The box, in world coordinates, in which adapter data collection places
+/// the tool centre point (then solves for joints), metres.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CollectionBox {
+    /// Lower corner, metres.
+    pub min_m: [f64; 3],
+    /// Upper corner, metres.
+    pub max_m: [f64; 3],
+}
+
+impl Default for CollectionBox {
+    fn default() -> Self {
+        Self {
+            min_m: [0.10, -0.38, 0.0],
+            max_m: [0.50, 0.38, 0.34],
+        }
+    }
+}
 /// Where on the robot a keypoint sits.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum KeypointSite {
-    /// Origin of DH frame `k` of the arm (0 is the base), which lies on the
-    /// axis of joint `k + 1`.
+    /// Origin of frame `k` of the arm's chain (see [`JointChain::frames`]):
+    /// 0 is the base link, `k` in `1..=dof` the child link of joint `k`, and
+    /// `dof + 1` the tip link.
     Frame(usize),
     /// The outer face of the first finger's tip, which moves with the opening.
     Fingertip,
@@ -87,13 +132,28 @@ pub struct SkeletonEdge {
     pub to: usize,
 }
 
+/// What a camera is fixed to.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CameraMount {
+    /// The world (a tripod, a fixed mount): the pose is in world coordinates.
+    #[default]
+    World,
+    /// The torso's tip link (a humanoid's head): the pose is in that frame,
+    /// so the camera moves with the torso joints.
+    Torso,
+}
+
 /// A camera of the embodiment's rig, by view name.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct NamedCamera {
     /// "third-person" or "egocentric".
     pub view: String,
-    /// The calibrated camera.
+    /// The calibrated camera; its `world_from_camera` is relative to `mount`.
     pub camera: PinholeCamera,
+    /// What the camera is fixed to.
+    #[serde(default)]
+    pub mount: CameraMount,
 }
 
 /// Everything embodiment-specific the pipeline needs.
@@ -101,6 +161,9 @@ pub struct NamedCamera {
 pub struct Embodiment {
     /// Name, e.g. "ur3-bimanual".
     pub name: String,
+    /// Joints that carry the arms (a waist), if any; first in the joint vector.
+    #[serde(default)]
+    pub torso: Option<TorsoDescription>,
     /// The arms, in joint-vector order.
     pub arms: Vec<ArmDescription>,
     /// Keypoints the detector finds.
@@ -109,43 +172,109 @@ pub struct Embodiment {
     pub skeleton: Vec<SkeletonEdge>,
     /// Cameras by view.
     pub cameras: Vec<NamedCamera>,
+    /// Where adapter data collection puts the tool.
+    #[serde(default)]
+    pub collection_box: CollectionBox,
 }
 
 impl Embodiment {
-    /// All joint names in vector order: each arm's joints, then its gripper.
+    /// All joint names in vector order: the torso's, then each arm's joints
+    /// followed by its gripper.
     pub fn joint_names(&self) -> Vec<String> {
-        self.arms
+        let torso = self
+            .torso
             .iter()
-            .flat_map(|a| {
+            .flat_map(|t| t.joint_names.iter().cloned());
+        torso
+            .chain(self.arms.iter().flat_map(|a| {
                 a.joint_names
                     .iter()
                     .cloned()
                     .chain(std::iter::once(a.gripper.joint_name.clone()))
-            })
+            }))
             .collect()
     }
 
     /// Limits of every joint in vector order (grippers from 0 to their widest opening).
     pub fn joint_limits(&self) -> Vec<JointLimits> {
-        self.arms
-            .iter()
-            .flat_map(|a| {
+        let torso = self.torso.iter().flat_map(|t| t.limits.iter().copied());
+        torso
+            .chain(self.arms.iter().flat_map(|a| {
                 a.limits.iter().copied().chain(std::iter::once(JointLimits {
                     lower: 0.0,
                     upper: a.gripper.max_opening_m,
                     velocity: a.gripper.speed_m_per_s,
                     acceleration: a.gripper.speed_m_per_s * 10.0,
                 }))
-            })
+            }))
             .collect()
+    }
+
+    /// The ready pose: torso and arms at their collection centres, grippers open.
+    pub fn ready_joints(&self) -> Vec<f64> {
+        let torso = self
+            .torso
+            .iter()
+            .flat_map(|t| t.collection_centre_rad.iter().copied());
+        torso
+            .chain(self.arms.iter().flat_map(|a| {
+                a.collection_centre_rad
+                    .iter()
+                    .copied()
+                    .chain(std::iter::once(a.gripper.max_opening_m))
+            }))
+            .collect()
+    }
+
+    /// Number of torso joints (0 without a torso).
+    pub fn torso_dof(&self) -> usize {
+        self.torso.as_ref().map_or(0, |t| t.joint_names.len())
+    }
+
+    /// Length of the joint vector.
+    pub fn dof(&self) -> usize {
+        self.arm_offset(self.arms.len())
     }
 
     /// Index of the first entry of arm `arm` in the joint vector.
     pub fn arm_offset(&self, arm: usize) -> usize {
-        self.arms[..arm]
-            .iter()
-            .map(|a| a.joint_names.len() + 1)
-            .sum()
+        self.torso_dof()
+            + self.arms[..arm]
+                .iter()
+                .map(|a| a.joint_names.len() + 1)
+                .sum::<usize>()
+    }
+
+    /// The torso's chain frames (see [`JointChain::frames`]) in the world;
+    /// empty without a torso.
+    pub fn torso_frames(&self, q: &[f64]) -> Vec<DMat4> {
+        match &self.torso {
+            Some(t) => t.chain.frames(t.world_from_base, &q[..t.joint_names.len()]),
+            None => Vec::new(),
+        }
+    }
+
+    /// The frame everything on the torso hangs from: the torso's tip in the
+    /// world, or the world itself without a torso.
+    pub fn torso_tip(&self, q: &[f64]) -> DMat4 {
+        match &self.torso {
+            Some(t) => t
+                .chain
+                .tip_frame(t.world_from_base, &q[..t.joint_names.len()]),
+            None => DMat4::IDENTITY,
+        }
+    }
+
+    /// The base frame of `arm` in the world.
+    pub fn arm_base(&self, arm: usize, q: &[f64]) -> DMat4 {
+        self.torso_tip(q) * self.arms[arm].world_from_base
+    }
+
+    /// The chain frames of `arm` in the world (see [`JointChain::frames`]).
+    pub fn arm_frames(&self, arm: usize, q: &[f64]) -> Vec<DMat4> {
+        self.arms[arm]
+            .chain
+            .frames(self.arm_base(arm, q), self.arm_joints(arm, q))
     }
 
     /// The arm joints of `arm` taken from a full joint vector.
@@ -166,8 +295,9 @@ impl Embodiment {
 
     /// The flange frame of `arm` in the world.
     pub fn flange(&self, arm: usize, q: &[f64]) -> DMat4 {
-        let a = &self.arms[arm];
-        a.chain.flange(a.world_from_base, self.arm_joints(arm, q))
+        self.arms[arm]
+            .chain
+            .tip_frame(self.arm_base(arm, q), self.arm_joints(arm, q))
     }
 
     /// The grasp centre (tool centre point) frame of `arm` in the world; its z
@@ -180,10 +310,7 @@ impl Embodiment {
     /// World positions of every keypoint for the joint vector `q`.
     pub fn keypoints_world(&self, q: &[f64]) -> Vec<DVec3> {
         let frames: Vec<Vec<DMat4>> = (0..self.arms.len())
-            .map(|i| {
-                let a = &self.arms[i];
-                a.chain.frames(a.world_from_base, self.arm_joints(i, q))
-            })
+            .map(|i| self.arm_frames(i, q))
             .collect();
         self.keypoints
             .iter()
@@ -214,11 +341,28 @@ impl Embodiment {
         self.skeleton.iter().map(|s| (s.from, s.to)).collect()
     }
 
-    /// The camera for `view`, if the rig has one.
-    pub fn camera(&self, view: &str) -> Option<&PinholeCamera> {
-        self.cameras
-            .iter()
-            .find(|c| c.view == view)
-            .map(|c| &c.camera)
+    /// The rig's camera for `view`, its pose relative to its mount.
+    pub fn named_camera(&self, view: &str) -> Option<&NamedCamera> {
+        self.cameras.iter().find(|c| c.view == view)
+    }
+
+    /// Names of the views the rig has.
+    pub fn views(&self) -> Vec<&str> {
+        self.cameras.iter().map(|c| c.view.as_str()).collect()
+    }
+
+    /// The camera for `view` placed in the world for joint vector `q` (a
+    /// torso-mounted camera moves with the torso).
+    pub fn camera_at(&self, view: &str, q: &[f64]) -> Option<PinholeCamera> {
+        self.named_camera(view).map(|c| self.place_camera(c, q))
+    }
+
+    /// `camera` placed in the world for joint vector `q`.
+    pub fn place_camera(&self, camera: &NamedCamera, q: &[f64]) -> PinholeCamera {
+        let mut placed = camera.camera.clone();
+        if camera.mount == CameraMount::Torso {
+            placed.world_from_camera = self.torso_tip(q) * camera.camera.world_from_camera;
+        }
+        placed
     }
 }

@@ -1,7 +1,83 @@
-//! Serial-chain forward kinematics from Denavit-Hartenberg parameters.
+//! Serial-chain forward kinematics: chains of revolute joints as a URDF
+//! describes them (a fixed origin, then a rotation about an axis), and the
+//! Denavit-Hartenberg parameters vendors publish, used to check them.
 
 use glam::{DMat4, DVec3};
 use serde::{Deserialize, Serialize};
+
+/// One revolute joint of a chain: its frame in the parent link's frame at
+/// zero position, and the axis it turns about in that frame.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ChainJoint {
+    /// Joint name, as in the robot description.
+    pub name: String,
+    /// Parent link frame to joint frame at zero position (metres).
+    pub origin: DMat4,
+    /// Unit rotation axis in the joint frame.
+    pub axis: DVec3,
+}
+
+/// A serial chain of revolute joints from a base link to a tip link, as
+/// read from a URDF (fixed joints folded into the origins).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct JointChain {
+    /// Joints from the base outwards.
+    pub joints: Vec<ChainJoint>,
+    /// Frame of the last joint's child link to the tip frame (metres).
+    pub tip: DMat4,
+}
+
+impl JointChain {
+    /// Number of joints.
+    pub fn dof(&self) -> usize {
+        self.joints.len()
+    }
+
+    /// Frames in the coordinates `base` is given in, for joint positions
+    /// `q_rad` (one per joint): the base, then each joint's frame (its
+    /// origin is the origin of the joint's child link), then the tip.
+    /// `dof() + 2` frames in all.
+    pub fn frames(&self, base: DMat4, q_rad: &[f64]) -> Vec<DMat4> {
+        let mut out = Vec::with_capacity(self.joints.len() + 2);
+        out.push(base);
+        let mut t = base;
+        for (joint, q) in self.joints.iter().zip(q_rad) {
+            t *= joint.origin;
+            out.push(t);
+            t *= DMat4::from_axis_angle(joint.axis, *q);
+        }
+        out.push(t * self.tip);
+        out
+    }
+
+    /// The tip frame.
+    pub fn tip_frame(&self, base: DMat4, q_rad: &[f64]) -> DMat4 {
+        self.joints.iter().zip(q_rad).fold(base, |t, (joint, q)| {
+            t * joint.origin * DMat4::from_axis_angle(joint.axis, *q)
+        }) * self.tip
+    }
+
+    /// The same kinematics as a DH chain (each DH link becomes a joint about
+    /// z whose origin is the previous link's fixed part), for robots whose
+    /// vendors publish DH tables.
+    pub fn from_dh(chain: &DhChain, names: &[String]) -> Self {
+        let mut joints = Vec::with_capacity(chain.links.len());
+        let mut origin = DMat4::IDENTITY;
+        for (link, name) in chain.links.iter().zip(names) {
+            joints.push(ChainJoint {
+                name: name.clone(),
+                origin: origin * DMat4::from_rotation_z(link.theta_offset_rad),
+                axis: DVec3::Z,
+            });
+            origin = DMat4::from_translation(DVec3::new(link.a_m, 0.0, link.d_m))
+                * DMat4::from_rotation_x(link.alpha_rad);
+        }
+        Self {
+            joints,
+            tip: origin,
+        }
+    }
+}
 
 /// One link in the standard DH convention: `Rz(theta) Tz(d) Tx(a) Rx(alpha)`,
 /// with `theta = q + theta_offset_rad`.
@@ -129,6 +205,29 @@ mod tests {
         let f = chain.frames(DMat4::IDENTITY, &q0);
         assert!(((origin(&f[2]) - origin(&f[1])).length() - 0.24365).abs() < 1e-12);
         assert!(((origin(&f[3]) - origin(&f[2])).length() - 0.21325).abs() < 1e-12);
+    }
+
+    #[test]
+    fn joint_chain_from_dh_matches_dh_everywhere() {
+        let dh = DhChain::ur3();
+        let names: Vec<String> = (0..6).map(|i| format!("j{i}")).collect();
+        let chain = JointChain::from_dh(&dh, &names);
+        let base = DMat4::from_translation(DVec3::new(0.1, 0.2, 0.3)) * DMat4::from_rotation_z(1.0);
+        for q in [
+            [0.0; 6],
+            [0.3, -1.2, 1.9, -0.4, 1.1, 2.5],
+            [-2.0, 0.5, -0.7, 3.0, -1.5, 0.2],
+        ] {
+            let a = dh.frames(base, &q);
+            let b = chain.frames(base, &q);
+            assert_eq!(b.len(), 8);
+            // Joint k's frame has the origin of DH frame k - 1; the tip is the flange.
+            for k in 0..6 {
+                assert!((origin(&a[k]) - origin(&b[k + 1])).length() < 1e-12);
+            }
+            assert!(a[6].abs_diff_eq(b[7], 1e-12));
+            assert!(a[6].abs_diff_eq(chain.tip_frame(base, &q), 1e-12));
+        }
     }
 
     #[test]

@@ -20,7 +20,7 @@ pub use cancel::Cancel;
 pub use embodiment::{ArmDescription, Embodiment, Keypoint, SkeletonEdge};
 pub use error::{Error, Result};
 pub use image::{Image, Video};
-pub use kinematics::{DhChain, DhLink};
+pub use kinematics::{ChainJoint, DhChain, DhLink, JointChain};
 pub use plan::{Plan, Subtask, Verdict, VerdictKind};
 pub use stages::{
     in_parallel, Adapter, AdapterOutput, CandidateJudge, Evidence, ExecutionReport, ModelCall,

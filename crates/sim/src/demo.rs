@@ -263,13 +263,18 @@ impl<'a> Builder<'a> {
     }
 }
 
+/// Where the base of `arm` stands with the robot at its ready pose, metres.
+fn arm_base_m(e: &Embodiment, arm: usize) -> DVec3 {
+    origin(&e.arm_base(arm, &e.ready_joints()))
+}
+
 /// The arm that should handle an object at lateral position `y_m`: the one
 /// whose base is on the same side.
 pub fn arm_for(e: &Embodiment, y_m: f64) -> usize {
     (0..e.arms.len())
         .min_by(|a, b| {
-            let da = (origin(&e.arms[*a].world_from_base).y - y_m).abs();
-            let db = (origin(&e.arms[*b].world_from_base).y - y_m).abs();
+            let da = (arm_base_m(e, *a).y - y_m).abs();
+            let db = (arm_base_m(e, *b).y - y_m).abs();
             da.total_cmp(&db)
         })
         .unwrap_or(0)
@@ -365,7 +370,7 @@ pub fn demonstrate(
             let arm = arm_for(e, obj.position_m.y);
             let yaw = grasp_yaw(obj, b.tcp_yaw(arm));
             let miss = b.maybe_miss();
-            let p = grasp_point(obj, origin(&e.arms[arm].world_from_base));
+            let p = grasp_point(obj, arm_base_m(e, arm));
             let at = b.jitter_position(DVec3::new(p.x, p.y, grasp_height_m(obj)) + miss);
             if scene.gripper_closed[arm] {
                 b.gripper(arm, false, 0.5);
@@ -420,7 +425,7 @@ pub fn demonstrate(
             let spread = 0.6 * obj.shape.half_width_y_m();
             let paths: Vec<(usize, DVec3, DVec3)> = (0..2)
                 .map(|arm| {
-                    let s = if origin(&e.arms[arm].world_from_base).y > c.y {
+                    let s = if arm_base_m(e, arm).y > c.y {
                         1.0
                     } else {
                         -1.0
@@ -618,7 +623,7 @@ pub fn demonstrate(
             };
             let yaw = grasp_yaw(&handed, b.tcp_yaw(taker));
             let miss = b.maybe_miss() * 0.5;
-            let end = grasp_point(&handed, origin(&e.arms[taker].world_from_base));
+            let end = grasp_point(&handed, arm_base_m(e, taker));
             let take = b.jitter_position(DVec3::new(end.x, end.y, grasp_height_m(&handed)) + miss);
             if scene.gripper_closed[taker] {
                 b.gripper(taker, false, 0.4);
@@ -647,7 +652,7 @@ fn press_buttons(b: &mut Builder<'_>, scene: &SceneState) -> Result<(), String> 
     }
     // The button further toward an arm's side goes to that arm.
     targets.sort_by(|p, q| q.centre_m.y.total_cmp(&p.centre_m.y));
-    let left_first = origin(&e.arms[0].world_from_base).y > origin(&e.arms[1].world_from_base).y;
+    let left_first = arm_base_m(e, 0).y > arm_base_m(e, 1).y;
     if !left_first {
         targets.reverse();
     }

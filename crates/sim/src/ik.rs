@@ -3,7 +3,7 @@
 
 use glam::{DMat3, DMat4, DVec3};
 use pa_core::Embodiment;
-use rapier3d::na::{Matrix6, Vector6};
+use rapier3d::na::{DMatrix, Vector6};
 
 /// Largest position error accepted as a solution, metres.
 pub const POSITION_TOLERANCE_M: f64 = 1e-3;
@@ -23,7 +23,8 @@ fn pose_error(target: &DMat4, current: &DMat4) -> Vector6<f64> {
 }
 
 /// Arm joints that put the tool centre point of `arm` at `target` (world frame),
-/// starting from the full joint vector `seed`. Returns the arm's six joints, or
+/// starting from the full joint vector `seed` (a torso stays where the seed
+/// has it). Returns the arm's joints, or
 /// `None` when no solution within limits was found.
 pub fn solve_tcp(e: &Embodiment, arm: usize, target: &DMat4, seed: &[f64]) -> Option<Vec<f64>> {
     let offset = e.arm_offset(arm);
@@ -39,7 +40,7 @@ pub fn solve_tcp(e: &Embodiment, arm: usize, target: &DMat4, seed: &[f64]) -> Op
         {
             return Some(q[offset..offset + dof].to_vec());
         }
-        let mut jac = Matrix6::<f64>::zeros();
+        let mut jac = DMatrix::<f64>::zeros(6, dof);
         let h = 1e-6;
         for j in 0..dof {
             let mut qh = q.clone();
@@ -48,8 +49,9 @@ pub fn solve_tcp(e: &Embodiment, arm: usize, target: &DMat4, seed: &[f64]) -> Op
             jac.set_column(j, &col);
         }
         let jt = jac.transpose();
-        let lhs = jac * jt + Matrix6::identity() * (damping * damping);
-        let step = jt * lhs.lu().solve(&err)?;
+        let lhs = &jac * &jt + DMatrix::<f64>::identity(6, 6) * (damping * damping);
+        let err = rapier3d::na::DVector::from_column_slice(err.as_slice());
+        let step = &jt * lhs.lu().solve(&err)?;
         let norm = step.norm();
         let scale = if norm > 0.3 { 0.3 / norm } else { 1.0 };
         for j in 0..dof {

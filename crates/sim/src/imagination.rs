@@ -3,9 +3,8 @@
 //! subtask in the clone and renders the frames. Only pixels leave it: the
 //! adapter must read the motion from the frames.
 
-use pa_core::{
-    Embodiment, Error, PinholeCamera, Result, Video, VideoJob, VideoRequest, WorldModel,
-};
+use pa_core::embodiment::NamedCamera;
+use pa_core::{Embodiment, Error, Result, Video, VideoJob, VideoRequest, WorldModel};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -22,7 +21,7 @@ pub const VIDEO_FPS: f64 = 16.0;
 /// The simulated world model.
 pub struct ImaginationWorldModel {
     world: SharedWorld,
-    camera: PinholeCamera,
+    camera: NamedCamera,
     noise: DemoNoise,
     render_options: RenderOptions,
 }
@@ -30,7 +29,7 @@ pub struct ImaginationWorldModel {
 impl ImaginationWorldModel {
     /// A world model that imagines from `world`'s current state, seen by
     /// `camera`, with demonstrations as imperfect as `noise` says.
-    pub fn new(world: SharedWorld, camera: PinholeCamera, noise: DemoNoise) -> Self {
+    pub fn new(world: SharedWorld, camera: NamedCamera, noise: DemoNoise) -> Self {
         Self {
             world,
             camera,
@@ -133,10 +132,12 @@ impl ImaginationWorldModel {
                 clone.step(&script.command_at(t));
                 t += STEP_S;
             }
+            let scene = clone.snapshot();
+            let camera = clone.embodiment().place_camera(&self.camera, &scene.joints);
             frames.push(render(
                 clone.embodiment(),
-                &clone.snapshot(),
-                &self.camera,
+                &scene,
+                &camera,
                 self.render_options,
             ));
         }

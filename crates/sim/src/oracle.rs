@@ -45,7 +45,7 @@ impl OracleReasoner {
 /// Why the task cannot be finished because an object it needs (and no
 /// gripper holds) lies where no arm can reach down to it, if one does.
 fn out_of_reach(e: &pa_core::Embodiment, scene: &SceneState, task: Task) -> Option<String> {
-    let ready = crate::ur3::ready_joints(e);
+    let ready = e.ready_joints();
     task.objects().into_iter().find_map(|name| {
         let o = scene.object(name)?;
         if scene.arms_holding(name) > 0 {

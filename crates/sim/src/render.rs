@@ -283,11 +283,22 @@ fn scene_layers(e: &Embodiment, scene: &SceneState, options: RenderOptions, eye:
     }
     let surroundings = std::mem::take(&mut m);
     let q = &scene.joints;
-    for (a, arm) in e.arms.iter().enumerate() {
-        let frames = arm.chain.frames(arm.world_from_base, e.arm_joints(a, q));
-        let base = origin(&frames[0]);
-        // The pedestal from the table top up to the arm's base.
+    let torso = e.torso_frames(q);
+    if let (Some(t), Some(first)) = (&e.torso, torso.first()) {
+        // The pedestal up to the torso's base, then the torso's links.
+        let base = origin(first);
         m.cylinder(DVec3::new(base.x, base.y, 0.0), base, 0.05, palette::BASE);
+        for w in torso.windows(2) {
+            m.cylinder(origin(&w[0]), origin(&w[1]), t.link_radius_m, palette::LINK);
+        }
+    }
+    for (a, arm) in e.arms.iter().enumerate() {
+        let frames = e.arm_frames(a, q);
+        let base = origin(&frames[0]);
+        if e.torso.is_none() {
+            // The pedestal from the table top up to the arm's base.
+            m.cylinder(DVec3::new(base.x, base.y, 0.0), base, 0.05, palette::BASE);
+        }
         for w in frames.windows(2) {
             m.cylinder(
                 origin(&w[0]),

@@ -3,9 +3,8 @@
 
 use std::sync::{Arc, Mutex, MutexGuard};
 
-use pa_core::{
-    Error, ExecutionReport, JointState, Observation, PinholeCamera, Result, Robot, Trajectory,
-};
+use pa_core::embodiment::NamedCamera;
+use pa_core::{Error, ExecutionReport, JointState, Observation, Result, Robot, Trajectory};
 
 use crate::render::{render, RenderOptions};
 use crate::world::{SimWorld, STEP_S};
@@ -28,13 +27,13 @@ pub const RECORD_HZ: f64 = 30.0;
 /// The simulated bimanual robot.
 pub struct SimRobot {
     world: SharedWorld,
-    camera: PinholeCamera,
+    camera: NamedCamera,
     render_options: RenderOptions,
 }
 
 impl SimRobot {
-    /// A robot over `world`, seen by `camera`.
-    pub fn new(world: SharedWorld, camera: PinholeCamera, render_options: RenderOptions) -> Self {
+    /// A robot over `world`, seen by `camera` (one of its embodiment's).
+    pub fn new(world: SharedWorld, camera: NamedCamera, render_options: RenderOptions) -> Self {
         Self {
             world,
             camera,
@@ -45,7 +44,12 @@ impl SimRobot {
 
 impl Robot for SimRobot {
     fn name(&self) -> String {
-        "simulated ur3-bimanual".into()
+        let name = self
+            .world
+            .lock()
+            .map(|w| w.embodiment().name.clone())
+            .unwrap_or_default();
+        format!("simulated {name}")
     }
 
     fn joint_names(&self) -> Vec<String> {
@@ -59,7 +63,12 @@ impl Robot for SimRobot {
         let w = lock(&self.world)?;
         let scene = w.snapshot();
         Ok(Observation {
-            image: render(w.embodiment(), &scene, &self.camera, self.render_options),
+            image: render(
+                w.embodiment(),
+                &scene,
+                &w.embodiment().place_camera(&self.camera, &scene.joints),
+                self.render_options,
+            ),
             joints: JointState {
                 names: w.embodiment().joint_names(),
                 positions: scene.joints,

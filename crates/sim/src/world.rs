@@ -216,7 +216,7 @@ impl SimWorld {
 
     fn insert_arm(physics: &mut PhysicsWorld, e: &Embodiment, a: usize, q: &[f64]) -> ArmBodies {
         let arm = &e.arms[a];
-        let frames = arm.chain.frames(arm.world_from_base, e.arm_joints(a, q));
+        let frames = e.arm_frames(a, q);
         let links = (1..frames.len())
             .map(|k| {
                 let prev_local = frames[k].inverse().transform_point3(origin(&frames[k - 1]));
@@ -563,7 +563,7 @@ impl SimWorld {
         let q = &self.state.joints;
         for (a, bodies) in self.arms.iter().enumerate() {
             let arm = &e.arms[a];
-            let frames = arm.chain.frames(arm.world_from_base, e.arm_joints(a, q));
+            let frames = e.arm_frames(a, q);
             for (k, h) in bodies.links.iter().enumerate() {
                 self.physics.bodies[*h].set_next_kinematic_position(to_pose(&frames[k + 1]));
             }

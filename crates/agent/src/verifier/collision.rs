@@ -47,9 +47,7 @@ struct Capsule {
 fn capsules(e: &Embodiment, q: &[f64]) -> Vec<Capsule> {
     let mut out = Vec::new();
     for (arm_index, arm) in e.arms.iter().enumerate() {
-        let frames = arm
-            .chain
-            .frames(arm.world_from_base, e.arm_joints(arm_index, q));
+        let frames = e.arm_frames(arm_index, q);
         for (k, w) in frames.windows(2).enumerate() {
             out.push(Capsule {
                 arm: arm_index,

@@ -414,7 +414,7 @@ impl Task {
             zone,
             stain,
             buttons,
-            joints: crate::ur3::ready_joints(e),
+            joints: e.ready_joints(),
             gripper_closed: vec![false; e.arms.len()],
             ..Default::default()
         }

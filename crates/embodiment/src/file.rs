@@ -1,0 +1,148 @@
+//! The embodiment file as written by a person: plain TOML tables, every
+//! unknown key refused (a typo is an error, not a silent default).
+
+use serde::Deserialize;
+
+/// The whole file.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EmbodimentFile {
+    /// Name on the command line and in records.
+    pub name: String,
+    /// The URDF, relative to this file.
+    pub urdf: String,
+    /// Keypoint name pairs whose image lengths are features.
+    #[serde(default)]
+    pub skeleton: Vec<[String; 2]>,
+    /// Where the URDF's root link stands in the world.
+    #[serde(default)]
+    pub root: Placement,
+    /// Joints that carry the arms (a waist).
+    pub torso: Option<ChainFile>,
+    /// The arms, left first.
+    pub arms: Vec<ChainFile>,
+    /// The points the pose detector finds.
+    pub keypoints: Vec<KeypointFile>,
+    /// The cameras, one per view.
+    pub cameras: Vec<CameraFile>,
+    /// Where data collection puts the tool.
+    pub collection_box: Option<BoxFile>,
+}
+
+/// A pose: translation in metres, fixed-axis roll, pitch, yaw in radians.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Placement {
+    /// Translation, metres.
+    #[serde(default)]
+    pub xyz_m: [f64; 3],
+    /// Roll, pitch, yaw, radians.
+    #[serde(default)]
+    pub rpy_rad: [f64; 3],
+}
+
+/// A chain of joints between two URDF links, with what the URDF lacks: the
+/// torso, or an arm (which also has a name and a gripper).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ChainFile {
+    /// An arm's side, "left" or "right".
+    pub name: Option<String>,
+    /// An arm's gripper.
+    pub gripper: Option<GripperFile>,
+    /// The link the chain starts from.
+    pub base_link: String,
+    /// The link it ends at (for an arm, the flange: z along the tool, y the
+    /// finger travel).
+    pub tip_link: String,
+    /// Ready pose, radians, one per joint.
+    pub ready_rad: Vec<f64>,
+    /// Half-width of the range collection samples around the ready pose.
+    pub collection_half_range_rad: Vec<f64>,
+    /// Acceleration limit of every joint (URDF has none), rad/s^2.
+    pub acceleration_rad_s2: f64,
+    /// Capsule radius standing for the links in collision checks, metres.
+    pub link_radius_m: Option<f64>,
+    /// Per-joint limits replacing the URDF's, by joint name.
+    #[serde(default)]
+    pub limits: std::collections::BTreeMap<String, LimitFile>,
+}
+
+/// Replacement limits of one joint; omitted fields keep the URDF's.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LimitFile {
+    /// Lower position, radians.
+    pub lower_rad: Option<f64>,
+    /// Upper position, radians.
+    pub upper_rad: Option<f64>,
+    /// Velocity, rad/s.
+    pub velocity_rad_s: Option<f64>,
+    /// Acceleration, rad/s^2.
+    pub acceleration_rad_s2: Option<f64>,
+}
+
+/// A parallel gripper (or a hand used as one).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GripperFile {
+    /// Name of the opening "joint" in the joint vector.
+    pub joint: String,
+    /// Widest opening, metres.
+    pub max_opening_m: f64,
+    /// Flange to fingertips, metres.
+    pub finger_length_m: f64,
+    /// Flange to grasp centre, metres.
+    pub tcp_offset_m: f64,
+    /// Finger thickness along the closing direction, metres.
+    pub finger_thickness_m: f64,
+    /// Finger width across it, metres.
+    pub finger_width_m: f64,
+    /// Opening and closing speed, m/s.
+    pub speed_m_per_s: f64,
+}
+
+/// A keypoint: the origin of a link, or an arm's fingertip.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct KeypointFile {
+    /// Name, unique in the file.
+    pub name: String,
+    /// A link of an arm chain whose origin this is.
+    pub link: Option<String>,
+    /// The arm (by name) whose first finger's tip this is.
+    pub fingertip: Option<String>,
+}
+
+/// A pinhole camera looking from `eye_m` at `target_m`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraFile {
+    /// "third-person" or "egocentric" (or a name of your own).
+    pub view: String,
+    /// The link it is fixed to; the world when omitted. Must be fixed to the
+    /// URDF's root or to the torso's tip link.
+    pub link: Option<String>,
+    /// Image width, pixels.
+    pub width_px: u32,
+    /// Image height, pixels.
+    pub height_px: u32,
+    /// Horizontal field of view, degrees.
+    pub horizontal_fov_deg: f64,
+    /// Camera position in the mount's frame, metres.
+    pub eye_m: [f64; 3],
+    /// A point it looks at, same frame, metres.
+    pub target_m: [f64; 3],
+    /// The direction that is up in the image, same frame (default +z).
+    pub up: Option<[f64; 3]>,
+}
+
+/// An axis-aligned box in the world, metres.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoxFile {
+    /// Lower corner.
+    pub min_m: [f64; 3],
+    /// Upper corner.
+    pub max_m: [f64; 3],
+}

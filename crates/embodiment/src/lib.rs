@@ -1,0 +1,535 @@
+//! Robots as description files. An embodiment file (TOML) names a URDF and
+//! says which of its links make the arms, the torso, the keypoints and the
+//! camera mounts; everything else the pipeline needs follows from it. Adding
+//! a robot is writing such a file, not code.
+//!
+//! The three robots of the paper ship with the crate: `ur3-bimanual`, `g1`
+//! and `gr1` (files under `robots/`).
+
+mod file;
+mod urdf;
+
+use std::path::{Path, PathBuf};
+
+use glam::{DMat4, DVec3};
+use pa_core::embodiment::{
+    CameraMount, CollectionBox, GripperDescription, KeypointSite, NamedCamera, TorsoDescription,
+};
+use pa_core::{
+    ArmDescription, Embodiment, JointChain, JointLimits, Keypoint, PinholeCamera, SkeletonEdge,
+};
+
+pub use file::EmbodimentFile;
+
+/// Why an embodiment could not be loaded; every message names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum EmbodimentError {
+    /// The file could not be read.
+    #[error("{file}: cannot read it: {source}")]
+    Io {
+        /// The file.
+        file: PathBuf,
+        /// What the system said.
+        source: std::io::Error,
+    },
+    /// The file is not valid TOML or URDF, or has the wrong shape.
+    #[error("{file}: {message}")]
+    Parse {
+        /// The file.
+        file: PathBuf,
+        /// What was wrong, with the line where the parser knows it.
+        message: String,
+    },
+    /// A field has a value that cannot work.
+    #[error("{file}: {field}: {message}")]
+    Field {
+        /// The file.
+        file: PathBuf,
+        /// The field, as a TOML path (`arms[0].ready_rad`).
+        field: String,
+        /// What was expected.
+        message: String,
+    },
+    /// Neither a shipped name nor an existing file.
+    #[error("unknown embodiment \"{0}\": shipped ones are {shipped}; or give the path of an embodiment file (.toml)", shipped = SHIPPED.join(", "))]
+    Unknown(String),
+}
+
+/// Result of loading.
+pub type Result<T> = std::result::Result<T, EmbodimentError>;
+
+/// Names of the shipped embodiments.
+pub const SHIPPED: [&str; 3] = ["ur3-bimanual", "g1", "gr1"];
+
+const SHIPPED_FILES: [(&str, &str, &str, &str); 3] = [
+    (
+        "ur3-bimanual",
+        include_str!("../robots/ur3-bimanual/embodiment.toml"),
+        "ur3_bimanual.urdf",
+        include_str!("../robots/ur3-bimanual/ur3_bimanual.urdf"),
+    ),
+    (
+        "g1",
+        include_str!("../robots/g1/embodiment.toml"),
+        "g1_upper_body.urdf",
+        include_str!("../robots/g1/g1_upper_body.urdf"),
+    ),
+    (
+        "gr1",
+        include_str!("../robots/gr1/embodiment.toml"),
+        "gr1_upper_body.urdf",
+        include_str!("../robots/gr1/gr1_upper_body.urdf"),
+    ),
+];
+
+/// A shipped embodiment by name.
+pub fn shipped(name: &str) -> Result<Embodiment> {
+    let (_, toml_text, urdf_name, urdf_text) = SHIPPED_FILES
+        .iter()
+        .find(|(n, ..)| *n == name)
+        .ok_or_else(|| EmbodimentError::Unknown(name.to_string()))?;
+    let label = PathBuf::from(format!("robots/{name}/embodiment.toml"));
+    from_text(toml_text, &label, &|requested: &Path| {
+        if requested.file_name().and_then(|f| f.to_str()) == Some(urdf_name) {
+            Ok(urdf_text.to_string())
+        } else {
+            Err(std::io::Error::new(
+                std::io::ErrorKind::NotFound,
+                "not shipped",
+            ))
+        }
+    })
+}
+
+/// A shipped embodiment's name, or the path of an embodiment file.
+pub fn find(name_or_path: &str) -> Result<Embodiment> {
+    if SHIPPED.contains(&name_or_path) {
+        return shipped(name_or_path);
+    }
+    let path = Path::new(name_or_path);
+    if path.is_file() {
+        return load(path);
+    }
+    Err(EmbodimentError::Unknown(name_or_path.to_string()))
+}
+
+/// Loads an embodiment file; its URDF is found relative to it.
+pub fn load(path: &Path) -> Result<Embodiment> {
+    let text = std::fs::read_to_string(path).map_err(|source| EmbodimentError::Io {
+        file: path.to_path_buf(),
+        source,
+    })?;
+    let dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
+    from_text(&text, path, &|urdf: &Path| {
+        std::fs::read_to_string(dir.join(urdf))
+    })
+}
+
+/// Builds an embodiment from the text of a file called `file` (for messages),
+/// reading the URDF it names with `read_urdf`.
+pub fn from_text(
+    text: &str,
+    file: &Path,
+    read_urdf: &dyn Fn(&Path) -> std::io::Result<String>,
+) -> Result<Embodiment> {
+    let parsed: EmbodimentFile = toml::from_str(text).map_err(|e| EmbodimentError::Parse {
+        file: file.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    let urdf_file = file.parent().unwrap_or(Path::new("")).join(&parsed.urdf);
+    let urdf_text = read_urdf(Path::new(&parsed.urdf)).map_err(|source| EmbodimentError::Io {
+        file: urdf_file.clone(),
+        source,
+    })?;
+    let robot = urdf_rs::read_from_string(&urdf_text).map_err(|e| EmbodimentError::Parse {
+        file: urdf_file.clone(),
+        message: e.to_string(),
+    })?;
+    Builder {
+        file: file.to_path_buf(),
+        robot,
+    }
+    .build(parsed)
+}
+
+struct Builder {
+    file: PathBuf,
+    robot: urdf_rs::Robot,
+}
+
+/// A chain read from the URDF and completed by the file.
+struct BuiltChain {
+    names: Vec<String>,
+    chain: JointChain,
+    limits: Vec<JointLimits>,
+    ready: Vec<f64>,
+    half_range: Vec<f64>,
+    link_radius_m: f64,
+    frame_links: Vec<(String, usize)>,
+}
+
+impl Builder {
+    fn err(&self, field: impl Into<String>, message: impl Into<String>) -> EmbodimentError {
+        EmbodimentError::Field {
+            file: self.file.clone(),
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+
+    fn build(self, f: EmbodimentFile) -> Result<Embodiment> {
+        let root = urdf::root(&self.robot).map_err(|m| self.err("urdf", m))?;
+        let world_from_root = placement(&f.root);
+        let torso = match &f.torso {
+            Some(t) => {
+                let built = self.chain("torso", t)?;
+                let mount = urdf::fixed(&self.robot, root, &t.base_link)
+                    .map_err(|m| self.err("torso.base_link", m))?;
+                Some((built, world_from_root * mount, t.tip_link.clone()))
+            }
+            None => None,
+        };
+        if f.arms.is_empty() {
+            return Err(self.err("arms", "at least one [[arms]] table is needed"));
+        }
+        let mut arms = Vec::new();
+        let mut arm_frames = Vec::new();
+        for (i, a) in f.arms.iter().enumerate() {
+            let field = format!("arms[{i}]");
+            let name = a
+                .name
+                .clone()
+                .ok_or_else(|| self.err(format!("{field}.name"), "each arm needs a name"))?;
+            let g = a.gripper.as_ref().ok_or_else(|| {
+                self.err(
+                    format!("{field}.gripper"),
+                    "each arm needs a [arms.gripper] table",
+                )
+            })?;
+            for (key, v) in [
+                ("max_opening_m", g.max_opening_m),
+                ("finger_length_m", g.finger_length_m),
+                ("finger_thickness_m", g.finger_thickness_m),
+                ("finger_width_m", g.finger_width_m),
+                ("speed_m_per_s", g.speed_m_per_s),
+            ] {
+                if !positive(v) {
+                    return Err(self.err(format!("{field}.gripper.{key}"), "must be above 0"));
+                }
+            }
+            let built = self.chain(&field, a)?;
+            let world_from_base = match &torso {
+                Some((_, _, tip)) => urdf::fixed(&self.robot, tip, &a.base_link),
+                None => urdf::fixed(&self.robot, root, &a.base_link).map(|m| world_from_root * m),
+            }
+            .map_err(|m| self.err(format!("{field}.base_link"), m))?;
+            arm_frames.push((name.clone(), built.frame_links.clone()));
+            arms.push(ArmDescription {
+                name,
+                joint_names: built.names,
+                chain: built.chain,
+                world_from_base,
+                limits: built.limits,
+                collection_centre_rad: built.ready,
+                collection_half_range_rad: built.half_range,
+                gripper: GripperDescription {
+                    joint_name: g.joint.clone(),
+                    max_opening_m: g.max_opening_m,
+                    finger_length_m: g.finger_length_m,
+                    tcp_offset_m: g.tcp_offset_m,
+                    finger_thickness_m: g.finger_thickness_m,
+                    finger_width_m: g.finger_width_m,
+                    speed_m_per_s: g.speed_m_per_s,
+                },
+                link_radius_m: built.link_radius_m,
+            });
+        }
+        let keypoints = self.keypoints(&f, &arm_frames)?;
+        let skeleton = self.skeleton(&f, &keypoints)?;
+        let torso_tip_link = torso.as_ref().map(|(_, _, tip)| tip.as_str());
+        let cameras = self.cameras(&f, root, world_from_root, torso_tip_link)?;
+        let collection_box = match &f.collection_box {
+            Some(b) => {
+                if (0..3).any(|k| b.min_m[k] >= b.max_m[k]) {
+                    return Err(
+                        self.err("collection_box", "min_m must be below max_m on every axis")
+                    );
+                }
+                CollectionBox {
+                    min_m: b.min_m,
+                    max_m: b.max_m,
+                }
+            }
+            None => CollectionBox::default(),
+        };
+        let mut names: Vec<String> = Vec::new();
+        let torso = torso.map(|(t, world_from_base, _)| TorsoDescription {
+            joint_names: t.names,
+            chain: t.chain,
+            world_from_base,
+            limits: t.limits,
+            collection_centre_rad: t.ready,
+            collection_half_range_rad: t.half_range,
+            link_radius_m: t.link_radius_m,
+        });
+        let e = Embodiment {
+            name: f.name.clone(),
+            torso,
+            arms,
+            keypoints,
+            skeleton,
+            cameras,
+            collection_box,
+        };
+        for n in e.joint_names() {
+            if names.contains(&n) {
+                return Err(self.err("arms", format!("joint \"{n}\" appears twice")));
+            }
+            names.push(n);
+        }
+        Ok(e)
+    }
+
+    fn chain(&self, field: &str, c: &file::ChainFile) -> Result<BuiltChain> {
+        if field == "torso" && (c.name.is_some() || c.gripper.is_some()) {
+            return Err(self.err(field, "the torso has no name or gripper"));
+        }
+        let read = urdf::chain(&self.robot, &c.base_link, &c.tip_link)
+            .map_err(|m| self.err(format!("{field}.tip_link"), m))?;
+        let names: Vec<String> = read.chain.joints.iter().map(|j| j.name.clone()).collect();
+        let dof = names.len();
+        let describe = format!(
+            "{dof} values, one per joint from \"{}\" to \"{}\" ({})",
+            c.base_link,
+            c.tip_link,
+            names.join(", ")
+        );
+        for (key, v) in [
+            ("ready_rad", &c.ready_rad),
+            ("collection_half_range_rad", &c.collection_half_range_rad),
+        ] {
+            if v.len() != dof {
+                return Err(self.err(
+                    format!("{field}.{key}"),
+                    format!("expected {describe}, found {}", v.len()),
+                ));
+            }
+        }
+        if !positive(c.acceleration_rad_s2) {
+            return Err(self.err(format!("{field}.acceleration_rad_s2"), "must be above 0"));
+        }
+        for name in c.limits.keys() {
+            if !names.contains(name) {
+                return Err(self.err(
+                    format!("{field}.limits.{name}"),
+                    format!("no such joint in the chain ({})", names.join(", ")),
+                ));
+            }
+        }
+        let mut limits = Vec::with_capacity(dof);
+        for (k, (lower, upper, velocity)) in read.limits.iter().enumerate() {
+            let over = c.limits.get(&names[k]);
+            let l = JointLimits {
+                lower: over.and_then(|o| o.lower_rad).unwrap_or(*lower),
+                upper: over.and_then(|o| o.upper_rad).unwrap_or(*upper),
+                velocity: over.and_then(|o| o.velocity_rad_s).unwrap_or(*velocity),
+                acceleration: over
+                    .and_then(|o| o.acceleration_rad_s2)
+                    .unwrap_or(c.acceleration_rad_s2),
+            };
+            if l.lower >= l.upper || l.velocity <= 0.0 || l.acceleration <= 0.0 {
+                return Err(self.err(
+                    format!("{field}.limits.{}", names[k]),
+                    "needs lower < upper and positive velocity and acceleration",
+                ));
+            }
+            if c.ready_rad[k] < l.lower || c.ready_rad[k] > l.upper {
+                return Err(self.err(
+                    format!("{field}.ready_rad"),
+                    format!(
+                        "{} = {} lies outside its limits [{}, {}]",
+                        names[k], c.ready_rad[k], l.lower, l.upper
+                    ),
+                ));
+            }
+            limits.push(l);
+        }
+        Ok(BuiltChain {
+            names,
+            chain: read.chain,
+            limits,
+            ready: c.ready_rad.clone(),
+            half_range: c.collection_half_range_rad.clone(),
+            link_radius_m: c.link_radius_m.unwrap_or(0.03),
+            frame_links: read.frame_links,
+        })
+    }
+
+    fn keypoints(
+        &self,
+        f: &EmbodimentFile,
+        arm_frames: &[(String, Vec<(String, usize)>)],
+    ) -> Result<Vec<Keypoint>> {
+        let mut out: Vec<Keypoint> = Vec::new();
+        for (i, k) in f.keypoints.iter().enumerate() {
+            let field = format!("keypoints[{i}]");
+            if out.iter().any(|o| o.name == k.name) {
+                return Err(self.err(
+                    format!("{field}.name"),
+                    format!("\"{}\" is used twice", k.name),
+                ));
+            }
+            let (arm, site) = match (&k.link, &k.fingertip) {
+                (Some(link), None) => arm_frames
+                    .iter()
+                    .enumerate()
+                    .find_map(|(a, (_, links))| {
+                        links
+                            .iter()
+                            .find(|(l, _)| l == link)
+                            .map(|(_, f)| (a, KeypointSite::Frame(*f)))
+                    })
+                    .ok_or_else(|| {
+                        let known: Vec<&str> = arm_frames
+                            .iter()
+                            .flat_map(|(_, l)| l.iter().map(|(n, _)| n.as_str()))
+                            .collect();
+                        self.err(
+                            format!("{field}.link"),
+                            format!(
+                                "\"{link}\" is not a frame of an arm chain; keypoint links are an arm's base link, the child link of one of its joints, or its tip link: {}",
+                                known.join(", ")
+                            ),
+                        )
+                    })?,
+                (None, Some(side)) => {
+                    let a = arm_frames.iter().position(|(n, _)| n == side).ok_or_else(|| {
+                        self.err(format!("{field}.fingertip"), format!("no arm named \"{side}\""))
+                    })?;
+                    (a, KeypointSite::Fingertip)
+                }
+                _ => {
+                    return Err(self.err(
+                        field,
+                        "give exactly one of `link` (a link's origin) or `fingertip` (an arm's name)",
+                    ))
+                }
+            };
+            out.push(Keypoint {
+                name: k.name.clone(),
+                arm,
+                site,
+            });
+        }
+        if out.is_empty() {
+            return Err(self.err("keypoints", "at least one keypoint is needed"));
+        }
+        Ok(out)
+    }
+
+    fn skeleton(&self, f: &EmbodimentFile, keypoints: &[Keypoint]) -> Result<Vec<SkeletonEdge>> {
+        let index = |i: usize, name: &str| {
+            keypoints
+                .iter()
+                .position(|k| k.name == name)
+                .ok_or_else(|| {
+                    self.err(
+                        format!("skeleton[{i}]"),
+                        format!("no keypoint named \"{name}\""),
+                    )
+                })
+        };
+        f.skeleton
+            .iter()
+            .enumerate()
+            .map(|(i, [a, b])| {
+                Ok(SkeletonEdge {
+                    from: index(i, a)?,
+                    to: index(i, b)?,
+                })
+            })
+            .collect()
+    }
+
+    fn cameras(
+        &self,
+        f: &EmbodimentFile,
+        root: &str,
+        world_from_root: DMat4,
+        torso_tip: Option<&str>,
+    ) -> Result<Vec<NamedCamera>> {
+        let mut out: Vec<NamedCamera> = Vec::new();
+        for (i, c) in f.cameras.iter().enumerate() {
+            let field = format!("cameras[{i}]");
+            if out.iter().any(|o| o.view == c.view) {
+                return Err(self.err(
+                    format!("{field}.view"),
+                    format!("\"{}\" is used twice", c.view),
+                ));
+            }
+            if c.width_px == 0
+                || c.height_px == 0
+                || !(c.horizontal_fov_deg > 1.0 && c.horizontal_fov_deg < 179.0)
+            {
+                return Err(self.err(
+                    field,
+                    "needs width_px and height_px above 0 and horizontal_fov_deg between 1 and 179",
+                ));
+            }
+            let eye = DVec3::from_array(c.eye_m);
+            let target = DVec3::from_array(c.target_m);
+            let up = DVec3::from_array(c.up.unwrap_or([0.0, 0.0, 1.0]));
+            if (target - eye).length() < 1e-6 || (target - eye).cross(up).length() < 1e-6 {
+                return Err(self.err(
+                    field,
+                    "eye_m and target_m must differ, and up must not point along the line of sight",
+                ));
+            }
+            let (mount, mount_from_link) = match &c.link {
+                None => (CameraMount::World, DMat4::IDENTITY),
+                Some(link) => match urdf::fixed(&self.robot, root, link) {
+                    Ok(m) => (CameraMount::World, world_from_root * m),
+                    Err(first) => match torso_tip.map(|t| urdf::fixed(&self.robot, t, link)) {
+                        Some(Ok(m)) => (CameraMount::Torso, m),
+                        _ => {
+                            return Err(self.err(
+                                format!("{field}.link"),
+                                format!("{first}; a camera is fixed to the world (the URDF's root) or to the torso's tip link"),
+                            ))
+                        }
+                    },
+                },
+            };
+            let mut camera = PinholeCamera::looking_at(
+                c.width_px,
+                c.height_px,
+                c.horizontal_fov_deg.to_radians(),
+                eye,
+                target,
+                up,
+            );
+            camera.world_from_camera = mount_from_link * camera.world_from_camera;
+            out.push(NamedCamera {
+                view: c.view.clone(),
+                camera,
+                mount,
+            });
+        }
+        if out.is_empty() {
+            return Err(self.err("cameras", "at least one [[cameras]] table is needed"));
+        }
+        Ok(out)
+    }
+}
+
+/// Above zero and finite (NaN is not).
+fn positive(v: f64) -> bool {
+    v > 0.0 && v.is_finite()
+}
+
+fn placement(p: &file::Placement) -> DMat4 {
+    urdf::pose(&urdf_rs::Pose {
+        xyz: urdf_rs::Vec3(p.xyz_m),
+        rpy: urdf_rs::Vec3(p.rpy_rad),
+    })
+}
