@@ -329,6 +329,8 @@ pub fn collect(
         "camera": camera,
         "keypoints": e.keypoints.iter().map(|k| &k.name).collect::<Vec<_>>(),
         "joints": e.joint_names(),
+        // The whole description, so that training needs no file but this folder.
+        "embodiment_description": e,
     });
     fs::write(
         out.join("collection.json"),

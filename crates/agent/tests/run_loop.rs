@@ -192,6 +192,7 @@ impl Robot for FakeRobot {
 fn embodiment() -> Embodiment {
     Embodiment {
         name: "fake-arm".into(),
+        description: String::new(),
         torso: None,
         arms: vec![ArmDescription {
             name: "only".into(),

@@ -54,8 +54,7 @@ fn collect_for(
         save_frames: frames,
         ..Default::default()
     };
-    let ready = pa_sim::ur3::ready_joints(e);
-    pa_adapter::collect(e, &ready, &options, out, &progress("collecting"))
+    pa_adapter::collect(e, &e.ready_joints(), &options, out, &progress("collecting"))
         .with_context(|| format!("collecting into {}", out.display()))
 }
 
@@ -70,8 +69,19 @@ fn collection_of(data: &Path) -> Result<(Embodiment, String)> {
         })?,
     )
     .with_context(|| format!("reading {}", data.join("collection.json").display()))?;
-    let name = meta["embodiment"].as_str().unwrap_or(pa_sim::ur3::NAME);
     let view = meta["view"].as_str().unwrap_or("third-person").to_string();
+    // Collections made since embodiments became files carry their whole
+    // description; older ones only the name of a shipped embodiment.
+    if let Some(description) = meta.get("embodiment_description") {
+        let e = serde_json::from_value(description.clone()).with_context(|| {
+            format!(
+                "reading the embodiment in {}",
+                data.join("collection.json").display()
+            )
+        })?;
+        return Ok((e, view));
+    }
+    let name = meta["embodiment"].as_str().unwrap_or(pa_sim::ur3::NAME);
     Ok((registry::embodiment(name)?, view))
 }
 
@@ -251,16 +261,25 @@ pub fn cached_model(
     let model_path = dir.join("model.json");
     if model_path.exists() {
         match AdapterModel::load(&model_path) {
-            Ok(m) if m.embodiment == e.name && m.view == view => return Ok(m),
+            Ok(m)
+                if m.embodiment == e.name
+                    && m.view == view
+                    && m.joint_names == e.joint_names()
+                    && m.feature_names.len() == e.feature_count() =>
+            {
+                return Ok(m)
+            }
             Ok(_) => eprintln!(
-                "{} is for another embodiment; retraining",
-                model_path.display()
+                "{} is for another embodiment, or another description of {}; retraining",
+                model_path.display(),
+                e.name
             ),
             Err(err) => eprintln!("cached adapter unusable ({err}); retraining"),
         }
     }
     let data = dir.join("collection");
-    let collected = data.join("collection.json").exists() && data.join("test.csv").exists();
+    let collected = data.join("test.csv").exists()
+        && collection_of(&data).is_ok_and(|(made_for, v)| made_for == *e && v == view);
     if !collected {
         eprintln!(
             "no adapter for {} ({view}) yet: collecting {samples} samples into {} (once; cached after)",

@@ -46,7 +46,7 @@ pub struct ExperimentArgs {
     /// cube, pick cube and lift ball for first-attempt.
     #[arg(long)]
     tasks: Option<String>,
-    /// Comma-separated embodiments; all known embodiments by default.
+    /// Comma-separated embodiments (shipped names or files); the UR3 pair by default.
     #[arg(long)]
     embodiments: Option<String>,
     /// Comma-separated camera views.

@@ -387,6 +387,7 @@ pub fn run_episode(
             "max_attempts": episode.max_attempts,
             "speed_scale": episode.speed_scale,
             "embodiment": e.name,
+            "joints": e.joint_names(),
             "view": episode.view,
             "camera": camera,
             "reasoner": reasoner.name(),

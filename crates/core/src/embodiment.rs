@@ -161,6 +161,10 @@ pub struct NamedCamera {
 pub struct Embodiment {
     /// Name, e.g. "ur3-bimanual".
     pub name: String,
+    /// The robot in a sentence, for prompts ("two UR3 arms with parallel
+    /// grippers on a table"); empty to have one made from the structure.
+    #[serde(default)]
+    pub description: String,
     /// Joints that carry the arms (a waist), if any; first in the joint vector.
     #[serde(default)]
     pub torso: Option<TorsoDescription>,
@@ -328,6 +332,27 @@ impl Embodiment {
                 }
             })
             .collect()
+    }
+
+    /// The robot in words for prompts: the file's description, or one made
+    /// from the arms and joints.
+    pub fn describe(&self) -> String {
+        if !self.description.is_empty() {
+            return self.description.clone();
+        }
+        let arms = self.arms.len();
+        let joints = self.arms.first().map_or(0, |a| a.joint_names.len());
+        let sides = if arms == 2 { " (left and right)" } else { "" };
+        let torso = if self.torso.is_some() {
+            " on a torso that can turn"
+        } else {
+            ""
+        };
+        format!(
+            "\"{}\": {arms} robot arm{}{sides} with {joints} revolute joints each{torso}, each ending in a parallel-jaw gripper, at a table",
+            self.name,
+            if arms == 1 { "" } else { "s" },
+        )
     }
 
     /// Length of the adapter's feature vector: two image coordinates per

@@ -9,6 +9,9 @@ use serde::Deserialize;
 pub struct EmbodimentFile {
     /// Name on the command line and in records.
     pub name: String,
+    /// The robot in a sentence, for prompts.
+    #[serde(default)]
+    pub description: String,
     /// The URDF, relative to this file.
     pub urdf: String,
     /// Keypoint name pairs whose image lengths are features.

@@ -274,6 +274,7 @@ impl Builder {
         });
         let e = Embodiment {
             name: f.name.clone(),
+            description: f.description.trim().to_string(),
             torso,
             arms,
             keypoints,

@@ -10,10 +10,11 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
-use crate::ik::{solve_tcp, tcp_pointing_down};
+use crate::ik::{solve_tcp, solve_with_restarts, tcp_pointing_down, IK_RESTARTS};
 use crate::scene::{Button, Hold, SceneObject, SceneState, Shape, BUTTON_TRAVEL_M};
 use crate::tasks::{
-    clearance_m, nearest_quarter_turn, Skill, Step, BOTH_LIFT_M, DIRT, SINGLE_LIFT_M,
+    clearance_m, nearest_half_turn, nearest_quarter_turn, Skill, Step, BOTH_LIFT_M, DIRT,
+    SINGLE_LIFT_M,
 };
 
 /// How imperfect the imagined demonstrations are. Level 0 is a perfect
@@ -170,7 +171,7 @@ impl<'a> Builder<'a> {
         let centre = &self.e.arms[arm].collection_centre_rad;
         ready[o..o + centre.len()].copy_from_slice(centre);
         let q = solve_tcp(self.e, arm, target, &self.q)
-            .or_else(|| solve_tcp(self.e, arm, target, &ready))
+            .or_else(|| solve_with_restarts(self.e, arm, target, &ready, IK_RESTARTS))
             .ok_or_else(|| {
                 format!(
                     "no inverse kinematics solution for the {} arm at {:?}",
@@ -263,18 +264,20 @@ impl<'a> Builder<'a> {
     }
 }
 
-/// Where the base of `arm` stands with the robot at its ready pose, metres.
-fn arm_base_m(e: &Embodiment, arm: usize) -> DVec3 {
-    origin(&e.arm_base(arm, &e.ready_joints()))
+/// Where the first joint of `arm` (its shoulder) is with the robot at its
+/// ready pose, metres: the side an arm works on (a humanoid's arms share
+/// one base link).
+fn shoulder_m(e: &Embodiment, arm: usize) -> DVec3 {
+    origin(&e.arm_frames(arm, &e.ready_joints())[1])
 }
 
 /// The arm that should handle an object at lateral position `y_m`: the one
-/// whose base is on the same side.
+/// whose shoulder is on the same side.
 pub fn arm_for(e: &Embodiment, y_m: f64) -> usize {
     (0..e.arms.len())
         .min_by(|a, b| {
-            let da = (arm_base_m(e, *a).y - y_m).abs();
-            let db = (arm_base_m(e, *b).y - y_m).abs();
+            let da = (shoulder_m(e, *a).y - y_m).abs();
+            let db = (shoulder_m(e, *b).y - y_m).abs();
             da.total_cmp(&db)
         })
         .unwrap_or(0)
@@ -370,7 +373,7 @@ pub fn demonstrate(
             let arm = arm_for(e, obj.position_m.y);
             let yaw = grasp_yaw(obj, b.tcp_yaw(arm));
             let miss = b.maybe_miss();
-            let p = grasp_point(obj, arm_base_m(e, arm));
+            let p = grasp_point(obj, shoulder_m(e, arm));
             let at = b.jitter_position(DVec3::new(p.x, p.y, grasp_height_m(obj)) + miss);
             if scene.gripper_closed[arm] {
                 b.gripper(arm, false, 0.5);
@@ -425,7 +428,7 @@ pub fn demonstrate(
             let spread = 0.6 * obj.shape.half_width_y_m();
             let paths: Vec<(usize, DVec3, DVec3)> = (0..2)
                 .map(|arm| {
-                    let s = if arm_base_m(e, arm).y > c.y {
+                    let s = if shoulder_m(e, arm).y > c.y {
                         1.0
                     } else {
                         -1.0
@@ -455,9 +458,12 @@ pub fn demonstrate(
             };
             let miss = b.maybe_miss();
             let centre = b.jitter_position(DVec3::new(c.x, c.y, height) + miss * 0.7);
+            // Fingers travelling along x (either way round: the nearer to
+            // each arm's present yaw, which matters for a wrist with little range).
+            let yaws = [0, 1].map(|arm| nearest_half_turn(0.0, b.tcp_yaw(arm)));
             let side = |s: f64, extra: f64, lift: f64| {
                 let p = centre + DVec3::new(0.0, s * (contact + extra), lift);
-                tcp_pointing_down(p, 0.0)
+                tcp_pointing_down(p, yaws[if s > 0.0 { 0 } else { 1 }])
             };
             let left = b.set_gripper(0, true);
             let right = b.set_gripper(1, true);
@@ -623,7 +629,7 @@ pub fn demonstrate(
             };
             let yaw = grasp_yaw(&handed, b.tcp_yaw(taker));
             let miss = b.maybe_miss() * 0.5;
-            let end = grasp_point(&handed, arm_base_m(e, taker));
+            let end = grasp_point(&handed, shoulder_m(e, taker));
             let take = b.jitter_position(DVec3::new(end.x, end.y, grasp_height_m(&handed)) + miss);
             if scene.gripper_closed[taker] {
                 b.gripper(taker, false, 0.4);
@@ -652,7 +658,7 @@ fn press_buttons(b: &mut Builder<'_>, scene: &SceneState) -> Result<(), String> 
     }
     // The button further toward an arm's side goes to that arm.
     targets.sort_by(|p, q| q.centre_m.y.total_cmp(&p.centre_m.y));
-    let left_first = arm_base_m(e, 0).y > arm_base_m(e, 1).y;
+    let left_first = shoulder_m(e, 0).y > shoulder_m(e, 1).y;
     if !left_first {
         targets.reverse();
     }

@@ -62,6 +62,38 @@ pub fn solve_tcp(e: &Embodiment, arm: usize, target: &DMat4, seed: &[f64]) -> Op
     None
 }
 
+/// Restarts the demonstrations and the oracle's reach check allow.
+pub const IK_RESTARTS: usize = 6;
+
+/// Restarts [`solve_with_restarts`] tries after the seed, each from the
+/// seed moved by up to this much per joint, radians.
+const RESTART_SPREAD_RAD: f64 = 0.6;
+
+/// Like [`solve_tcp`], and when the seed leads nowhere (damped least squares
+/// stalls at a joint limit or a singularity), tries again from `restarts`
+/// seeds spread around it, the same ones every time.
+pub fn solve_with_restarts(
+    e: &Embodiment,
+    arm: usize,
+    target: &DMat4,
+    seed: &[f64],
+    restarts: usize,
+) -> Option<Vec<f64>> {
+    solve_tcp(e, arm, target, seed).or_else(|| {
+        let offset = e.arm_offset(arm);
+        let limits = &e.arms[arm].limits;
+        (1..=restarts).find_map(|r| {
+            let mut q = seed.to_vec();
+            for (j, l) in limits.iter().enumerate() {
+                // A fixed low-discrepancy pattern in [-1, 1) per restart and joint.
+                let u = ((r * 7 + j * 13) as f64 * 0.618_033_988_75).fract() * 2.0 - 1.0;
+                q[offset + j] = (q[offset + j] + u * RESTART_SPREAD_RAD).clamp(l.lower, l.upper);
+            }
+            solve_tcp(e, arm, target, &q)
+        })
+    })
+}
+
 /// A tool pose pointing straight down at `position`, with the fingers closing
 /// along the horizontal direction at `yaw_rad` from the world x axis.
 pub fn tcp_pointing_down(position: DVec3, yaw_rad: f64) -> DMat4 {

@@ -6,7 +6,7 @@
 use pa_core::{Error, Observation, Plan, Reasoner, Result, Subtask, Verdict, VerdictKind};
 
 use crate::demo::arm_for;
-use crate::ik::{solve_tcp, tcp_pointing_down};
+use crate::ik::{solve_with_restarts, tcp_pointing_down, IK_RESTARTS};
 use crate::robot::{lock, SharedWorld};
 use crate::scene::SceneState;
 use crate::tasks::{clearance_m, held_by_both, in_zone, wiped_fraction, Skill, Step, Task, DIRT};
@@ -53,9 +53,10 @@ fn out_of_reach(e: &pa_core::Embodiment, scene: &SceneState, task: Task) -> Opti
         }
         let above = o.position_m + glam::DVec3::Z * 0.06;
         let reachable = (0..e.arms.len()).any(|arm| {
-            [0.0, std::f64::consts::FRAC_PI_2]
-                .iter()
-                .any(|yaw| solve_tcp(e, arm, &tcp_pointing_down(above, *yaw), &ready).is_some())
+            [0.0, std::f64::consts::FRAC_PI_2].iter().any(|yaw| {
+                let target = tcp_pointing_down(above, *yaw);
+                solve_with_restarts(e, arm, &target, &ready, IK_RESTARTS).is_some()
+            })
         });
         (!reachable).then(|| {
             format!(
@@ -137,7 +138,9 @@ impl Reasoner for OracleReasoner {
         let w = lock(&self.world)?;
         let scene = w.snapshot();
         let e = w.embodiment();
-        let (actor, still) = if step.skill.bimanual() || e.arms.len() < 2 {
+        let (actor, still) = if e.arms.len() < 2 {
+            ("The arm moves".to_string(), None)
+        } else if step.skill.bimanual() {
             ("Both arms move together".to_string(), None)
         } else {
             let y = scene.object(step.object).map_or(0.0, |o| o.position_m.y);
@@ -148,8 +151,8 @@ impl Reasoner for OracleReasoner {
             )
         };
         let mut prompt = format!(
-            "Third-person view from a fixed camera of a bimanual UR3 robot (two six-joint arms with \
-             parallel grippers) at a wooden table. {actor}: {}. Scene: {}. ",
+            "A video of {} at a wooden table. {actor}: {}. Scene: {}. ",
+            e.describe(),
             step.description(),
             describe_scene(&scene)
         );

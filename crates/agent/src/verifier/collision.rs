@@ -83,6 +83,13 @@ pub fn findings(e: &Embodiment, t: &Trajectory, w: &Workspace) -> Vec<String> {
             found.push((key, text));
         }
     };
+    // Arms hung from one link (a humanoid's torso) meet where they start:
+    // their first links are joined, not colliding.
+    let shared_base = |a: usize, b: usize| {
+        t.positions.first().is_some_and(|q| {
+            (origin(&e.arm_base(a, q)) - origin(&e.arm_base(b, q))).length() < 1e-3
+        })
+    };
     for (time, q) in t.times_s.iter().zip(&t.positions) {
         let caps = capsules(e, q);
         for c in &caps {
@@ -100,9 +107,15 @@ pub fn findings(e: &Embodiment, t: &Trajectory, w: &Workspace) -> Vec<String> {
             }
         }
         for (i, a) in caps.iter().enumerate() {
-            for b in &caps[i + 1..] {
-                let near = a.arm == b.arm && b.index < a.index + 3;
-                if near {
+            for (j, b) in caps.iter().enumerate().skip(i + 1) {
+                // Links of one arm close along the chain touch by construction
+                // (a compact wrist has joints a few centimetres apart).
+                let along_chain_m: f64 = caps[i + 1..j].iter().map(|c| (c.b - c.a).length()).sum();
+                let near = a.arm == b.arm
+                    && (b.index < a.index + 3 || along_chain_m < a.radius_m + b.radius_m + 0.005);
+                let joined =
+                    a.arm != b.arm && a.index == 0 && b.index == 0 && shared_base(a.arm, b.arm);
+                if near || joined {
                     continue;
                 }
                 let gap = segment_distance(a.a, a.b, b.a, b.b) - a.radius_m - b.radius_m;

@@ -327,16 +327,14 @@ impl Reasoner for VlmReasoner {
     }
 }
 
-/// The robot in words for the prompts, from its description.
+/// The robot in words for the prompts, from its description, with its name
+/// (as the user knows it).
 pub fn describe_embodiment(e: &Embodiment) -> String {
-    let arms = e.arms.len();
-    let joints = e.arms.first().map(|a| a.joint_names.len()).unwrap_or(0);
-    let sides = if arms == 2 { " (left and right)" } else { "" };
-    format!(
-        "\"{}\": {arms} robot arm{}{sides} with {joints} revolute joints each, each ending in a parallel-jaw gripper, on a table in front of a fixed camera",
-        e.name,
-        if arms == 1 { "" } else { "s" },
-    )
+    if e.description.is_empty() {
+        e.describe()
+    } else {
+        format!("\"{}\": {}", e.name, e.description)
+    }
 }
 
 /// `base` with `path` appended, without doubling the slash.

@@ -795,7 +795,15 @@ fn rides_on(scene: &SceneState, rider: &str, base: &str) -> bool {
 
 /// The yaw among `yaw + k * pi/2` closest to `reference`, radians.
 pub fn nearest_quarter_turn(yaw: f64, reference: f64) -> f64 {
-    let quarter = PI / 2.0;
-    let k = ((reference - yaw) / quarter).round();
-    yaw + k * quarter
+    nearest_turn(yaw, reference, PI / 2.0)
+}
+
+/// The yaw among `yaw + k * pi` closest to `reference` (a parallel gripper
+/// is the same turned half a turn), radians.
+pub fn nearest_half_turn(yaw: f64, reference: f64) -> f64 {
+    nearest_turn(yaw, reference, PI)
+}
+
+fn nearest_turn(yaw: f64, reference: f64, turn: f64) -> f64 {
+    yaw + ((reference - yaw) / turn).round() * turn
 }

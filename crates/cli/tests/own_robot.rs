@@ -1,0 +1,189 @@
+//! A robot the project has never seen, defined by two files only (a URDF
+//! and an embodiment file written here): its data is collected, its adapter
+//! trained, and a task run with it, all through the command line.
+
+use std::path::Path;
+use std::process::Command;
+
+const URDF: &str = r#"<?xml version="1.0"?>
+<!-- A small 6-DoF table-top arm: base yaw, three pitches, a roll and a yaw. -->
+<robot name="tabletop_arm">
+  <link name="world"/><link name="base"/><link name="shoulder"/><link name="upper_arm"/>
+  <link name="forearm"/><link name="wrist"/><link name="wrist_roll"/><link name="flange"/>
+  <joint name="mount" type="fixed"><parent link="world"/><child link="base"/>
+    <origin xyz="0 0 0.02" rpy="0 0 0"/></joint>
+  <joint name="base_yaw" type="revolute"><parent link="base"/><child link="shoulder"/>
+    <origin xyz="0 0 0.08" rpy="0 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-3.1" upper="3.1" effort="20" velocity="2"/></joint>
+  <joint name="shoulder_pitch" type="revolute"><parent link="shoulder"/><child link="upper_arm"/>
+    <origin xyz="0 0 0.07" rpy="0 0 0"/><axis xyz="0 1 0"/>
+    <limit lower="-2.6" upper="2.6" effort="20" velocity="2"/></joint>
+  <joint name="elbow_pitch" type="revolute"><parent link="upper_arm"/><child link="forearm"/>
+    <origin xyz="0 0 0.26" rpy="0 0 0"/><axis xyz="0 1 0"/>
+    <limit lower="-2.6" upper="2.6" effort="10" velocity="2"/></joint>
+  <joint name="wrist_pitch" type="revolute"><parent link="forearm"/><child link="wrist"/>
+    <origin xyz="0 0 0.24" rpy="0 0 0"/><axis xyz="0 1 0"/>
+    <limit lower="-2.6" upper="2.6" effort="5" velocity="3"/></joint>
+  <joint name="wrist_roll" type="revolute"><parent link="wrist"/><child link="wrist_roll"/>
+    <origin xyz="0 0 0.05" rpy="0 0 0"/><axis xyz="1 0 0"/>
+    <limit lower="-2.6" upper="2.6" effort="5" velocity="3"/></joint>
+  <joint name="wrist_yaw" type="revolute"><parent link="wrist_roll"/><child link="flange"/>
+    <origin xyz="0 0 0.04" rpy="0 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-3.1" upper="3.1" effort="5" velocity="3"/></joint>
+</robot>
+"#;
+
+const EMBODIMENT: &str = r#"
+name = "tabletop-arm"
+description = "a single six-joint table-top arm with a parallel gripper"
+urdf = "arm.urdf"
+skeleton = [["base", "shoulder"], ["shoulder", "elbow"], ["elbow", "wrist"], ["wrist", "flange"], ["flange", "gripper"]]
+
+[[arms]]
+name = "right"
+base_link = "base"
+tip_link = "flange"
+# Pointing down 16 cm over the table, 28 cm in front of the base.
+ready_rad = [0.0, 0.228, 1.742, 1.172, 0.0, 0.0]
+collection_half_range_rad = [0.8, 0.5, 0.6, 0.6, 0.5, 1.2]
+acceleration_rad_s2 = 6.0
+[arms.gripper]
+joint = "gripper"
+max_opening_m = 0.10
+finger_length_m = 0.10
+tcp_offset_m = 0.08
+finger_thickness_m = 0.012
+finger_width_m = 0.03
+speed_m_per_s = 0.25
+
+[[keypoints]]
+name = "base"
+link = "shoulder"
+[[keypoints]]
+name = "shoulder"
+link = "upper_arm"
+[[keypoints]]
+name = "elbow"
+link = "forearm"
+[[keypoints]]
+name = "wrist"
+link = "wrist"
+[[keypoints]]
+name = "flange"
+link = "flange"
+[[keypoints]]
+name = "gripper"
+fingertip = "right"
+
+[[cameras]]
+view = "third-person"
+width_px = 384
+height_px = 384
+horizontal_fov_deg = 58
+eye_m = [0.95, 0.0, 0.62]
+target_m = [0.18, 0.0, 0.16]
+"#;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_physical-agent"))
+}
+
+fn succeeded(out: &std::process::Output) -> (String, String) {
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(out.status.success(), "stdout:\n{stdout}\nstderr:\n{stderr}");
+    (stdout, stderr)
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+#[test]
+fn a_robot_defined_only_by_files_collects_trains_and_runs_a_task() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("arm.urdf"), URDF).unwrap();
+    let file = dir.path().join("arm.toml");
+    std::fs::write(&file, EMBODIMENT).unwrap();
+    let data = dir.path().join("data");
+
+    // Collect and train, step by step, as the README tells a user to.
+    let collection = dir.path().join("collection");
+    succeeded(
+        &bin()
+            .args(["adapter", "collect", "--embodiment"])
+            .arg(&file)
+            .args(["--samples", "900", "--out"])
+            .arg(&collection)
+            .output()
+            .unwrap(),
+    );
+    let meta = json(&collection.join("collection.json"));
+    assert_eq!(meta["embodiment"], "tabletop-arm");
+    assert_eq!(meta["joints"].as_array().unwrap().len(), 7);
+    let model = data.join("adapters/tabletop-arm/third-person");
+    succeeded(
+        &bin()
+            .args(["adapter", "train", "--data"])
+            .arg(&collection)
+            .arg("--out")
+            .arg(model.join("model.json"))
+            .output()
+            .unwrap(),
+    );
+    let metrics = json(&model.join("metrics.json"));
+    let joints = metrics["joints"].as_array().unwrap();
+    assert_eq!(joints.len(), 7);
+    // Even from 900 samples the arm joints are read to within a few tenths of a radian.
+    let mae = metrics["mean_revolute_mae_rad"].as_f64().unwrap();
+    assert!(mae < 0.3, "mean joint error {mae} rad");
+
+    // Run a task with it: the trained adapter is found in the cache.
+    let runs = dir.path().join("runs");
+    let (stdout, stderr) = succeeded(
+        &bin()
+            .args([
+                "run",
+                "--task",
+                "pick_cube",
+                "--seed",
+                "3",
+                "--max-attempts",
+                "4",
+            ])
+            .arg("--embodiment")
+            .arg(&file)
+            .arg("--data")
+            .arg(&data)
+            .arg("--out")
+            .arg(&runs)
+            .output()
+            .unwrap(),
+    );
+    assert!(
+        !stderr.contains("collecting"),
+        "the cached adapter is used: {stderr}"
+    );
+    let folder = Path::new(stdout.lines().last().unwrap().trim()).to_path_buf();
+    let summary = json(&folder.join("summary.json"));
+    assert_eq!(summary["embodiment"], "tabletop-arm");
+    assert!(summary["executions"].as_u64().unwrap() >= 1, "{summary}");
+    // Everything here is seeded: this seed picks the cube within its attempts.
+    assert_eq!(summary["success"], true, "{summary}");
+    let config = json(&folder.join("config.json"));
+    let names = config["joints"].as_array().unwrap();
+    assert_eq!(names[0], "base_yaw");
+    assert_eq!(names[6], "gripper");
+    // The run was really carried out by this arm: the executed trajectory of
+    // the first step is the arm's, and the prompt describes it.
+    let step = folder.join(summary["history"][0]["folder"].as_str().unwrap());
+    let trajectory = json(&step.join("trajectory.json"));
+    let names = trajectory["conditioned"]["joint_names"].as_array().unwrap();
+    assert_eq!(names.len(), 7);
+    assert_eq!(names[1], "shoulder_pitch");
+    let prompt = std::fs::read_to_string(step.join("prompt.txt")).unwrap();
+    assert!(
+        prompt.contains("single six-joint table-top arm"),
+        "{prompt}"
+    );
+}
