@@ -110,6 +110,9 @@ pub enum KeypointSite {
     Frame(usize),
     /// The outer face of the first finger's tip, which moves with the opening.
     Fingertip,
+    /// The outer face of the second finger's tip: with the first, it shows
+    /// the hand's turn about its own axis (useful for wrists of 7-DoF arms).
+    SecondFingertip,
 }
 
 /// A point of the robot that the pose detector looks for in every frame.
@@ -320,13 +323,18 @@ impl Embodiment {
             .iter()
             .map(|k| match k.site {
                 KeypointSite::Frame(f) => origin(&frames[k.arm][f]),
-                KeypointSite::Fingertip => {
+                KeypointSite::Fingertip | KeypointSite::SecondFingertip => {
                     let arm = &self.arms[k.arm];
                     let flange = frames[k.arm].last().expect("chain has links");
                     let g = &arm.gripper;
+                    let side = if k.site == KeypointSite::Fingertip {
+                        1.0
+                    } else {
+                        -1.0
+                    };
                     flange.transform_point3(DVec3::new(
                         0.0,
-                        self.gripper_opening(k.arm, q) / 2.0 + g.finger_thickness_m,
+                        side * (self.gripper_opening(k.arm, q) / 2.0 + g.finger_thickness_m),
                         g.finger_length_m,
                     ))
                 }

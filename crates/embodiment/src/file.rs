@@ -113,8 +113,10 @@ pub struct KeypointFile {
     pub name: String,
     /// A link of an arm chain whose origin this is.
     pub link: Option<String>,
-    /// The arm (by name) whose first finger's tip this is.
+    /// The arm (by name) whose fingertip this is.
     pub fingertip: Option<String>,
+    /// Which finger's tip, 1 (default) or 2.
+    pub finger: Option<u8>,
 }
 
 /// A pinhole camera looking from `eye_m` at `target_m`.

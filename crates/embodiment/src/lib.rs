@@ -380,6 +380,9 @@ impl Builder {
                     format!("\"{}\" is used twice", k.name),
                 ));
             }
+            if k.finger.is_some() && k.fingertip.is_none() {
+                return Err(self.err(format!("{field}.finger"), "`finger` goes with `fingertip`"));
+            }
             let (arm, site) = match (&k.link, &k.fingertip) {
                 (Some(link), None) => arm_frames
                     .iter()
@@ -407,7 +410,16 @@ impl Builder {
                     let a = arm_frames.iter().position(|(n, _)| n == side).ok_or_else(|| {
                         self.err(format!("{field}.fingertip"), format!("no arm named \"{side}\""))
                     })?;
-                    (a, KeypointSite::Fingertip)
+                    match k.finger.unwrap_or(1) {
+                        1 => (a, KeypointSite::Fingertip),
+                        2 => (a, KeypointSite::SecondFingertip),
+                        other => {
+                            return Err(self.err(
+                                format!("{field}.finger"),
+                                format!("a parallel gripper has fingers 1 and 2, not {other}"),
+                            ))
+                        }
+                    }
                 }
                 _ => {
                     return Err(self.err(

@@ -147,6 +147,10 @@ fn each_mistake_gets_its_own_message() {
             GOOD.replace("max_opening_m = 0.08", "max_opening_m = 0.0"),
             "arms[0].gripper.max_opening_m: must be above 0",
         ),
+        (
+            GOOD.replace("fingertip = \"only\"", "fingertip = \"only\"\nfinger = 3"),
+            "keypoints[1].finger: a parallel gripper has fingers 1 and 2, not 3",
+        ),
     ];
     for (toml, expected) in cases {
         let msg = load(&toml);

@@ -26,7 +26,8 @@ fn every_shipped_embodiment_loads_with_both_views() {
             let cam = e.camera_at(view, &q).unwrap();
             for (k, p) in e.keypoints.iter().zip(e.keypoints_world(&q)) {
                 let seen = cam.project(p).is_some_and(|(px, _)| cam.in_image(px));
-                let hand = matches!(k.site, pa_core::embodiment::KeypointSite::Fingertip)
+                use pa_core::embodiment::KeypointSite::{Fingertip, SecondFingertip};
+                let hand = matches!(k.site, Fingertip | SecondFingertip)
                     || k.name.ends_with("hand")
                     || k.name.ends_with("wrist_3");
                 assert!(
@@ -145,6 +146,25 @@ fn g1_poses_by_hand() {
     let palm = g1_left_palm(FRAC_PI_2, 0.0);
     close(origin(&palm), pelvis + DVec3::new(-0.146, 0.24, 0.084));
     close(palm.z_axis.truncate(), DVec3::Y);
+}
+
+#[test]
+fn the_humanoids_two_fingertips_are_the_opening_apart() {
+    for name in ["g1", "gr1"] {
+        let e = pa_embodiment::shipped(name).unwrap();
+        assert_eq!(e.keypoints.len(), 16);
+        assert_eq!(e.feature_count(), 49);
+        let mut q = e.ready_joints();
+        q[e.gripper_index(0)] = 0.05;
+        let k = |n: &str| e.keypoints.iter().position(|k| k.name == n).unwrap();
+        let p = e.keypoints_world(&q);
+        let g = &e.arms[0].gripper;
+        let apart = (p[k("left_gripper")] - p[k("left_gripper_2")]).length();
+        assert!(
+            (apart - (0.05 + 2.0 * g.finger_thickness_m)).abs() < 1e-12,
+            "{name}: {apart}"
+        );
+    }
 }
 
 #[test]

@@ -192,8 +192,42 @@ impl<'a> Builder<'a> {
     }
 
     /// Moves each named arm's tool in a straight line (and its orientation
-    /// by the shortest rotation) to its target, all arms together.
+    /// by the shortest rotation) to its target, all arms together. A parallel
+    /// gripper is the same turned half a turn about its approach axis, so
+    /// when a wrist with little range cannot follow a path, the same path
+    /// with targets turned so is tried.
     fn move_straight(&mut self, targets: &[(usize, DMat4)], duration_s: f64) -> Result<(), String> {
+        let before = self.q.clone();
+        let first = self.try_straight(targets, duration_s);
+        if first.is_ok() {
+            return first;
+        }
+        for turned in 1..(1usize << targets.len()) {
+            self.q.clone_from(&before);
+            let alternative: Vec<(usize, DMat4)> = targets
+                .iter()
+                .enumerate()
+                .map(|(k, (arm, t))| {
+                    let half = turned & (1 << k) != 0;
+                    (
+                        *arm,
+                        if half {
+                            *t * DMat4::from_rotation_z(std::f64::consts::PI)
+                        } else {
+                            *t
+                        },
+                    )
+                })
+                .collect();
+            if self.try_straight(&alternative, duration_s).is_ok() {
+                return Ok(());
+            }
+        }
+        self.q = before;
+        first
+    }
+
+    fn try_straight(&mut self, targets: &[(usize, DMat4)], duration_s: f64) -> Result<(), String> {
         let starts: Vec<DMat4> = targets
             .iter()
             .map(|(a, _)| self.e.tcp(*a, &self.q))

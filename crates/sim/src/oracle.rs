@@ -179,7 +179,12 @@ impl Reasoner for OracleReasoner {
         let (scene, out_of_reach) = {
             let w = lock(&self.world)?;
             let scene = w.snapshot();
-            let out = out_of_reach(w.embodiment(), &scene, task);
+            // Reach matters only while something is left to do.
+            let out = if task.success(&scene) {
+                None
+            } else {
+                out_of_reach(w.embodiment(), &scene, task)
+            };
             (scene, out)
         };
         if let Some(reason) = task.irrecoverable(&scene).or(out_of_reach) {

@@ -331,7 +331,9 @@ fn scene_layers(e: &Embodiment, scene: &SceneState, options: RenderOptions, eye:
         for (k, (kp, p)) in e.keypoints.iter().zip(e.keypoints_world(q)).enumerate() {
             let r = match kp.site {
                 KeypointSite::Frame(_) => JOINT_MARKER_RADIUS_M,
-                KeypointSite::Fingertip => FINGERTIP_MARKER_RADIUS_M,
+                KeypointSite::Fingertip | KeypointSite::SecondFingertip => {
+                    FINGERTIP_MARKER_RADIUS_M
+                }
             };
             m.marker_disc(p, r, eye, marker_color(k, n));
         }
