@@ -9,6 +9,7 @@
 pub mod collect;
 pub mod detector;
 pub mod evaluate;
+pub mod export;
 pub mod features;
 pub mod imputer;
 pub mod model;

@@ -245,6 +245,38 @@ pub fn eval(data: &Path, model_path: &Path, out: &Path, frames: usize) -> Result
     Ok(())
 }
 
+/// Pose-model dataset formats `adapter export` writes.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum ExportFormat {
+    /// Ultralytics YOLO-Pose: `images/`, `labels/`, `data.yaml`.
+    Ultralytics,
+}
+
+/// Exports the collection in `data` as a pose dataset under `out`.
+pub fn export(format: ExportFormat, data: &Path, out: &Path) -> Result<()> {
+    let (e, view) = collection_of(data)?;
+    match format {
+        ExportFormat::Ultralytics => {
+            let s = pa_adapter::export::export_ultralytics(&e, data, out)
+                .with_context(|| format!("exporting {} to {}", data.display(), out.display()))?;
+            println!(
+                "{} ({view}): {} training and {} validation images ({} with the robot out of frame) in {}",
+                e.name,
+                s.train_images,
+                s.val_images,
+                s.background_images,
+                out.display()
+            );
+            println!("dataset: {}", s.data_yaml.display());
+            println!(
+                "train a pose model on it (the paper's recipe; needs `pip install ultralytics`):"
+            );
+            println!("  {}", s.train_command);
+        }
+    }
+    Ok(())
+}
+
 /// Where the cached adapter of an embodiment and view lives.
 pub fn cache_dir(root: &Path, e: &Embodiment, view: &str) -> PathBuf {
     root.join("adapters").join(&e.name).join(view)

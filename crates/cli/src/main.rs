@@ -102,6 +102,19 @@ enum AdapterCommand {
         #[arg(long, default_value_t = 64)]
         frames: usize,
     },
+    /// Writes a collection as a pose-model training set (images, one label
+    /// file per image, data.yaml) and prints the training command.
+    Export {
+        /// Dataset format.
+        #[arg(long, value_enum, default_value = "ultralytics")]
+        format: adapter_cmd::ExportFormat,
+        /// Folder written by `adapter collect` (with its frames).
+        #[arg(long)]
+        data: PathBuf,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 fn report(dir: &std::path::Path) -> anyhow::Result<()> {
@@ -185,6 +198,9 @@ fn main() -> ExitCode {
             out,
             frames,
         }) => adapter_cmd::eval(&data, &model, &out, frames),
+        Command::Adapter(AdapterCommand::Export { format, data, out }) => {
+            adapter_cmd::export(format, &data, &out)
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -369,6 +369,28 @@ impl Embodiment {
         2 * self.keypoints.len() + self.skeleton.len()
     }
 
+    /// For each keypoint, the index of its mirror image across the robot's
+    /// left-right plane: the keypoint whose name has "left" and "right"
+    /// swapped, or itself (what a pose model's left-right flip needs).
+    pub fn mirrored_keypoints(&self) -> Vec<usize> {
+        let swap = |name: &str| {
+            name.replace("left", "\u{0}")
+                .replace("right", "left")
+                .replace('\u{0}', "right")
+        };
+        self.keypoints
+            .iter()
+            .enumerate()
+            .map(|(i, k)| {
+                let other = swap(&k.name);
+                self.keypoints
+                    .iter()
+                    .position(|m| m.name == other)
+                    .unwrap_or(i)
+            })
+            .collect()
+    }
+
     /// The skeleton as keypoint index pairs, for drawing it.
     pub fn skeleton_edges(&self) -> Vec<(usize, usize)> {
         self.skeleton.iter().map(|s| (s.from, s.to)).collect()

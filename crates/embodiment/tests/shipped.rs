@@ -164,6 +164,10 @@ fn the_humanoids_two_fingertips_are_the_opening_apart() {
             (apart - (0.05 + 2.0 * g.finger_thickness_m)).abs() < 1e-12,
             "{name}: {apart}"
         );
+        // A left-right flip maps each keypoint to its namesake on the other arm.
+        let flip = e.mirrored_keypoints();
+        assert_eq!(flip[k("left_gripper_2")], k("right_gripper_2"));
+        assert_eq!(flip[k("right_shoulder")], k("left_shoulder"));
     }
 }
 
