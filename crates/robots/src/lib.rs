@@ -1,0 +1,47 @@
+//! Real robots behind pa-core's [`Robot`](pa_core::Robot) trait. Every driver
+//! checks each trajectory against the embodiment's limits (scaled by a speed
+//! scale, a quarter for first use) before anything is sent, and takes its
+//! stop path (the arm halts) when the connection stalls, the controller
+//! leaves its safe mode, or the user presses Ctrl-C.
+//!
+//! Built: Universal Robots over RTDE with a URScript follower ([`ur`]).
+//! Not built yet: ROS 2 joint trajectories, the Unitree G1 arm interface.
+
+pub mod camera;
+pub mod safety;
+pub mod ur;
+
+/// What can go wrong talking to a robot.
+#[derive(Debug, thiserror::Error)]
+pub enum RobotError {
+    /// Reaching the robot failed.
+    #[error("connection: {0}")]
+    Connection(String),
+    /// The robot stopped answering within the timeout.
+    #[error("stalled: {0}; the arm was stopped")]
+    Stalled(String),
+    /// The robot sent something this driver does not understand.
+    #[error("protocol: {0}")]
+    Protocol(String),
+    /// A command was refused before being sent.
+    #[error("refused: {0}")]
+    Refused(String),
+    /// Motion was stopped (safety stop, Ctrl-C).
+    #[error("stopped: {0}")]
+    Stopped(String),
+    /// The driver's configuration does not fit the robot.
+    #[error("configuration: {0}")]
+    Config(String),
+    /// The camera source failed.
+    #[error("camera: {0}")]
+    Camera(String),
+    /// A socket operation failed.
+    #[error("i/o: {0}")]
+    Io(#[from] std::io::Error),
+}
+
+impl From<RobotError> for pa_core::Error {
+    fn from(e: RobotError) -> Self {
+        pa_core::Error::Robot(e.to_string())
+    }
+}
