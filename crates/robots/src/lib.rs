@@ -4,10 +4,12 @@
 //! stop path (the arm halts) when the connection stalls, the controller
 //! leaves its safe mode, or the user presses Ctrl-C.
 //!
-//! Built: Universal Robots over RTDE with a URScript follower ([`ur`]).
-//! Not built yet: ROS 2 joint trajectories, the Unitree G1 arm interface.
+//! Built: Universal Robots over RTDE with a URScript follower ([`ur`]); the
+//! Unitree G1's `rt/arm_sdk` messages, CRC and blend ramps ([`g1`]), without
+//! their DDS transport. Not built yet: ROS 2 joint trajectories, DDS.
 
 pub mod camera;
+pub mod g1;
 pub mod safety;
 pub mod ur;
 

@@ -198,7 +198,10 @@ pub fn follow(
                 seen.push(state.actual_q);
                 arm.counter += 1;
                 let counter = arm.counter;
-                arm.write(rows.next().expect("every arm has `cycles` targets"), counter)?;
+                arm.write(
+                    rows.next().expect("every arm has `cycles` targets"),
+                    counter,
+                )?;
             }
         }
         Ok(measured)
