@@ -495,3 +495,31 @@ fn an_embodiment_that_is_not_ur_arms_is_refused() {
         .unwrap();
     assert!(err.to_string().contains("not a set of six-joint UR arms"));
 }
+
+#[test]
+fn an_observation_is_the_present_state_not_a_buffered_one() {
+    let e = ur3();
+    let fakes = [
+        FakeUr::start(ready_arm(&e, 0), None),
+        FakeUr::start(ready_arm(&e, 1), None),
+    ];
+    let (_dir, cam) = camera();
+    let connections = fakes.iter().map(FakeUr::connection).collect();
+    let mut robot = UrRobot::connect(&e, connections, cam, 0.25, Cancel::new()).unwrap();
+    assert_eq!(robot.observe().unwrap().joints.positions, e.ready_joints());
+    // Someone moves the arm with the teach pendant while the loop thinks.
+    let moved = [0.1, -1.9, 1.8, -1.4, -1.5, 1.6];
+    {
+        let mut s = fakes[0].state.lock().unwrap();
+        s.actual_q = moved;
+        s.target_q = moved;
+    }
+    thread::sleep(Duration::from_millis(300));
+    let q = robot.observe().unwrap().joints.positions;
+    assert_eq!(q[..6], moved, "the driver read a stale package");
+    // The stream is paused between reads: the controller is not left
+    // streaming into a socket nobody reads.
+    let sent = fakes[0].state.lock().unwrap().outputs_sent;
+    thread::sleep(Duration::from_millis(200));
+    assert!(fakes[0].state.lock().unwrap().outputs_sent <= sent + 2);
+}

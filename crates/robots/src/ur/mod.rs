@@ -86,7 +86,9 @@ pub struct ArmState {
 
 impl UrArm {
     /// Connects: protocol version 2, output recipe at 125 Hz, the input
-    /// recipe of the follower's registers, and starts the stream.
+    /// recipe of the follower's registers. The output stream runs only while
+    /// the driver reads it (a motion, or one fresh state): left running, the
+    /// socket would fill with packages and the next read would be stale.
     pub fn connect(connection: UrConnection) -> Result<Self, RobotError> {
         let mut rtde =
             RtdeClient::connect(&connection.host, connection.rtde_port, connection.timeout)?;
@@ -101,7 +103,6 @@ impl UrArm {
             .collect();
         let names: Vec<&str> = names.iter().map(String::as_str).collect();
         let inputs = rtde.setup_inputs(&names)?;
-        rtde.start()?;
         Ok(Self {
             connection,
             rtde,
@@ -111,8 +112,16 @@ impl UrArm {
         })
     }
 
-    /// The next cycle's state.
-    pub fn state(&mut self) -> Result<ArmState, RobotError> {
+    /// The present state: the stream started, one package read, paused.
+    pub fn fresh_state(&mut self) -> Result<ArmState, RobotError> {
+        self.rtde.start()?;
+        let state = self.state();
+        self.rtde.pause()?;
+        state
+    }
+
+    /// The next package's state (the stream must be running).
+    fn state(&mut self) -> Result<ArmState, RobotError> {
         let f = self.rtde.read_outputs(&self.outputs)?;
         Ok(ArmState {
             timestamp_s: f[0][0],
@@ -187,6 +196,7 @@ pub fn follow(
             let first = t
                 .first()
                 .ok_or_else(|| RobotError::Refused("no targets".into()))?;
+            arm.rtde.start()?;
             arm.start_follower(first)?;
         }
         let cycles = targets.iter().map(Vec::len).min().unwrap_or(0);
@@ -207,14 +217,10 @@ pub fn follow(
         Ok(measured)
     };
     let result = run(arms);
-    // Done or failed, every follower ends and its arm holds still.
+    // Done or failed, every follower ends, its arm holds still, and the
+    // stream pauses.
     for arm in arms.iter_mut() {
         arm.stop();
-    }
-    if result.is_ok() {
-        for arm in arms.iter_mut() {
-            arm.rtde.start()?;
-        }
     }
     result
 }
@@ -318,7 +324,7 @@ impl UrRobot {
         let mut q = self.embodiment.ready_joints();
         for (a, arm) in self.arms.iter_mut().enumerate() {
             let arm = arm.as_mut().expect("connected");
-            let state = arm.state()?;
+            let state = arm.fresh_state()?;
             let o = self.embodiment.arm_offset(a);
             q[o..o + 6].copy_from_slice(&state.actual_q);
         }
