@@ -55,10 +55,10 @@ enum Command {
 enum AdapterCommand {
     /// Records random configurations with frames, joints and projected keypoints.
     Collect {
-        /// Embodiment to collect for.
+        /// Embodiment to collect for: a shipped one or the path of an embodiment file.
         #[arg(long, default_value = pa_sim::ur3::NAME)]
         embodiment: String,
-        /// Camera view.
+        /// Camera view: third-person or egocentric.
         #[arg(long, default_value = "third-person")]
         view: String,
         /// Number of samples.

@@ -39,10 +39,10 @@ pub struct RunArgs {
     /// Fraction of the joint speed and acceleration limits to use.
     #[arg(long, default_value_t = 1.0)]
     speed_scale: f64,
-    /// Embodiment.
+    /// Embodiment: a shipped one (ur3-bimanual, g1, gr1) or the path of an embodiment file.
     #[arg(long, default_value = pa_sim::ur3::NAME)]
     embodiment: String,
-    /// Camera view.
+    /// Camera view: third-person or egocentric (or a view of your own file).
     #[arg(long, default_value = "third-person")]
     view: String,
     /// Folder of cached adapters and their data.
