@@ -31,6 +31,10 @@ const OUTPUTS: [&str; 5] = [
     "safety_mode",
 ];
 
+/// How long the last target is held before the follower is stopped:
+/// `servoj` trails its targets by its look-ahead time, seconds.
+pub const SETTLE_S: f64 = 0.25;
+
 /// `safety_mode` values in which the arm may move (normal, reduced).
 const SAFE_MODES: [f64; 2] = [1.0, 2.0];
 
@@ -225,9 +229,10 @@ pub fn follow(
     result
 }
 
-/// The targets of one arm at every controller cycle of `t` (columns `cols`).
+/// The targets of one arm at every controller cycle of `t` (columns
+/// `cols`), the last one held for [`SETTLE_S`].
 fn resample(t: &Trajectory, cols: &[usize]) -> Vec<Vec<f64>> {
-    let n = (t.duration_s() / PERIOD_S).ceil() as usize + 1;
+    let n = ((t.duration_s() + SETTLE_S) / PERIOD_S).ceil() as usize + 1;
     (0..n)
         .map(|k| {
             let row = t.sample((k as f64 * PERIOD_S).min(t.duration_s()));
