@@ -275,22 +275,40 @@ fn ready_arm(e: &pa_core::Embodiment, arm: usize) -> [f64; 6] {
     std::array::from_fn(|k| q[o + k])
 }
 
-#[test]
-fn both_arms_follow_a_trajectory_streamed_at_the_controllers_rate() {
+/// Two fake controllers for the UR3 pair (the first stops streaming after
+/// `stall_first` packages, if given) and the driver connected to them.
+struct Rig {
+    e: pa_core::Embodiment,
+    fakes: [FakeUr; 2],
+    robot: UrRobot,
+    _camera_dir: tempfile::TempDir,
+}
+
+fn rig(stall_first: Option<usize>, cancel: Cancel) -> Rig {
     let e = ur3();
     let fakes = [
-        FakeUr::start(ready_arm(&e, 0), None),
+        FakeUr::start(ready_arm(&e, 0), stall_first),
         FakeUr::start(ready_arm(&e, 1), None),
     ];
-    let (_dir, cam) = camera();
-    let mut robot = UrRobot::connect(
-        &e,
-        fakes.iter().map(FakeUr::connection).collect(),
-        cam,
-        0.25,
-        Cancel::new(),
-    )
-    .unwrap();
+    let (dir, cam) = camera();
+    let connections = fakes.iter().map(FakeUr::connection).collect();
+    let robot = UrRobot::connect(&e, connections, cam, 0.25, cancel).unwrap();
+    Rig {
+        e,
+        fakes,
+        robot,
+        _camera_dir: dir,
+    }
+}
+
+#[test]
+fn both_arms_follow_a_trajectory_streamed_at_the_controllers_rate() {
+    let Rig {
+        e,
+        fakes,
+        mut robot,
+        _camera_dir,
+    } = rig(None, Cancel::new());
     let now = robot.observe().unwrap();
     assert_eq!(now.joints.positions, e.ready_joints());
     assert_eq!((now.image.width, now.image.height), (8, 6));
@@ -344,20 +362,12 @@ fn both_arms_follow_a_trajectory_streamed_at_the_controllers_rate() {
 
 #[test]
 fn an_over_limit_trajectory_never_reaches_the_wire() {
-    let e = ur3();
-    let fakes = [
-        FakeUr::start(ready_arm(&e, 0), None),
-        FakeUr::start(ready_arm(&e, 1), None),
-    ];
-    let (_dir, cam) = camera();
-    let mut robot = UrRobot::connect(
-        &e,
-        fakes.iter().map(FakeUr::connection).collect(),
-        cam,
-        0.25,
-        Cancel::new(),
-    )
-    .unwrap();
+    let Rig {
+        e,
+        fakes,
+        mut robot,
+        _camera_dir,
+    } = rig(None, Cancel::new());
     let now = robot.observe().unwrap().joints.positions;
     // 0.5 rad in 0.5 s peaks at 1.5 rad/s: above a quarter of pi rad/s.
     let fast = smooth_move(&now, e.joint_names(), 0.5, 0.5);
@@ -389,21 +399,13 @@ fn an_over_limit_trajectory_never_reaches_the_wire() {
 
 #[test]
 fn a_stalled_controller_takes_the_stop_path() {
-    let e = ur3();
-    // The first controller stops streaming 30 cycles into the motion.
-    let fakes = [
-        FakeUr::start(ready_arm(&e, 0), Some(32)),
-        FakeUr::start(ready_arm(&e, 1), None),
-    ];
-    let (_dir, cam) = camera();
-    let mut robot = UrRobot::connect(
-        &e,
-        fakes.iter().map(FakeUr::connection).collect(),
-        cam,
-        0.25,
-        Cancel::new(),
-    )
-    .unwrap();
+    // The first controller stops streaming about 30 cycles into the motion.
+    let Rig {
+        e,
+        fakes,
+        mut robot,
+        _camera_dir,
+    } = rig(Some(32), Cancel::new());
     let now = robot.observe().unwrap().joints.positions;
     let t = smooth_move(&now, e.joint_names(), 0.05, 1.0);
     let err = robot.execute(&t).unwrap_err().to_string();
@@ -426,21 +428,13 @@ fn a_stalled_controller_takes_the_stop_path() {
 
 #[test]
 fn a_cancelled_run_stops_both_arms() {
-    let e = ur3();
-    let fakes = [
-        FakeUr::start(ready_arm(&e, 0), None),
-        FakeUr::start(ready_arm(&e, 1), None),
-    ];
-    let (_dir, cam) = camera();
     let cancel = Cancel::new();
-    let mut robot = UrRobot::connect(
-        &e,
-        fakes.iter().map(FakeUr::connection).collect(),
-        cam,
-        0.25,
-        cancel.clone(),
-    )
-    .unwrap();
+    let Rig {
+        e,
+        fakes,
+        mut robot,
+        _camera_dir,
+    } = rig(None, cancel.clone());
     let now = robot.observe().unwrap().joints.positions;
     let t = smooth_move(&now, e.joint_names(), 0.05, 2.0);
     let c = cancel.clone();
@@ -498,14 +492,12 @@ fn an_embodiment_that_is_not_ur_arms_is_refused() {
 
 #[test]
 fn an_observation_is_the_present_state_not_a_buffered_one() {
-    let e = ur3();
-    let fakes = [
-        FakeUr::start(ready_arm(&e, 0), None),
-        FakeUr::start(ready_arm(&e, 1), None),
-    ];
-    let (_dir, cam) = camera();
-    let connections = fakes.iter().map(FakeUr::connection).collect();
-    let mut robot = UrRobot::connect(&e, connections, cam, 0.25, Cancel::new()).unwrap();
+    let Rig {
+        e,
+        fakes,
+        mut robot,
+        _camera_dir,
+    } = rig(None, Cancel::new());
     assert_eq!(robot.observe().unwrap().joints.positions, e.ready_joints());
     // Someone moves the arm with the teach pendant while the loop thinks.
     let moved = [0.1, -1.9, 1.8, -1.4, -1.5, 1.6];
