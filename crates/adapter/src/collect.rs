@@ -212,15 +212,8 @@ pub fn collect(
     progress: &ProgressBar,
 ) -> Result<(), AdapterError> {
     let camera = e
-        .named_camera(&options.view)
-        .ok_or_else(|| {
-            AdapterError::Config(format!(
-                "{} has no \"{}\" camera (views: {})",
-                e.name,
-                options.view,
-                e.views().join(", ")
-            ))
-        })?
+        .camera_for(&options.view)
+        .map_err(AdapterError::Config)?
         .clone();
     if options.samples < 2 {
         return Err(AdapterError::Config("collect at least 2 samples".into()));

@@ -15,7 +15,7 @@ use rand::SeedableRng;
 fn detected_markers_sit_where_the_camera_model_projects_the_keypoints() {
     let e = pa_sim::ur3::embodiment();
     let camera = &e.named_camera("third-person").unwrap().camera;
-    let ready = pa_sim::ur3::ready_joints(&e);
+    let ready = e.ready_joints();
     let detector = marker_detector(&e);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
     let mut errors = Vec::new();
@@ -64,7 +64,7 @@ fn markers_are_not_found_in_a_frame_rendered_without_them() {
 #[test]
 fn collection_writes_the_csv_layout_and_training_learns_from_it() {
     let e = pa_sim::ur3::embodiment();
-    let ready = pa_sim::ur3::ready_joints(&e);
+    let ready = e.ready_joints();
     let dir = tempfile::tempdir().unwrap();
     let options = CollectOptions {
         samples: 600,
@@ -159,7 +159,7 @@ fn broken_files_give_clear_errors() {
 #[test]
 fn a_model_file_with_a_bad_tree_is_refused() {
     let e = pa_sim::ur3::embodiment();
-    let ready = pa_sim::ur3::ready_joints(&e);
+    let ready = e.ready_joints();
     let dir = tempfile::tempdir().unwrap();
     let options = CollectOptions {
         samples: 200,

@@ -18,7 +18,7 @@ fn workspace() -> Workspace {
 }
 
 fn ready(e: &Embodiment) -> Vec<f64> {
-    pa_sim::ur3::ready_joints(e)
+    e.ready_joints()
 }
 
 /// A slow move from `a` to `b` over `seconds`.

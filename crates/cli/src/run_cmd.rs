@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use clap::Args;
 use pa_adapter::AdapterModel;
 use pa_agent::RunSummary;
@@ -301,15 +301,8 @@ pub fn run_episode(
 ) -> Result<(RunSummary, PathBuf)> {
     let task = episode.task;
     let camera = e
-        .named_camera(&episode.view)
-        .with_context(|| {
-            format!(
-                "{} has no \"{}\" camera (views: {})",
-                e.name,
-                episode.view,
-                e.views().join(", ")
-            )
-        })?
+        .camera_for(&episode.view)
+        .map_err(anyhow::Error::msg)?
         .clone();
     let adapter = pa_adapter::KeypointAdapter::new(e, pa_adapter::marker_detector(e), model)?;
     let world = pa_sim::shared_world(e.clone(), task, episode.seed);

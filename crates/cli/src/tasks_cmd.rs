@@ -49,16 +49,7 @@ pub fn run(args: TasksArgs) -> Result<()> {
 /// Writes `DIR/<id>.png` for every task and an index page; returns how many.
 fn render_gallery(dir: &Path, embodiment: &str, view: &str, seed: u64) -> Result<usize> {
     let e = registry::embodiment(embodiment)?;
-    let camera = e
-        .named_camera(view)
-        .with_context(|| {
-            format!(
-                "{} has no \"{view}\" camera (views: {})",
-                e.name,
-                e.views().join(", ")
-            )
-        })?
-        .clone();
+    let camera = e.camera_for(view).map_err(anyhow::Error::msg)?.clone();
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let mut page = String::from(
         "<!doctype html><meta charset=utf-8><title>PhysicalAgent tasks</title>\

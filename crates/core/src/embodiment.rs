@@ -401,6 +401,17 @@ impl Embodiment {
         self.cameras.iter().find(|c| c.view == view)
     }
 
+    /// The rig's camera for `view`, or a message naming the views there are.
+    pub fn camera_for(&self, view: &str) -> std::result::Result<&NamedCamera, String> {
+        self.named_camera(view).ok_or_else(|| {
+            format!(
+                "{} has no \"{view}\" camera (views: {})",
+                self.name,
+                self.views().join(", ")
+            )
+        })
+    }
+
     /// Names of the views the rig has.
     pub fn views(&self) -> Vec<&str> {
         self.cameras.iter().map(|c| c.view.as_str()).collect()

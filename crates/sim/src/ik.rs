@@ -126,7 +126,7 @@ mod tests {
     #[test]
     fn reaches_a_point_over_the_table_pointing_down() {
         let e = ur3::embodiment();
-        let seed = ur3::ready_joints(&e);
+        let seed = e.ready_joints();
         for arm in 0..2 {
             let y = if arm == 0 { 0.15 } else { -0.15 };
             let target = tcp_pointing_down(DVec3::new(0.35, y, 0.05), 0.3);

@@ -18,11 +18,6 @@ pub fn embodiment() -> Embodiment {
     pa_embodiment::shipped(NAME).expect("the shipped ur3-bimanual file loads (tested)")
 }
 
-/// The joint vector with both arms at the ready pose and grippers open.
-pub fn ready_joints(e: &Embodiment) -> Vec<f64> {
-    e.ready_joints()
-}
-
 /// The third-person camera: across the table from the robots, looking down at
 /// the workspace.
 pub fn third_person_camera() -> NamedCamera {

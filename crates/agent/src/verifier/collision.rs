@@ -84,12 +84,14 @@ pub fn findings(e: &Embodiment, t: &Trajectory, w: &Workspace) -> Vec<String> {
         }
     };
     // Arms hung from one link (a humanoid's torso) meet where they start:
-    // their first links are joined, not colliding.
-    let shared_base = |a: usize, b: usize| {
-        t.positions.first().is_some_and(|q| {
-            (origin(&e.arm_base(a, q)) - origin(&e.arm_base(b, q))).length() < 1e-3
-        })
-    };
+    // their first links are joined, not colliding. Which arms share a base
+    // is structure, the same at every sample.
+    let bases: Vec<DVec3> = t.positions.first().map_or_else(Vec::new, |q| {
+        (0..e.arms.len())
+            .map(|a| origin(&e.arm_base(a, q)))
+            .collect()
+    });
+    let shared_base = |a: usize, b: usize| (bases[a] - bases[b]).length() < 1e-3;
     for (time, q) in t.times_s.iter().zip(&t.positions) {
         let caps = capsules(e, q);
         for c in &caps {
@@ -110,9 +112,10 @@ pub fn findings(e: &Embodiment, t: &Trajectory, w: &Workspace) -> Vec<String> {
             for (j, b) in caps.iter().enumerate().skip(i + 1) {
                 // Links of one arm close along the chain touch by construction
                 // (a compact wrist has joints a few centimetres apart).
-                let along_chain_m: f64 = caps[i + 1..j].iter().map(|c| (c.b - c.a).length()).sum();
+                let along_chain_m =
+                    || -> f64 { caps[i + 1..j].iter().map(|c| (c.b - c.a).length()).sum() };
                 let near = a.arm == b.arm
-                    && (b.index < a.index + 3 || along_chain_m < a.radius_m + b.radius_m + 0.005);
+                    && (b.index < a.index + 3 || along_chain_m() < a.radius_m + b.radius_m + 0.005);
                 let joined =
                     a.arm != b.arm && a.index == 0 && b.index == 0 && shared_base(a.arm, b.arm);
                 if near || joined {
