@@ -306,6 +306,10 @@ pub fn run_episode(
         .clone();
     let adapter = pa_adapter::KeypointAdapter::new(e, pa_adapter::marker_detector(e), model)?;
     let world = pa_sim::shared_world(e.clone(), task, episode.seed);
+    // The instruction names what the scene's variation chose (which drawer).
+    let instruction = pa_sim::robot::lock(&world)
+        .map(|w| task.instruction_in(&w.snapshot()))
+        .unwrap_or_else(|_| task.instruction().to_string());
     lock(&world)?.settle(30);
     let mut robot: Box<dyn Robot> = Box::new(SimRobot::new(
         world.clone(),
@@ -373,7 +377,7 @@ pub fn run_episode(
         "config.json",
         &serde_json::json!({
             "task": task.id(),
-            "instruction": task.instruction(),
+            "instruction": instruction,
             "requested": episode.requested,
             "seed": episode.seed,
             "noise": episode.noise,
@@ -417,7 +421,7 @@ pub fn run_episode(
             embodiment: e,
             success_check: Some(&success),
         },
-        task.instruction(),
+        &instruction,
         &mut record,
     )?;
     let skeleton = e.skeleton_edges();

@@ -40,7 +40,8 @@ fn tasks_are_listed_as_text_and_json_and_drawn_as_a_gallery() {
     assert_succeeded(&out);
     let tasks: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let tasks = tasks.as_array().unwrap();
-    assert!(tasks.len() >= 15);
+    assert_eq!(tasks.len(), pa_sim::Task::ALL.len());
+    assert_eq!(tasks.len(), 23);
     let buttons = tasks
         .iter()
         .find(|t| t["short"] == "buttons")

@@ -13,8 +13,8 @@ use rand_distr::{Distribution, Normal};
 use crate::ik::{solve_tcp, solve_with_restarts, tcp_pointing_down, IK_RESTARTS};
 use crate::scene::{Button, Hold, SceneObject, SceneState, Shape, BUTTON_TRAVEL_M};
 use crate::tasks::{
-    clearance_m, nearest_half_turn, nearest_quarter_turn, Skill, Step, BOTH_LIFT_M, DIRT,
-    SINGLE_LIFT_M,
+    body_centre_m, clearance_m, linked, nearest_half_turn, nearest_quarter_turn, put_in, Skill,
+    Step, BOTH_LIFT_M, DIRT, ROPE, SINGLE_LIFT_M, TISSUE,
 };
 
 /// How imperfect the imagined demonstrations are. Level 0 is a perfect
@@ -292,6 +292,33 @@ impl<'a> Builder<'a> {
         self.push_segment(duration_s);
     }
 
+    /// Moves `arm`'s tool through `poses` in order (a path no straight line
+    /// follows: the arc of a door's handle).
+    fn move_through(&mut self, arm: usize, poses: &[DMat4], duration_s: f64) -> Result<(), String> {
+        let mut via = Vec::with_capacity(poses.len());
+        for pose in poses {
+            self.set_arm(arm, pose)?;
+            via.push(self.q.clone());
+        }
+        via.pop();
+        self.push_path(via, duration_s);
+        Ok(())
+    }
+
+    /// Moves `arm`'s tool by `offset_m`, keeping its orientation.
+    fn shift_tcp(&mut self, arm: usize, offset_m: DVec3, duration_s: f64) -> Result<(), String> {
+        let mut t = self.e.tcp(arm, &self.q);
+        t.w_axis += offset_m.extend(0.0);
+        self.move_tcp(arm, t, duration_s)
+    }
+
+    /// A zero-mean normal sample scaled by the noise level.
+    fn normal(&mut self, sigma: f64) -> f64 {
+        Normal::new(0.0, (sigma * self.noise.level).max(1e-12))
+            .expect("sigma is positive")
+            .sample(self.rng)
+    }
+
     fn tcp_yaw(&self, arm: usize) -> f64 {
         let y = self.e.tcp(arm, &self.q).y_axis;
         y.y.atan2(y.x)
@@ -371,7 +398,19 @@ fn grasp_yaw(o: &SceneObject, reference: f64) -> f64 {
                 across + ((reference - across) / half_turn).round() * half_turn
             }
         }
-        Shape::Ball { .. } | Shape::Cylinder { .. } => reference,
+        Shape::Cylinder { .. } => {
+            // Lying down, it is taken across its axis.
+            let axis = o.rotation * DVec3::Z;
+            if axis.z.abs() < 0.7 {
+                nearest_half_turn(
+                    axis.y.atan2(axis.x) + std::f64::consts::FRAC_PI_2,
+                    reference,
+                )
+            } else {
+                reference
+            }
+        }
+        Shape::Ball { .. } => reference,
     }
 }
 
@@ -380,7 +419,9 @@ fn grasp_yaw(o: &SceneObject, reference: f64) -> f64 {
 /// never so low that the fingertips meet the table, metres.
 fn grasp_height_m(o: &SceneObject) -> f64 {
     let top = o.position_m.z + o.half_height_m();
-    o.position_m.z.max(top - 0.02).max(0.025)
+    // A thin object (a tissue) is pinched with the fingertips at the table.
+    let lowest = 0.025_f64.min(top + 0.018);
+    o.position_m.z.max(top - 0.02).max(lowest)
 }
 
 /// A demonstration of `step` starting from `scene`.
@@ -392,17 +433,37 @@ pub fn demonstrate(
     rng: &mut ChaCha8Rng,
 ) -> Result<Script, String> {
     let mut b = Builder::new(e, scene.commanded(e), noise, rng);
-    if step.skill == Skill::PressBoth {
-        press_buttons(&mut b, scene)?;
-        return Ok(b.script);
+    // Steps on what is not one object: buttons, a whole rope or tissue.
+    match (step.skill, step.object) {
+        (Skill::PressBoth, _) => {
+            press_buttons(&mut b, scene)?;
+            return Ok(b.script);
+        }
+        (Skill::Straighten, ROPE) => {
+            straighten_rope(&mut b, scene)?;
+            return Ok(b.script);
+        }
+        (Skill::Fold, TISSUE) => {
+            fold_tissue(&mut b, scene)?;
+            return Ok(b.script);
+        }
+        _ => {}
     }
     let index = scene
         .object_index(step.object)
         .ok_or_else(|| format!("the scene has no {}", step.object))?;
     let obj = &scene.objects[index];
     match step.skill {
-        // Buttons are not objects; pressing them was handled above.
-        Skill::PressBoth => {}
+        // Buttons, ropes and tissues are not one object; handled above.
+        Skill::PressBoth | Skill::Straighten | Skill::Fold => {
+            return Err(format!(
+                "the scene has no {} to {:?}",
+                step.object, step.skill
+            ));
+        }
+        Skill::Open => open_joint(&mut b, scene, index)?,
+        Skill::PutIn => put_into(&mut b, scene, index)?,
+        Skill::TakeOut => take_out(&mut b, scene, index)?,
         Skill::Grasp => {
             let arm = arm_for(e, obj.position_m.y);
             let yaw = grasp_yaw(obj, b.tcp_yaw(arm));
@@ -412,13 +473,10 @@ pub fn demonstrate(
             if scene.gripper_closed[arm] {
                 b.gripper(arm, false, 0.5);
             }
-            // An idle other arm left out in the workspace goes back first.
-            for other in (0..e.arms.len()).filter(|o| *o != arm) {
-                if !scene.holds.iter().any(|h| h.involves(other)) && b.away_from_ready(other) {
-                    b.arm_to_ready(other, 1.2);
-                }
-            }
-            b.move_tcp(arm, tcp_pointing_down(at + DVec3::Z * 0.12, yaw), 1.4)?;
+            idle_arms_to_ready(&mut b, scene, arm);
+            // From above; less far above a high handle, near the arm's reach.
+            let approach = if at.z > 0.15 { 0.07 } else { 0.12 };
+            b.move_tcp(arm, tcp_pointing_down(at + DVec3::Z * approach, yaw), 1.4)?;
             b.move_tcp(arm, tcp_pointing_down(at, yaw), 1.0)?;
             b.gripper(arm, true, 0.6);
         }
@@ -680,6 +738,278 @@ pub fn demonstrate(
         }
     }
     Ok(b.script)
+}
+
+/// Sends every arm but `arm` that holds nothing and was left out in the
+/// workspace back to its ready pose first, out of the way.
+fn idle_arms_to_ready(b: &mut Builder<'_>, scene: &SceneState, arm: usize) {
+    for other in (0..b.e.arms.len()).filter(|o| *o != arm) {
+        if !scene.holds.iter().any(|h| h.involves(other)) && b.away_from_ready(other) {
+            b.arm_to_ready(other, 1.2);
+        }
+    }
+}
+
+/// The grasp of `arm` on `object`, as the object's pose in the tool frame.
+fn single_hold(scene: &SceneState, object: usize) -> Option<(usize, DMat4)> {
+    scene.holds.iter().find_map(|h| match h {
+        Hold::Single {
+            object: o,
+            arm,
+            object_in_tcp,
+        } if *o == object => Some((*arm, *object_in_tcp)),
+        _ => None,
+    })
+}
+
+/// Pulls the held handle of a drawer, door or lid along its joint to near
+/// the open end of its range, lets go and backs off.
+fn open_joint(b: &mut Builder<'_>, scene: &SceneState, index: usize) -> Result<(), String> {
+    let e = b.e;
+    let o = &scene.objects[index];
+    let joint = o
+        .joint
+        .ok_or_else(|| format!("the {} moves on no joint", o.name))?;
+    let (arm, object_in_tcp) = single_hold(scene, index)
+        .ok_or_else(|| format!("no gripper holds the {}'s handle", o.name))?;
+    let parent = scene.objects[joint.parent].pose();
+    let grasped_in_self = object_in_tcp.inverse().transform_point3(DVec3::ZERO);
+    let point_at = |c: f64| {
+        parent.transform_point3(joint.child_in_parent(c).transform_point3(grasped_in_self))
+    };
+    let now = scene.joint_coordinate(index);
+    let range = joint.limits[1] - joint.limits[0];
+    // A good pull ends near the far end of the range; a poor one falls short.
+    let goal = joint.limits[1] - range * (0.05 + b.normal(0.06).abs());
+    let tcp = e.tcp(arm, &b.q);
+    let offset = origin(&tcp) - point_at(now);
+    let path_m = (point_at(goal) - point_at(now))
+        .length()
+        .max(range.abs() * 0.1);
+    let n = ((path_m / STRAIGHT_STEP_M).ceil() as usize).clamp(2, 60);
+    let poses: Vec<DMat4> = (1..=n)
+        .map(|k| {
+            let c = now + (goal - now) * k as f64 / n as f64;
+            let mut t = tcp;
+            t.w_axis = (point_at(c) + offset).extend(1.0);
+            t
+        })
+        .collect();
+    b.move_through(arm, &poses, 2.2)?;
+    b.gripper(arm, false, 0.5);
+    b.shift_tcp(arm, DVec3::new(-0.04, 0.0, 0.05), 0.7)?;
+    Ok(())
+}
+
+/// Carries the held object above the container, lowers it in and lets go
+/// (or, when it is already in, only opens the grippers and rises).
+fn put_into(b: &mut Builder<'_>, scene: &SceneState, container: usize) -> Result<(), String> {
+    let e = b.e;
+    let c = &scene.objects[container];
+    let interior = c
+        .interior
+        .ok_or_else(|| format!("nothing can be put in the {}", c.name))?;
+    // The object carried: held by one gripper, not a handle of furniture.
+    let carried = scene.holds.iter().find_map(|h| match h {
+        Hold::Single { object, arm, .. } if !scene.on_furniture(*object) => Some((*object, *arm)),
+        _ => None,
+    });
+    let Some((held, arm)) = carried else {
+        // Already in, or nothing carried: let go of everything and rise.
+        let holding: Vec<usize> = (0..e.arms.len())
+            .filter(|a| scene.holds.iter().any(|h| h.involves(*a)))
+            .collect();
+        if holding.is_empty() {
+            return Err(format!(
+                "no gripper holds anything to put in the {}",
+                c.name
+            ));
+        }
+        for a in &holding {
+            b.set_gripper(*a, false);
+        }
+        b.push_segment(0.5);
+        for a in holding {
+            b.shift_tcp(a, DVec3::Z * 0.06, 0.6)?;
+        }
+        return Ok(());
+    };
+    let o = &scene.objects[held];
+    idle_arms_to_ready(b, scene, arm);
+    let pose = c.pose();
+    let drop = pose.transform_point3(interior.drop_at_m);
+    let rim = pose
+        .transform_point3(interior.centre_m + DVec3::Z * interior.half_extents_m.z)
+        .z;
+    let tcp = e.tcp(arm, &b.q);
+    // The tool point relative to the carried object's lowest point.
+    let lowest = o.position_m - DVec3::Z * o.half_height_m();
+    let from_lowest = origin(&tcp) - lowest;
+    let travel = (rim + 0.03).max(lowest.z + 0.02);
+    let miss = b.maybe_miss() * 0.4;
+    let over = b.jitter_position(drop + miss);
+    let at = |p: DVec3| {
+        let mut t = tcp;
+        t.w_axis = (p + from_lowest).extend(1.0);
+        t
+    };
+    b.move_tcp(arm, at(DVec3::new(lowest.x, lowest.y, travel)), 0.8)?;
+    b.move_tcp(arm, at(DVec3::new(over.x, over.y, travel)), 1.4)?;
+    b.move_tcp(arm, at(DVec3::new(over.x, over.y, drop.z)), 1.0)?;
+    b.gripper(arm, false, 0.5);
+    b.move_tcp(arm, at(DVec3::new(over.x, over.y, travel + 0.03)), 0.8)?;
+    // Whatever else is still held (a lid) is let go too.
+    let others: Vec<usize> = (0..e.arms.len())
+        .filter(|a| *a != arm && scene.holds.iter().any(|h| h.involves(*a)))
+        .collect();
+    if !others.is_empty() {
+        for a in &others {
+            b.set_gripper(*a, false);
+        }
+        b.push_segment(0.4);
+    }
+    Ok(())
+}
+
+/// Draws the held object straight out of the container it is in, toward
+/// the robot, until it is clear, sets it down and lets go.
+fn take_out(b: &mut Builder<'_>, scene: &SceneState, index: usize) -> Result<(), String> {
+    let o = &scene.objects[index];
+    let (arm, _) =
+        single_hold(scene, index).ok_or_else(|| format!("no gripper holds the {}", o.name))?;
+    let inside = scene
+        .objects
+        .iter()
+        .find(|c| put_in(scene, &o.name, &c.name));
+    if let Some(c) = inside {
+        let interior = c.interior.expect("a container has an interior");
+        let pose = c.pose();
+        let out = pose.transform_vector3(DVec3::NEG_X);
+        let front = pose
+            .transform_point3(interior.centre_m - DVec3::X * interior.half_extents_m.x)
+            .dot(out);
+        // Far enough that all of the object is past the opening.
+        let centre = body_centre_m(o);
+        let far_half = o
+            .parts
+            .iter()
+            .map(|p| p.shape.half_extent_along(o.pose() * p.pose(), out))
+            .fold(o.shape.half_extent_along(o.pose(), out), f64::max);
+        let pull = front - centre.dot(out) + far_half + 0.02 + b.normal(0.01).abs();
+        b.shift_tcp(arm, DVec3::Z * 0.015, 0.5)?;
+        b.shift_tcp(arm, out * pull, 2.0)?;
+        b.shift_tcp(arm, DVec3::Z * -0.01, 0.4)?;
+    }
+    b.gripper(arm, false, 0.5);
+    b.shift_tcp(arm, DVec3::Z * 0.06, 0.6)?;
+    Ok(())
+}
+
+/// The arm that holds the object called `name` alone, and the object's
+/// position minus the tool point's.
+fn end_held(b: &Builder<'_>, scene: &SceneState, name: &str) -> Result<(usize, DVec3), String> {
+    let index = scene
+        .object_index(name)
+        .ok_or_else(|| format!("the scene has no {name}"))?;
+    let (arm, _) =
+        single_hold(scene, index).ok_or_else(|| format!("no gripper holds the {name}"))?;
+    Ok((
+        arm,
+        scene.objects[index].position_m - origin(&b.e.tcp(arm, &b.q)),
+    ))
+}
+
+/// Moves two held objects together: each from where it is, raised by
+/// `lift_m`, over to its goal (x, y), down to `z_m`, then lets both go and
+/// rises.
+fn carry_pair(
+    b: &mut Builder<'_>,
+    scene: &SceneState,
+    goals: [(&str, DVec3); 2],
+    lift_m: f64,
+    duration_s: f64,
+) -> Result<(), String> {
+    let e = b.e;
+    let held = [
+        end_held(b, scene, goals[0].0)?,
+        end_held(b, scene, goals[1].0)?,
+    ];
+    if held[0].0 == held[1].0 {
+        return Err("one gripper holds both ends".into());
+    }
+    let mut tcps = [e.tcp(0, &b.q), e.tcp(1, &b.q)];
+    let mut targets = [DVec3::ZERO; 2];
+    for (k, (arm, object_from_tcp)) in held.iter().enumerate() {
+        let goal = b.jitter_position(goals[k].1);
+        targets[*arm] = goal - *object_from_tcp;
+    }
+    let pose = |tcps: &[DMat4; 2], arm: usize, p: DVec3| {
+        let mut t = tcps[arm];
+        t.w_axis = p.extend(1.0);
+        t
+    };
+    let up = [0, 1].map(|a| pose(&tcps, a, origin(&tcps[a]) + DVec3::Z * lift_m));
+    b.move_both(up, 0.7)?;
+    tcps = up;
+    let over = [0, 1].map(|a| pose(&tcps, a, targets[a] + DVec3::Z * lift_m));
+    b.move_both(over, duration_s)?;
+    let down = [0, 1].map(|a| pose(&tcps, a, targets[a]));
+    b.move_both(down, 0.7)?;
+    b.set_gripper(0, false);
+    b.set_gripper(1, false);
+    b.push_segment(0.5);
+    let rise = [0, 1].map(|a| pose(&tcps, a, targets[a] + DVec3::Z * 0.06));
+    b.move_both(rise, 0.6)?;
+    Ok(())
+}
+
+/// Pulls the held rope ends into their zones, the rope drawn nearly taut.
+fn straighten_rope(b: &mut Builder<'_>, scene: &SceneState) -> Result<(), String> {
+    let (head_zone, tail_zone) = scene
+        .zone
+        .zip(scene.second_zone)
+        .ok_or("the scene has no zones for the rope's ends")?;
+    let (h, t) = (head_zone.centre_m, tail_zone.centre_m);
+    let dir = (h - t).normalize_or(DVec2::Y);
+    // Ends no further apart than the rope lies when drawn straight.
+    let slack =
+        ((h - t).length() - linked::ROPE_PULLED_FRACTION * linked::ROPE_SPAN_M).max(0.0) / 2.0;
+    let z = |name: &str| scene.object(name).map_or(0.015, |o| o.half_height_m()) + 0.004;
+    let head = (h - dir * slack).extend(z(linked::ROPE_HEAD));
+    let tail = (t + dir * slack).extend(z(linked::ROPE_TAIL));
+    carry_pair(
+        b,
+        scene,
+        [(linked::ROPE_HEAD, head), (linked::ROPE_TAIL, tail)],
+        0.06,
+        2.4,
+    )
+}
+
+/// Lays the held near corners of the tissue onto its far corners.
+fn fold_tissue(b: &mut Builder<'_>, scene: &SceneState) -> Result<(), String> {
+    let far = |name: &str| {
+        scene
+            .object(name)
+            .map(|o| o.position_m.truncate())
+            .ok_or_else(|| format!("the scene has no {name}"))
+    };
+    let (left, right) = (
+        far(linked::TISSUE_FAR_LEFT)?,
+        far(linked::TISSUE_FAR_RIGHT)?,
+    );
+    // Just short of the far corners, the fold laid a few millimetres above.
+    let toward_robot = DVec2::new(-0.006, 0.0);
+    carry_pair(
+        b,
+        scene,
+        [
+            (linked::TISSUE_LEFT, (left + toward_robot).extend(0.008)),
+            (linked::TISSUE_RIGHT, (right + toward_robot).extend(0.008)),
+        ],
+        0.09,
+        1.8,
+    )
 }
 
 /// Both closed grippers press one target button each (the one on the

@@ -9,7 +9,10 @@ use crate::demo::arm_for;
 use crate::ik::{solve_with_restarts, tcp_pointing_down, IK_RESTARTS};
 use crate::robot::{lock, SharedWorld};
 use crate::scene::SceneState;
-use crate::tasks::{clearance_m, held_by_both, in_zone, wiped_fraction, Skill, Step, Task, DIRT};
+use crate::tasks::{
+    clearance_m, distance_xy_m, held_by_both, in_zone, put_in, wiped_fraction, Goal, Skill, Step,
+    Task, DIRT,
+};
 
 /// The oracle over a shared simulator.
 pub struct OracleReasoner {
@@ -48,7 +51,8 @@ fn out_of_reach(e: &pa_core::Embodiment, scene: &SceneState, task: Task) -> Opti
     let ready = e.ready_joints();
     task.objects().into_iter().find_map(|name| {
         let o = scene.object(name)?;
-        if scene.arms_holding(name) > 0 {
+        // Furniture is not reached for; a container is reached over.
+        if scene.arms_holding(name) > 0 || o.fixed {
             return None;
         }
         let above = o.position_m + glam::DVec3::Z * 0.06;
@@ -67,6 +71,14 @@ fn out_of_reach(e: &pa_core::Embodiment, scene: &SceneState, task: Task) -> Opti
     })
 }
 
+/// What a task puts in a container ("the item").
+fn carried(task: Task) -> &'static str {
+    match task.goal() {
+        Goal::PutIn { object, .. } => object,
+        _ => task.object_name(),
+    }
+}
+
 /// The target buttons' colours, "red and blue".
 fn target_names(scene: &SceneState) -> String {
     scene
@@ -82,13 +94,30 @@ fn describe_scene(scene: &SceneState) -> String {
     let mut parts: Vec<String> = scene
         .objects
         .iter()
-        .map(|o| {
+        .enumerate()
+        // The numbered links of a rope or a tissue go without saying.
+        .filter(|(_, o)| !o.name.ends_with(|c: char| c.is_ascii_digit()))
+        .map(|(i, o)| {
+            let state = match o.joint {
+                Some(j) if j.is_open(scene.joint_coordinate(i)) => ", open",
+                Some(_) => ", closed",
+                None => "",
+            };
             format!(
-                "the {} is at x {:.2} m, y {:.2} m, {:.2} m above the table",
+                "the {} is at x {:.2} m, y {:.2} m, {:.2} m above the table{state}",
                 o.name, o.position_m.x, o.position_m.y, o.position_m.z
             )
         })
         .collect();
+    if let Some(z) = scene.second_zone {
+        parts.push(format!(
+            "a blue target zone is marked at x {:.2} m, y {:.2} m",
+            z.centre_m.x, z.centre_m.y
+        ));
+    }
+    if let Some(t) = &scene.target {
+        parts.push(format!("the {t} is the one asked for"));
+    }
     if let Some(z) = scene.zone {
         parts.push(format!(
             "a green target zone is marked at x {:.2} m, y {:.2} m",
@@ -143,8 +172,18 @@ impl Reasoner for OracleReasoner {
         } else if step.skill.bimanual() {
             ("Both arms move together".to_string(), None)
         } else {
+            // The arm already holding what the step moves, else the one on
+            // the object's side.
+            let holding = scene.holds.iter().find_map(|h| match h {
+                crate::scene::Hold::Single { arm, .. }
+                    if matches!(step.skill, Skill::Open | Skill::PutIn | Skill::TakeOut) =>
+                {
+                    Some(*arm)
+                }
+                _ => None,
+            });
             let y = scene.object(step.object).map_or(0.0, |o| o.position_m.y);
-            let a = arm_for(e, y);
+            let a = holding.unwrap_or_else(|| arm_for(e, y));
             (
                 format!("The robot's {} arm moves", e.arms[a].name),
                 Some(e.arms[1 - a].name.clone()),
@@ -229,14 +268,28 @@ impl Reasoner for OracleReasoner {
                     format!("the {} buttons were pressed together", target_names(&scene))
                 }
                 Skill::Sweep => "all the dirt is in the dustpan".to_string(),
+                Skill::Open => format!("the {o} is open"),
+                Skill::PutIn => format!("the {} is in the {o}", carried(task)),
+                Skill::TakeOut => format!("the {o} is out and both grippers are empty"),
+                Skill::Straighten => "both ends of the rope lie in their zones".to_string(),
+                Skill::Fold => "the tissue is folded in half".to_string(),
             };
             return Ok(Verdict::new(VerdictKind::Continue, reason));
         }
         let verdict = match step.skill {
-            Skill::Grasp | Skill::GraspBoth => Verdict::new(
-                VerdictKind::Retry,
-                format!("the grippers closed but the {o} was not caught; it is still on the table"),
-            ),
+            Skill::Grasp | Skill::GraspBoth => {
+                let jointed = scene.object(o).is_some_and(|x| x.joint.is_some());
+                Verdict::new(
+                    VerdictKind::Retry,
+                    if jointed {
+                        format!("the grippers closed but missed the {o}'s handle")
+                    } else {
+                        format!(
+                            "the grippers closed but the {o} was not caught; it is still on the table"
+                        )
+                    },
+                )
+            }
             Skill::Lift if held == 0 => Verdict::new(
                 VerdictKind::Replan,
                 format!("the {o} is no longer in the gripper; it must be grasped again"),
@@ -312,6 +365,69 @@ impl Reasoner for OracleReasoner {
                     100.0 * (1.0 - wiped_fraction(&scene))
                 ),
             ),
+            Skill::Open => {
+                let amount = scene
+                    .object_index(o)
+                    .map_or(0.0, |i| scene.joint_coordinate(i));
+                Verdict::new(
+                    VerdictKind::Replan,
+                    format!(
+                        "the {o} is not open (at {amount:.2} of its travel); its handle must be grasped again"
+                    ),
+                )
+            }
+            Skill::PutIn => {
+                let object = carried(task);
+                if scene.arms_holding(object) == 0 && !put_in(&scene, object, o) {
+                    Verdict::new(
+                        VerdictKind::Replan,
+                        format!("the {object} is not in the {o}; it must be picked up again"),
+                    )
+                } else {
+                    Verdict::new(
+                        VerdictKind::Retry,
+                        format!("the {object} is not yet let go inside the {o}"),
+                    )
+                }
+            }
+            Skill::TakeOut if held == 0 => Verdict::new(
+                VerdictKind::Replan,
+                format!("the {o} was let go before it was out; it must be grasped again"),
+            ),
+            Skill::TakeOut => Verdict::new(
+                VerdictKind::Retry,
+                format!("the {o} is still held or not yet out"),
+            ),
+            Skill::Straighten | Skill::Fold => {
+                let ends: Vec<&str> = task
+                    .steps()
+                    .iter()
+                    .filter(|s| s.skill == Skill::Grasp)
+                    .map(|s| s.object)
+                    .collect();
+                let dropped = ends.iter().any(|end| scene.arms_holding(end) == 0);
+                let how = match task.goal() {
+                    Goal::Fold { corners } => corners
+                        .iter()
+                        .map(|(near, far)| {
+                            format!(
+                                "the {near} is {:.2} m from the {far}",
+                                distance_xy_m(&scene, near, far).unwrap_or(f64::NAN)
+                            )
+                        })
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                    _ => "the rope's ends are not both in their zones".to_string(),
+                };
+                Verdict::new(
+                    if dropped {
+                        VerdictKind::Replan
+                    } else {
+                        VerdictKind::Retry
+                    },
+                    how,
+                )
+            }
         };
         Ok(verdict)
     }

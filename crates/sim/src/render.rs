@@ -101,6 +101,21 @@ impl Mesh {
         }
     }
 
+    fn shape(&mut self, pose: &DMat4, shape: &Shape, color: [u8; 3]) {
+        match *shape {
+            Shape::Cuboid { half_extents_m } => self.cuboid(pose, half_extents_m, color),
+            Shape::Ball { radius_m } => self.sphere(origin(pose), radius_m, color, false),
+            Shape::Cylinder {
+                radius_m,
+                half_height_m,
+            } => {
+                let axis = pose.z_axis.truncate() * half_height_m;
+                let c = origin(pose);
+                self.cylinder(c - axis, c + axis, radius_m, color);
+            }
+        }
+    }
+
     fn cylinder(&mut self, a: DVec3, b: DVec3, radius: f64, color: [u8; 3]) {
         let axis = b - a;
         if axis.length() < 1e-9 {
@@ -205,6 +220,8 @@ impl Pipeline for Flat {
 mod palette {
     pub const TABLE: [u8; 3] = [150, 118, 86];
     pub const ZONE: [u8; 3] = [84, 150, 96];
+    /// The second zone (the rope tail's), blue so the two are told apart.
+    pub const SECOND_ZONE: [u8; 3] = [80, 110, 170];
     pub const LIQUID: [u8; 3] = [70, 60, 120];
     pub const LINK: [u8; 3] = [168, 172, 182];
     pub const BASE: [u8; 3] = [90, 96, 110];
@@ -230,16 +247,15 @@ fn scene_layers(e: &Embodiment, scene: &SceneState, options: RenderOptions, eye:
         [(x1 - x0) / 2.0, (y1 - y0) / 2.0, 0.02],
         palette::TABLE,
     );
-    if let Some(z) = scene.zone {
-        let (c, h) = (z.centre_m, z.half_extents_m);
-        let p = |sx: f64, sy: f64| DVec3::new(c.x + sx * h.x, c.y + sy * h.y, 0.001);
-        m.quad(
-            p(-1., -1.),
-            p(1., -1.),
-            p(1., 1.),
-            p(-1., 1.),
-            palette::ZONE,
-        );
+    for (zone, colour) in [
+        (scene.zone, palette::ZONE),
+        (scene.second_zone, palette::SECOND_ZONE),
+    ] {
+        if let Some(z) = zone {
+            let (c, h) = (z.centre_m, z.half_extents_m);
+            let p = |sx: f64, sy: f64| DVec3::new(c.x + sx * h.x, c.y + sy * h.y, 0.001);
+            m.quad(p(-1., -1.), p(1., -1.), p(1., 1.), p(-1., 1.), colour);
+        }
     }
     for b in &scene.buttons {
         let c = b.centre_m;
@@ -269,16 +285,10 @@ fn scene_layers(e: &Embodiment, scene: &SceneState, options: RenderOptions, eye:
         );
     }
     for o in &scene.objects {
-        match o.shape {
-            Shape::Cuboid { half_extents_m } => m.cuboid(&o.pose(), half_extents_m, o.color),
-            Shape::Ball { radius_m } => m.sphere(o.position_m, radius_m, o.color, false),
-            Shape::Cylinder {
-                radius_m,
-                half_height_m,
-            } => {
-                let axis = o.rotation * DVec3::Z * half_height_m;
-                m.cylinder(o.position_m - axis, o.position_m + axis, radius_m, o.color);
-            }
+        let pose = o.pose();
+        m.shape(&pose, &o.shape, o.color);
+        for part in &o.parts {
+            m.shape(&(pose * part.pose()), &part.shape, o.color);
         }
     }
     let surroundings = std::mem::take(&mut m);

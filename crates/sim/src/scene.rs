@@ -36,6 +36,18 @@ pub enum Shape {
 }
 
 impl Shape {
+    /// Volume, cubic metres.
+    pub fn volume_m3(&self) -> f64 {
+        match *self {
+            Shape::Cuboid { half_extents_m: h } => 8.0 * h[0] * h[1] * h[2],
+            Shape::Ball { radius_m } => 4.0 / 3.0 * std::f64::consts::PI * radius_m.powi(3),
+            Shape::Cylinder {
+                radius_m,
+                half_height_m,
+            } => std::f64::consts::PI * radius_m * radius_m * 2.0 * half_height_m,
+        }
+    }
+
     /// Narrowest width a gripper would have to close around, metres.
     pub fn grasp_width_m(&self) -> f64 {
         match *self {
@@ -118,26 +130,174 @@ pub struct SceneObject {
     pub friction: f64,
     /// Colour for the renderer.
     pub color: [u8; 3],
-    /// The revolute joint this object turns on, if it is a hinged part of
-    /// another (a laptop's lid).
+    /// The joint this object moves on relative to another object, if it is
+    /// a jointed part (a laptop's lid, a drawer in its chest). Older records
+    /// call it `hinge`.
+    #[serde(default, alias = "hinge")]
+    pub joint: Option<ObjectJoint>,
+    /// More colliders rigidly attached to the body, drawn and collided with
+    /// it (a drawer's box behind its handle, a glass's wall). Grippers close
+    /// on the main `shape` only.
     #[serde(default)]
-    pub hinge: Option<Hinge>,
+    pub parts: Vec<Part>,
+    /// Whether the object is fixed furniture (a cabinet, an oven) that
+    /// nothing moves.
+    #[serde(default)]
+    pub fixed: bool,
+    /// The space inside the object where what is put in counts as in it.
+    #[serde(default)]
+    pub interior: Option<Interior>,
+    /// Whether grippers pass through it instead of pushing it (a tissue
+    /// the fingers pinch, which a rigid finger would shove aside).
+    #[serde(default)]
+    pub soft: bool,
 }
 
-/// A revolute joint between an object and the one it is hinged to. At an
-/// angle of 0 the two bodies share their orientation.
+/// What kind of joint an [`ObjectJoint`] is.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum JointKind {
+    /// Turns about the axis; the coordinate is an angle in radians.
+    #[default]
+    Revolute,
+    /// Slides along the axis; the coordinate is a distance in metres.
+    Prismatic,
+}
+
+/// A joint between an object and the one it hangs on. At coordinate 0 the
+/// two bodies share their orientation and the anchors coincide.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Hinge {
-    /// Index of the object this one turns on.
+pub struct ObjectJoint {
+    /// Index of the object this one moves on.
     pub parent: usize,
-    /// A point on the hinge axis in the parent's frame, metres.
+    /// Revolute, prismatic or ball.
+    #[serde(default)]
+    pub kind: JointKind,
+    /// A point on the joint axis in the parent's frame, metres.
     pub anchor_in_parent_m: DVec3,
     /// The same point in this object's frame, metres.
     pub anchor_in_self_m: DVec3,
-    /// The hinge axis, in both bodies' frames.
+    /// The joint axis, in both bodies' frames.
     pub axis: DVec3,
-    /// The range of the joint angle, radians.
-    pub limits_rad: [f64; 2],
+    /// The range of the coordinate (radians, or metres for a prismatic
+    /// joint); the lower end is closed or shut.
+    #[serde(alias = "limits_rad")]
+    pub limits: [f64; 2],
+    /// Viscous friction of the joint (a drawer stays where it is let go),
+    /// in the physics engine's motor damping units; 0 for none.
+    #[serde(default)]
+    pub friction: f64,
+}
+
+impl ObjectJoint {
+    /// Whether the coordinate is within the top sixth of its range: a
+    /// drawer pulled out, a door swung open.
+    pub fn is_open(&self, coordinate: f64) -> bool {
+        coordinate >= self.open_threshold()
+    }
+
+    /// The coordinate beyond which the joint counts as open.
+    pub fn open_threshold(&self) -> f64 {
+        self.limits[1] - (self.limits[1] - self.limits[0]) / 6.0
+    }
+
+    /// The transform from this object's frame to the parent's at `coordinate`.
+    pub fn child_in_parent(&self, coordinate: f64) -> DMat4 {
+        let motion = match self.kind {
+            JointKind::Revolute => DMat4::from_axis_angle(self.axis.normalize(), coordinate),
+            JointKind::Prismatic => DMat4::from_translation(self.axis.normalize() * coordinate),
+        };
+        DMat4::from_translation(self.anchor_in_parent_m)
+            * motion
+            * DMat4::from_translation(-self.anchor_in_self_m)
+    }
+
+    /// The coordinate that brings the point `point_in_self_m` of this object
+    /// nearest to `target_in_parent_m` (a point in the parent's frame),
+    /// within the limits; and how far from the target it then is, metres.
+    pub fn follow(&self, point_in_self_m: DVec3, target_in_parent_m: DVec3) -> (f64, f64) {
+        let axis = self.axis.normalize();
+        let v = point_in_self_m - self.anchor_in_self_m;
+        let w = target_in_parent_m - self.anchor_in_parent_m;
+        let coordinate = match self.kind {
+            JointKind::Prismatic => (w - v).dot(axis),
+            JointKind::Revolute => {
+                let vp = v - axis * v.dot(axis);
+                let wp = w - axis * w.dot(axis);
+                axis.dot(vp.cross(wp)).atan2(vp.dot(wp))
+            }
+        }
+        .clamp(self.limits[0], self.limits[1]);
+        let reached = self
+            .child_in_parent(coordinate)
+            .transform_point3(point_in_self_m);
+        (coordinate, (reached - target_in_parent_m).length())
+    }
+}
+
+/// A ball joint between two objects at one point, about which they turn
+/// freely: the links of a rope, the pieces of a tissue.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BallLink {
+    /// Indices of the two objects.
+    pub objects: [usize; 2],
+    /// The joint point in each object's frame, metres.
+    pub anchors_m: [DVec3; 2],
+}
+
+impl BallLink {
+    /// A link between objects `a` and `b` (of `objects`) at the world point `at_m`.
+    pub fn at(objects: &[SceneObject], a: usize, b: usize, at_m: DVec3) -> Self {
+        let local = |i: usize| objects[i].pose().inverse().transform_point3(at_m);
+        Self {
+            objects: [a, b],
+            anchors_m: [local(a), local(b)],
+        }
+    }
+}
+
+/// A collider rigidly attached to an object's body.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Part {
+    /// Geometry.
+    pub shape: Shape,
+    /// Centre in the object's frame, metres.
+    pub offset_m: DVec3,
+    /// Orientation in the object's frame.
+    #[serde(default)]
+    pub rotation: DQuat,
+}
+
+impl Part {
+    /// The part's pose in the object's frame.
+    pub fn pose(&self) -> DMat4 {
+        DMat4::from_rotation_translation(self.rotation, self.offset_m)
+    }
+}
+
+/// The box, in an object's frame, inside which things count as in it.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Interior {
+    /// Centre of the box, metres.
+    pub centre_m: DVec3,
+    /// Half sizes of the box, metres.
+    pub half_extents_m: DVec3,
+    /// Where a held object is let go to put it in (above the floor, in the
+    /// open part), metres.
+    pub drop_at_m: DVec3,
+}
+
+impl Interior {
+    /// Whether the point `p_in_self_m` (in the owner's frame) is inside.
+    pub fn contains(&self, p_in_self_m: DVec3) -> bool {
+        let d = (p_in_self_m - self.centre_m).abs();
+        d.x <= self.half_extents_m.x && d.y <= self.half_extents_m.y && d.z <= self.half_extents_m.z
+    }
+
+    /// Height of the floor above the box's centre's frame origin, metres.
+    pub fn floor_m(&self) -> f64 {
+        self.centre_m.z - self.half_extents_m.z
+    }
 }
 
 impl SceneObject {
@@ -272,9 +432,19 @@ pub struct SceneState {
     pub objects: Vec<SceneObject>,
     /// The marked zone, if the task has one.
     pub zone: Option<TargetZone>,
+    /// A second marked zone, if the task has two (the rope's tail's).
+    #[serde(default)]
+    pub second_zone: Option<TargetZone>,
+    /// The object the task's variation chose, if it chooses one (which
+    /// drawer the item goes in).
+    #[serde(default)]
+    pub target: Option<String>,
     /// Spilled liquid, if the task has some.
     #[serde(default)]
     pub stain: Vec<StainCell>,
+    /// Ball joints between objects (ropes, tissues).
+    #[serde(default)]
+    pub links: Vec<BallLink>,
     /// Push buttons, if the task has some.
     #[serde(default)]
     pub buttons: Vec<Button>,
@@ -316,10 +486,10 @@ impl SceneState {
         self.objects.iter().position(|o| o.name == name)
     }
 
-    /// The object that `object` is (through its hinges) a part of.
+    /// The object that `object` is (through its joints) a part of.
     pub fn root_of(&self, mut object: usize) -> usize {
         for _ in 0..self.objects.len() {
-            match self.objects.get(object).and_then(|o| o.hinge) {
+            match self.objects.get(object).and_then(|o| o.joint) {
                 Some(h) if h.parent < self.objects.len() => object = h.parent,
                 _ => break,
             }
@@ -342,6 +512,64 @@ impl SceneState {
                 Hold::Both { .. } => 2,
             })
             .sum()
+    }
+
+    /// The coordinate of the joint `object` moves on (0 if it has none):
+    /// how far a drawer is out, metres, or a door open, radians.
+    pub fn joint_coordinate(&self, object: usize) -> f64 {
+        let Some((o, j)) = self
+            .objects
+            .get(object)
+            .and_then(|o| o.joint.map(|j| (o, j)))
+        else {
+            return 0.0;
+        };
+        let Some(parent) = self.objects.get(j.parent) else {
+            return 0.0;
+        };
+        let axis = j.axis.normalize();
+        match j.kind {
+            JointKind::Prismatic => {
+                let p = parent.pose().inverse().transform_point3(o.position_m);
+                (p + j.anchor_in_self_m - j.anchor_in_parent_m).dot(axis)
+            }
+            JointKind::Revolute => {
+                let r = parent.rotation.inverse() * o.rotation;
+                let s = DVec3::new(r.x, r.y, r.z).dot(axis);
+                let angle = 2.0 * s.atan2(r.w);
+                // The same turn either way round: within (-pi, pi].
+                (angle + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                    - std::f64::consts::PI
+            }
+        }
+    }
+
+    /// Whether the object called `name` is on a joint and open (a drawer
+    /// pulled out, a door swung open).
+    pub fn is_open(&self, name: &str) -> bool {
+        self.object_index(name).is_some_and(|i| {
+            self.objects[i]
+                .joint
+                .is_some_and(|j| j.is_open(self.joint_coordinate(i)))
+        })
+    }
+
+    /// Whether `object` hangs on a joint from fixed furniture, so a gripper
+    /// holding it drives the joint instead of carrying it freely.
+    pub fn on_furniture(&self, object: usize) -> bool {
+        self.objects
+            .get(object)
+            .and_then(|o| o.joint)
+            .and_then(|j| self.objects.get(j.parent))
+            .is_some_and(|p| p.fixed)
+    }
+
+    /// Whether the point `p` (world) lies inside the object called `container`.
+    pub fn inside(&self, container: &str, p: DVec3) -> bool {
+        self.object(container).is_some_and(|c| {
+            c.interior
+                .is_some_and(|i| i.contains(c.pose().inverse().transform_point3(p)))
+        })
     }
 
     /// Whether a point lies above the table top's footprint.

@@ -10,9 +10,9 @@ use pa_core::Embodiment;
 use rapier3d::prelude::*;
 
 use crate::scene::{
-    Button, Hold, SceneObject, SceneState, Shape, BUTTON_CAP_HEIGHT_M, BUTTON_CAP_RADIUS_M,
-    BUTTON_HOUSING_HEIGHT_M, BUTTON_HOUSING_RADIUS_M, BUTTON_TRAVEL_M, STAIN_CELL_M,
-    TABLE_X_RANGE_M, TABLE_Y_RANGE_M,
+    Button, Hold, JointKind, SceneObject, SceneState, Shape, BUTTON_CAP_HEIGHT_M,
+    BUTTON_CAP_RADIUS_M, BUTTON_HOUSING_HEIGHT_M, BUTTON_HOUSING_RADIUS_M, BUTTON_TRAVEL_M,
+    STAIN_CELL_M, TABLE_X_RANGE_M, TABLE_Y_RANGE_M,
 };
 
 /// Physics time step, seconds.
@@ -21,6 +21,8 @@ pub const STEP_S: f64 = 1.0 / 120.0;
 pub const LINK_RADIUS_M: f64 = 0.022;
 /// Least overlap along the fingers between a grasped object and the pads, metres.
 pub const MIN_PAD_OVERLAP_M: f64 = 0.015;
+/// How far a held handle may lag the tool point before the grip slips, metres.
+pub const MAX_HANDLE_MISS_M: f64 = 0.03;
 /// Height of the palm along the tool axis, metres.
 pub const PALM_DEPTH_M: f64 = 0.03;
 
@@ -62,8 +64,15 @@ fn upright_cylinder(half_height_m: f64, radius_m: f64) -> ColliderBuilder {
     ))
 }
 
-fn object_collider(o: &SceneObject) -> ColliderBuilder {
-    let builder = match o.shape {
+/// Collision group of the robot's links and fingers.
+const ROBOT_GROUP: Group = Group::GROUP_2;
+
+fn robot_groups() -> InteractionGroups {
+    InteractionGroups::new(ROBOT_GROUP, Group::ALL, Default::default())
+}
+
+fn shape_collider(shape: &Shape) -> ColliderBuilder {
+    match *shape {
         Shape::Cuboid { half_extents_m: h } => {
             ColliderBuilder::cuboid(h[0] as f32, h[1] as f32, h[2] as f32)
         }
@@ -72,8 +81,32 @@ fn object_collider(o: &SceneObject) -> ColliderBuilder {
             radius_m,
             half_height_m,
         } => upright_cylinder(half_height_m, radius_m),
+    }
+}
+
+/// The colliders of an object: its shape and its parts, the mass shared
+/// by volume; a soft object does not collide with the robot.
+fn object_colliders(o: &SceneObject) -> Vec<ColliderBuilder> {
+    let total: f64 = o.shape.volume_m3() + o.parts.iter().map(|p| p.shape.volume_m3()).sum::<f64>();
+    let groups = if o.soft {
+        InteractionGroups::new(Group::GROUP_1, Group::ALL ^ ROBOT_GROUP, Default::default())
+    } else {
+        InteractionGroups::all()
     };
-    builder.mass(o.mass_kg as f32).friction(o.friction as f32)
+    let with_mass = |b: ColliderBuilder, shape: &Shape| {
+        b.mass((o.mass_kg * shape.volume_m3() / total.max(1e-12)) as f32)
+            .friction(o.friction as f32)
+            .collision_groups(groups)
+    };
+    std::iter::once(with_mass(shape_collider(&o.shape), &o.shape))
+        .chain(o.parts.iter().map(|p| {
+            // A part's own orientation composes with the builder's (the
+            // upright cylinder's turn).
+            let base = shape_collider(&p.shape);
+            let pose = to_pose(&p.pose()) * base.position;
+            with_mass(base.position(pose), &p.shape)
+        }))
+        .collect()
 }
 
 /// Pose of the centre of finger `side` (0 at +y, 1 at -y of the tool frame)
@@ -109,36 +142,73 @@ impl SimWorld {
             .objects
             .iter()
             .map(|o| {
-                let body = physics.insert_body(
+                let builder = if o.fixed {
+                    RigidBodyBuilder::fixed()
+                } else {
                     RigidBodyBuilder::dynamic()
-                        .pose(to_pose(&o.pose()))
                         .linear_damping(0.2)
                         .angular_damping(0.5)
                         // A sleeping body is not woken by a kinematic finger
                         // moving into it: it would be pushed only once deeply
                         // penetrated, and then stick.
-                        .can_sleep(false),
-                );
-                physics.insert_collider(object_collider(o), Some(body));
+                        .can_sleep(false)
+                };
+                let body = physics.insert_body(builder.pose(to_pose(&o.pose())));
+                for c in object_colliders(o) {
+                    physics.insert_collider(c, Some(body));
+                }
                 body
             })
             .collect();
 
-        // Hinged parts turn on revolute joints with their limits.
+        // Jointed parts move on their joints, within their limits.
         for (i, o) in state.objects.iter().enumerate() {
-            let Some(h) = o
-                .hinge
-                .filter(|h| h.parent < objects.len() && h.parent != i)
+            let Some(j) = o
+                .joint
+                .filter(|j| j.parent < objects.len() && j.parent != i)
             else {
                 continue;
             };
+            let (a1, a2) = (j.anchor_in_parent_m.as_vec3(), j.anchor_in_self_m.as_vec3());
+            let limits = [j.limits[0] as f32, j.limits[1] as f32];
+            let friction = j.friction as f32;
+            let joint: GenericJoint = match j.kind {
+                JointKind::Revolute => {
+                    let mut b = RevoluteJointBuilder::new(j.axis.as_vec3())
+                        .local_anchor1(a1)
+                        .local_anchor2(a2)
+                        .limits(limits)
+                        .contacts_enabled(false);
+                    if friction > 0.0 {
+                        b = b.motor_velocity(0.0, friction);
+                    }
+                    b.into()
+                }
+                JointKind::Prismatic => {
+                    let mut b = PrismaticJointBuilder::new(j.axis.as_vec3())
+                        .local_anchor1(a1)
+                        .local_anchor2(a2)
+                        .limits(limits)
+                        .contacts_enabled(false);
+                    if friction > 0.0 {
+                        b = b.motor_velocity(0.0, friction);
+                    }
+                    b.into()
+                }
+            };
+            physics.insert_impulse_joint(objects[j.parent], objects[i], joint);
+        }
+        for link in &state.links {
+            let [a, b] = link.objects;
+            if a.max(b) >= objects.len() || a == b {
+                continue;
+            }
             physics.insert_impulse_joint(
-                objects[h.parent],
-                objects[i],
-                RevoluteJointBuilder::new(h.axis.as_vec3())
-                    .local_anchor1(h.anchor_in_parent_m.as_vec3())
-                    .local_anchor2(h.anchor_in_self_m.as_vec3())
-                    .limits([h.limits_rad[0] as f32, h.limits_rad[1] as f32])
+                objects[a],
+                objects[b],
+                SphericalJointBuilder::new()
+                    .local_anchor1(link.anchors_m[0].as_vec3())
+                    .local_anchor2(link.anchors_m[1].as_vec3())
                     .contacts_enabled(false),
             );
         }
@@ -229,7 +299,8 @@ impl SimWorld {
                         prev_local.as_vec3(),
                         arm.link_radius_m as f32,
                     )
-                    .friction(0.8),
+                    .friction(0.8)
+                    .collision_groups(robot_groups()),
                     Some(body),
                 );
                 body
@@ -241,7 +312,8 @@ impl SimWorld {
             .insert_body(RigidBodyBuilder::kinematic_position_based().pose(to_pose(&flange)));
         physics.insert_collider(
             ColliderBuilder::cuboid(0.02, half_span, (PALM_DEPTH_M / 2.0) as f32)
-                .translation(Vec3::new(0.0, 0.0, (PALM_DEPTH_M / 2.0) as f32)),
+                .translation(Vec3::new(0.0, 0.0, (PALM_DEPTH_M / 2.0) as f32))
+                .collision_groups(robot_groups()),
             Some(palm),
         );
         let opening = e.gripper_opening(a, q);
@@ -256,7 +328,8 @@ impl SimWorld {
                     (arm.gripper.finger_thickness_m / 2.0) as f32,
                     half_finger,
                 )
-                .friction(0.5),
+                .friction(0.5)
+                .collision_groups(robot_groups()),
                 Some(body),
             );
             body
@@ -410,6 +483,24 @@ impl SimWorld {
             }
             kept.push(h);
         }
+        // A gripper on a handle follows the joint; pulled off its path, it slips.
+        kept.retain(|h| match h {
+            Hold::Single {
+                object,
+                arm,
+                object_in_tcp,
+            } if self.state.on_furniture(*object) => {
+                let (_, miss_m) = self.driven_pose(*object, &tcps[*arm], object_in_tcp);
+                if miss_m > MAX_HANDLE_MISS_M {
+                    events.push(format!(
+                        "{} gripper slipped off the {} ({:.3} m from where the joint lets it go)",
+                        e.arms[*arm].name, self.state.objects[*object].name, miss_m
+                    ));
+                }
+                miss_m <= MAX_HANDLE_MISS_M
+            }
+            _ => true,
+        });
         self.state.holds = kept;
         let positions: Vec<DVec3> = self
             .objects
@@ -434,7 +525,7 @@ impl SimWorld {
                             Hold::Single { arm: b, .. } => *b == a,
                         }
                 });
-                if width > arm.gripper.max_opening_m - 0.005 || taken {
+                if width > arm.gripper.max_opening_m - 0.005 || taken || obj.fixed {
                     continue;
                 }
                 // The object lies between the finger pads: its centre within
@@ -453,7 +544,17 @@ impl SimWorld {
                 let between = p.x.abs() <= g.finger_width_m / 2.0 + across
                     && p.y.abs() <= opening / 2.0
                     && overlap >= MIN_PAD_OVERLAP_M.min(along);
-                if between && opening <= width + 0.006 {
+                // A handle on fixed furniture cannot be drawn to the middle
+                // by the fingers: it is caught off-centre, once the nearer
+                // finger reaches it and the other closes on it.
+                let off_centre = if self.state.on_furniture(i) {
+                    2.0 * p.y.abs()
+                } else {
+                    0.0
+                };
+                // (Once slipped, closed fingers do not catch it again.)
+                let closing_on = off_centre == 0.0 || opening > width;
+                if between && closing_on && opening <= width + off_centre + 0.006 {
                     let object_in_tcp = tcp_inv * pose;
                     self.state.holds.push(Hold::Single {
                         object: i,
@@ -477,7 +578,9 @@ impl SimWorld {
                 .map(|a| a.gripper.max_opening_m)
                 .fold(f64::INFINITY, f64::min);
             for (i, obj) in self.state.objects.iter().enumerate() {
-                if obj.shape.grasp_width_m() <= narrowest_opening - 0.005 {
+                if obj.shape.grasp_width_m() <= narrowest_opening - 0.005
+                    || self.state.objects[self.state.root_of(i)].fixed
+                {
                     continue;
                 }
                 let c = positions[i];
@@ -512,6 +615,9 @@ impl SimWorld {
         }
         // Held objects are carried kinematically; released ones fall again.
         for (i, h) in self.objects.iter().enumerate() {
+            if self.state.objects[i].fixed {
+                continue;
+            }
             let held = self.state.held_by_arms(i) > 0;
             let body = &mut self.physics.bodies[*h];
             let want = if held {
@@ -553,6 +659,22 @@ impl SimWorld {
         }
     }
 
+    /// The pose of a jointed part of fixed furniture held at its grasped
+    /// point by a tool at `tcp`: the joint coordinate that brings that point
+    /// nearest the tool point; and how far from it the point then is, metres.
+    fn driven_pose(&self, object: usize, tcp: &DMat4, object_in_tcp: &DMat4) -> (DMat4, f64) {
+        let o = &self.state.objects[object];
+        let Some(j) = o.joint else {
+            return (*tcp * *object_in_tcp, 0.0);
+        };
+        // Fixed furniture does not move: its pose in the state is current.
+        let parent = self.state.objects[j.parent].pose();
+        let grasped_in_self = object_in_tcp.inverse().transform_point3(DVec3::ZERO);
+        let target = parent.inverse().transform_point3(origin(tcp));
+        let (coordinate, miss_m) = j.follow(grasped_in_self, target);
+        (parent * j.child_in_parent(coordinate), miss_m)
+    }
+
     fn pose_of(&self, object: usize) -> DMat4 {
         let body = &self.physics.bodies[self.objects[object]];
         DMat4::from_rotation_translation(body.rotation().as_dquat(), body.translation().as_dvec3())
@@ -578,6 +700,14 @@ impl SimWorld {
         let tcps: Vec<DMat4> = (0..e.arms.len()).map(|a| e.tcp(a, q)).collect();
         for h in &self.state.holds {
             let pose = match h {
+                Hold::Single {
+                    object,
+                    arm,
+                    object_in_tcp,
+                } if self.state.on_furniture(*object) => (
+                    *object,
+                    self.driven_pose(*object, &tcps[*arm], object_in_tcp).0,
+                ),
                 Hold::Single {
                     object,
                     arm,

@@ -39,7 +39,7 @@ fn plans_follow_the_scene() {
     let plan = oracle.plan("pick the cube", &observation()).unwrap();
     assert_eq!(plan.subtasks.len(), 1);
     assert_eq!(plan.subtasks[0].name, "lift the cube");
-    assert!(oracle.plan("fold the tissue", &observation()).is_err());
+    assert!(oracle.plan("juggle three oranges", &observation()).is_err());
 }
 
 #[test]

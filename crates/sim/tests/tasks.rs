@@ -76,13 +76,23 @@ fn every_task_fails_when_its_objects_are_not_where_the_demonstration_went() {
                 play(&mut twin, &script);
                 scripts.push(script);
             }
-            // ... played where every object lies 0.25 m to the side.
+            // ... played where everything lies 0.25 m to the side (together:
+            // an oven keeps its tray, a rope its links).
             let mut scene = world(task, seed).snapshot();
+            let mean_y = scene.objects.iter().map(|o| o.position_m.y).sum::<f64>()
+                / scene.objects.len().max(1) as f64;
+            let dy = if mean_y > 0.0 { -0.25 } else { 0.25 };
             for o in &mut scene.objects {
-                o.position_m.y += if o.position_m.y > 0.0 { -0.25 } else { 0.25 };
+                o.position_m.y += dy;
             }
-            if let Some(z) = &mut scene.zone {
-                z.centre_m.y += if z.centre_m.y > 0.0 { -0.25 } else { 0.25 };
+            for z in [&mut scene.zone, &mut scene.second_zone]
+                .into_iter()
+                .flatten()
+            {
+                z.centre_m.y += dy;
+            }
+            for c in &mut scene.stain {
+                c.centre_m.y += dy;
             }
             for b in &mut scene.buttons {
                 b.centre_m.x += 0.12;
@@ -213,7 +223,20 @@ fn tasks_are_found_by_id_and_by_instruction() {
     assert_eq!(Task::find("Pick up the cube, please"), Some(Task::PickCube));
     assert_eq!(Task::find("push_cube"), Some(Task::PushCube));
     assert_eq!(Task::find("lift the ball"), Some(Task::LiftBall));
-    assert_eq!(Task::find("fold the tissue"), None);
+    assert_eq!(Task::find("juggle three oranges"), None);
+    assert_eq!(Task::find("fold the tissue"), Some(Task::FoldTissue));
+    assert_eq!(
+        Task::find("put the item in the top drawer"),
+        Some(Task::PutItemInDrawer)
+    );
+    assert_eq!(
+        Task::find("take the tray out of the oven"),
+        Some(Task::TakeTrayOutOfOven)
+    );
+    assert_eq!(
+        Task::find("please put a pencil in the glass"),
+        Some(Task::PutPencilInGlass)
+    );
     // Both of the benchmark's spellings, the paper's short names, old ids.
     for name in [
         "coordinated_push_box",
@@ -477,7 +500,7 @@ fn the_laptop_lid_turns_on_its_hinge_and_falls_shut() {
     let e = ur3::embodiment();
     let mut scene = Task::PickLaptop.initial_scene(&e, 3);
     let lid = scene.object_index("lid").unwrap();
-    let hinge = scene.objects[lid].hinge.unwrap();
+    let hinge = scene.objects[lid].joint.unwrap();
     let base = scene.objects[hinge.parent].clone();
     // Open the lid by a radian about its hinge, then let go.
     let turn = glam::DQuat::from_axis_angle(base.rotation * hinge.axis, 1.0);

@@ -9,6 +9,8 @@
 //! object's lowest point above the table: 0.10 m for one gripper, 0.15 m for
 //! two (the benchmark's ball must rise about 0.13 m, its plate 0.25 m).
 
+pub mod furniture;
+pub mod linked;
 pub mod scenes;
 pub mod steps;
 
@@ -19,7 +21,9 @@ use serde::Serialize;
 pub use scenes::{ball, cube, BALL_RADIUS_M, CUBE_HALF_M};
 pub use steps::{Skill, Step};
 
-use crate::scene::{Hold, SceneState};
+use crate::scene::{Hold, SceneObject, SceneState};
+use furniture::DRAWERS;
+use linked::{ROPE_HEAD, ROPE_TAIL, TISSUE_FAR_LEFT, TISSUE_FAR_RIGHT, TISSUE_LEFT, TISSUE_RIGHT};
 
 /// Minimum lift of the cube's lowest point above the table for "pick the cube", metres.
 pub const CUBE_LIFT_M: f64 = 0.10;
@@ -72,6 +76,21 @@ impl Suite {
     }
 }
 
+/// What must be opened before something is put in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Opening {
+    /// Nothing (a glass is open at the top).
+    Nothing,
+    /// The container itself (a drawer is pulled out).
+    Container,
+    /// The named door or lid.
+    Door(&'static str),
+}
+
+/// Most a folded corner may lie from the corner it is folded onto, metres.
+pub const FOLD_TOLERANCE_M: f64 = 0.04;
+
 /// What achieving a task means, in terms the plan, the checks and the
 /// oracle share.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -118,6 +137,41 @@ pub enum Goal {
         /// Clearance required, metres.
         lift_m: f64,
     },
+    /// The object rests inside the container, let go (and, with
+    /// `hands_free`, neither gripper holds anything).
+    PutIn {
+        /// The object put in.
+        object: &'static str,
+        /// The containers one of which the scene chooses (its `target`); the
+        /// first when it chooses none.
+        containers: &'static [&'static str],
+        /// What is opened first.
+        opening: Opening,
+        /// Whether both grippers must be empty at the end.
+        hands_free: bool,
+    },
+    /// The object's middle is out of the container, and both grippers are empty.
+    TakeOut {
+        /// The object taken out.
+        object: &'static str,
+        /// Where from.
+        container: &'static str,
+        /// The door opened first.
+        door: &'static str,
+    },
+    /// The rope's head rests in the first zone and its tail in the second.
+    Straighten {
+        /// The end for the first zone.
+        head: &'static str,
+        /// The end for the second zone.
+        tail: &'static str,
+    },
+    /// Each near corner lies within [`FOLD_TOLERANCE_M`] of its far corner,
+    /// let go: the tissue is folded in half.
+    Fold {
+        /// (near corner, far corner) pairs; the near ones are held.
+        corners: &'static [(&'static str, &'static str)],
+    },
     /// The object is held between both grippers with its lowest point at
     /// least `lift_m` above the table, and the riders are still on it.
     LiftBoth {
@@ -143,6 +197,18 @@ pub enum Task {
     DualPushButtons,
     /// RLBench2 "plate": lift the plate with both arms.
     PickPlate,
+    /// RLBench2 "drawer": open the chosen drawer (of three) and put the item in it.
+    PutItemInDrawer,
+    /// RLBench2 "fridge": open the fridge and put the bottle in it.
+    PutBottleInFridge,
+    /// RLBench2 "rope": pull the rope's ends into their two zones.
+    StraightenRope,
+    /// RLBench2 "oven": open the oven door and take the tray out.
+    TakeTrayOutOfOven,
+    /// Physical: fold the tissue in half.
+    FoldTissue,
+    /// Physical: put the pencil in the glass.
+    PutPencilInGlass,
     /// RLBench2 "tray": lift the tray with the item on it with both arms.
     LiftTray,
     /// RLBench2 "laptop": lift the closed laptop (its lid on a hinge) with
@@ -196,6 +262,14 @@ pub struct TaskInfo {
 }
 
 const TWO_BALLS: &[&str] = &["left ball", "right ball"];
+const TISSUE_CORNERS: &[(&str, &str)] = &[
+    (TISSUE_LEFT, TISSUE_FAR_LEFT),
+    (TISSUE_RIGHT, TISSUE_FAR_RIGHT),
+];
+/// What subtasks on the whole rope call it.
+pub const ROPE: &str = "rope";
+/// What subtasks on the whole tissue call it.
+pub const TISSUE: &str = "tissue";
 
 /// The five pieces of dirt of the dustpan task.
 pub const DIRT: &[&str] = &["dirt 1", "dirt 2", "dirt 3", "dirt 4", "dirt 5"];
@@ -205,20 +279,26 @@ pub const TARGET_BUTTONS: &str = "target buttons";
 
 impl Task {
     /// Every task, the benchmark's first, each suite in the paper's order.
-    pub const ALL: [Task; 17] = [
+    pub const ALL: [Task; 23] = [
         Task::PushBox,
         Task::LiftBall,
         Task::DualPushButtons,
         Task::PickPlate,
+        Task::PutItemInDrawer,
+        Task::PutBottleInFridge,
         Task::HandoverItem,
         Task::PickLaptop,
+        Task::StraightenRope,
         Task::SweepToDustpan,
         Task::LiftTray,
         Task::HandoverItemEasy,
+        Task::TakeTrayOutOfOven,
+        Task::FoldTissue,
         Task::WipeLiquid,
         Task::PickBall,
         Task::LiftBakingTray,
         Task::PickThermos,
+        Task::PutPencilInGlass,
         Task::PickTwoBalls,
         Task::PickToy,
         Task::PushCube,
@@ -278,6 +358,90 @@ impl Task {
                         object: "plate",
                         lift_m: BOTH_LIFT_M,
                         riders: &[],
+                    },
+                ),
+                Task::PutItemInDrawer => (
+                    "coordinated_put_item_in_drawer",
+                    &["bimanual_put_item_in_drawer", "put_item_in_drawer"][..],
+                    "drawer",
+                    Suite::Rlbench2,
+                    "put the item in the drawer",
+                    "the item rests inside the chosen drawer (bottom, middle or top), let go",
+                    "which drawer (3); chest and item positions",
+                    Goal::PutIn {
+                        object: "item",
+                        containers: &DRAWERS,
+                        opening: Opening::Container,
+                        hands_free: false,
+                    },
+                ),
+                Task::PutBottleInFridge => (
+                    "coordinated_put_bottle_in_fridge",
+                    &["bimanual_put_bottle_in_fridge", "put_bottle_in_fridge"][..],
+                    "fridge",
+                    Suite::Rlbench2,
+                    "put the bottle in the fridge",
+                    "the bottle is inside the fridge (a chest fridge, opened by its lid) and neither gripper holds anything",
+                    "fridge side and position; bottle position",
+                    Goal::PutIn {
+                        object: "bottle",
+                        containers: &["fridge"],
+                        opening: Opening::Door("fridge lid"),
+                        hands_free: true,
+                    },
+                ),
+                Task::StraightenRope => (
+                    "bimanual_straighten_rope",
+                    &["straighten_rope"][..],
+                    "rope",
+                    Suite::Rlbench2,
+                    "straighten the rope",
+                    "the rope's head (green) rests in the green zone and its tail (blue) in the blue zone",
+                    "the rope's bend and position",
+                    Goal::Straighten {
+                        head: ROPE_HEAD,
+                        tail: ROPE_TAIL,
+                    },
+                ),
+                Task::TakeTrayOutOfOven => (
+                    "coordinated_take_tray_out_of_oven",
+                    &["bimanual_take_tray_out_of_oven", "take_tray_out_of_oven"][..],
+                    "oven",
+                    Suite::Rlbench2,
+                    "take the tray out of the oven",
+                    "the tray's middle is out of the oven's cavity and both grippers are empty",
+                    "oven position",
+                    Goal::TakeOut {
+                        object: "oven tray",
+                        container: "oven",
+                        door: "oven door",
+                    },
+                ),
+                Task::FoldTissue => (
+                    "fold_tissue",
+                    &[][..],
+                    "tissue",
+                    Suite::Physical,
+                    "fold the tissue",
+                    "each near corner of the tissue lies within 0.04 m of its far corner, let go (folded in half)",
+                    "tissue position",
+                    Goal::Fold {
+                        corners: TISSUE_CORNERS,
+                    },
+                ),
+                Task::PutPencilInGlass => (
+                    "put_pencil_in_glass",
+                    &[][..],
+                    "pencil",
+                    Suite::Physical,
+                    "put the pencil in the glass",
+                    "the pencil stands inside the glass, let go",
+                    "pencil and glass positions and sides",
+                    Goal::PutIn {
+                        object: "pencil",
+                        containers: &["glass"],
+                        opening: Opening::Nothing,
+                        hands_free: false,
                     },
                 ),
                 Task::LiftTray => (
@@ -534,6 +698,36 @@ impl Task {
             Goal::LiftBoth { object, riders, .. } => std::iter::once(object)
                 .chain(riders.iter().copied())
                 .collect(),
+            Goal::PutIn {
+                object,
+                containers,
+                opening,
+                ..
+            } => std::iter::once(object)
+                .chain(containers.iter().copied())
+                .chain(match opening {
+                    Opening::Door(d) => Some(d),
+                    _ => None,
+                })
+                .collect(),
+            Goal::TakeOut {
+                object,
+                container,
+                door,
+            } => vec![object, door, container],
+            Goal::Straighten { head, tail } => vec![head, tail],
+            Goal::Fold { corners } => corners.iter().flat_map(|(n, f)| [*n, *f]).collect(),
+        }
+    }
+
+    /// The instruction for `scene`: the task's, naming what the scene's
+    /// variation chose ("put the item in the top drawer").
+    pub fn instruction_in(self, scene: &SceneState) -> String {
+        match (self.goal(), &scene.target) {
+            (Goal::PutIn { object, .. }, Some(target)) => {
+                format!("put the {object} in the {target}")
+            }
+            _ => self.instruction().to_string(),
         }
     }
 
@@ -572,6 +766,54 @@ impl Task {
                 Step::new(Skill::GraspBoth, object),
                 Step::new(Skill::LiftBoth, object),
             ],
+            Goal::PutIn {
+                object,
+                containers,
+                opening,
+                ..
+            } => {
+                let openers: Vec<&'static str> = match opening {
+                    Opening::Nothing => vec![],
+                    Opening::Container => containers.to_vec(),
+                    Opening::Door(d) => vec![d],
+                };
+                openers
+                    .into_iter()
+                    .flat_map(|o| [Step::new(Skill::Grasp, o), Step::new(Skill::Open, o)])
+                    .chain([Step::new(Skill::Grasp, object)])
+                    .chain(containers.iter().map(|c| Step::new(Skill::PutIn, c)))
+                    .collect()
+            }
+            Goal::TakeOut { object, door, .. } => vec![
+                Step::new(Skill::Grasp, door),
+                Step::new(Skill::Open, door),
+                Step::new(Skill::Grasp, object),
+                Step::new(Skill::TakeOut, object),
+            ],
+            Goal::Straighten { head, tail } => vec![
+                Step::new(Skill::Grasp, head),
+                Step::new(Skill::Grasp, tail),
+                Step::new(Skill::Straighten, ROPE),
+            ],
+            Goal::Fold { corners } => corners
+                .iter()
+                .map(|(near, _)| Step::new(Skill::Grasp, near))
+                .chain([Step::new(Skill::Fold, TISSUE)])
+                .collect(),
+        }
+    }
+
+    /// The container the scene's variation chose for a task that puts
+    /// something in one.
+    pub fn container(self, scene: &SceneState) -> Option<&'static str> {
+        match self.goal() {
+            Goal::PutIn { containers, .. } => containers
+                .iter()
+                .copied()
+                .find(|c| scene.target.as_deref() == Some(*c))
+                .or(containers.first().copied()),
+            Goal::TakeOut { container, .. } => Some(container),
+            _ => None,
         }
     }
 
@@ -599,6 +841,28 @@ impl Task {
                         .iter()
                         .all(|r| clearance_m(scene, r) >= lift_m && rides_on(scene, r, object))
             }
+            Goal::PutIn {
+                object, hands_free, ..
+            } => {
+                let container = self.container(scene).unwrap_or_default();
+                put_in(scene, object, container)
+                    && scene.arms_holding(object) == 0
+                    && (!hands_free || scene.holds.is_empty())
+            }
+            Goal::TakeOut {
+                object, container, ..
+            } => {
+                scene.object(object).is_some()
+                    && !put_in(scene, object, container)
+                    && scene.holds.is_empty()
+            }
+            Goal::Straighten { head, tail } => {
+                in_zone(scene, head) && in_zone_of(scene, tail, scene.second_zone)
+            }
+            Goal::Fold { corners } => corners.iter().all(|(near, far)| {
+                scene.arms_holding(near) == 0
+                    && distance_xy_m(scene, near, far).is_some_and(|d| d <= FOLD_TOLERANCE_M)
+            }),
         }
     }
 
@@ -609,6 +873,38 @@ impl Task {
         if let Goal::LiftBoth { object, riders, .. } = self.goal() {
             if let Some(r) = riders.iter().find(|r| !rides_on(scene, r, object)) {
                 return Some(format!("the {r} fell off the {object}"));
+            }
+        }
+        if let Goal::PutIn {
+            object, containers, ..
+        } = self.goal()
+        {
+            // Something meant to stand (a glass, a pencil) lies on its side.
+            let toppled = |name: &str| {
+                scene.object(name).is_some_and(|o| {
+                    matches!(o.shape, crate::scene::Shape::Cylinder { .. })
+                        && !o.fixed
+                        && (o.rotation * glam::DVec3::Z).z < 0.5
+                })
+            };
+            let container = self.container(scene).unwrap_or_default();
+            if let Some(c) = containers.iter().find(|c| toppled(c)) {
+                return Some(format!("the {c} fell over"));
+            }
+            // Lying down, it fits only a container wider than it is long.
+            let too_long = match (scene.object(object), scene.object(container)) {
+                (Some(o), Some(c)) => c.interior.is_some_and(|i| {
+                    2.0 * o.shape.resting_half_height_m()
+                        > 2.0 * i.half_extents_m.x.max(i.half_extents_m.y)
+                }),
+                _ => false,
+            };
+            if too_long
+                && toppled(object)
+                && scene.arms_holding(object) == 0
+                && !put_in(scene, object, container)
+            {
+                return Some(format!("the {object} fell over on the table"));
             }
         }
         self.objects().into_iter().find_map(|name| {
@@ -658,6 +954,59 @@ impl Task {
                 vec![Step::new(Skill::LiftBoth, object)]
             }
             Goal::LiftBoth { .. } => self.steps(),
+            Goal::PutIn {
+                object, opening, ..
+            } => {
+                let container = self.container(scene).unwrap_or_default();
+                let inside = put_in(scene, object, container);
+                let opener = match opening {
+                    Opening::Nothing => None,
+                    Opening::Container => Some(container),
+                    Opening::Door(d) => Some(d),
+                };
+                let mut steps = Vec::new();
+                if let Some(o) = opener.filter(|o| !inside && !scene.is_open(o)) {
+                    if scene.arms_holding(o) == 0 {
+                        steps.push(Step::new(Skill::Grasp, o));
+                    }
+                    steps.push(Step::new(Skill::Open, o));
+                }
+                if !inside && scene.arms_holding(object) == 0 {
+                    steps.push(Step::new(Skill::Grasp, object));
+                }
+                steps.push(Step::new(Skill::PutIn, container));
+                steps
+            }
+            Goal::TakeOut {
+                object,
+                container,
+                door,
+            } => {
+                let mut steps = Vec::new();
+                if put_in(scene, object, container) && scene.arms_holding(object) == 0 {
+                    if !scene.is_open(door) {
+                        if scene.arms_holding(door) == 0 {
+                            steps.push(Step::new(Skill::Grasp, door));
+                        }
+                        steps.push(Step::new(Skill::Open, door));
+                    }
+                    steps.push(Step::new(Skill::Grasp, object));
+                }
+                steps.push(Step::new(Skill::TakeOut, object));
+                steps
+            }
+            Goal::Straighten { head, tail } => [head, tail]
+                .into_iter()
+                .filter(|end| scene.arms_holding(end) == 0)
+                .map(|end| Step::new(Skill::Grasp, end))
+                .chain([Step::new(Skill::Straighten, ROPE)])
+                .collect(),
+            Goal::Fold { corners } => corners
+                .iter()
+                .filter(|(near, _)| scene.arms_holding(near) == 0)
+                .map(|(near, _)| Step::new(Skill::Grasp, near))
+                .chain([Step::new(Skill::Fold, TISSUE)])
+                .collect(),
         }
     }
 
@@ -668,12 +1017,17 @@ impl Task {
             Skill::Grasp => scene.arms_holding(o) >= 1,
             Skill::GraspBoth => held_by_both(scene, o),
             Skill::Lift => scene.arms_holding(o) >= 1 && clearance_m(scene, o) >= self.lift_m(),
+            Skill::Open => scene.is_open(o),
             Skill::LiftBoth
             | Skill::PushToZone
             | Skill::PushBothToZone
             | Skill::Wipe
             | Skill::Sweep
-            | Skill::PressBoth => self.success(scene),
+            | Skill::PressBoth
+            | Skill::PutIn
+            | Skill::TakeOut
+            | Skill::Straighten
+            | Skill::Fold => self.success(scene),
             Skill::HandOver => {
                 held_by_right_alone(scene, o) && clearance_m(scene, o) >= self.lift_m()
             }
@@ -683,7 +1037,14 @@ impl Task {
     /// The clearance the task's lifts need, metres (0 for pushes and wipes).
     pub fn lift_m(self) -> f64 {
         match self.goal() {
-            Goal::Push { .. } | Goal::Wipe { .. } | Goal::PressButtons | Goal::Sweep { .. } => 0.0,
+            Goal::Push { .. }
+            | Goal::Wipe { .. }
+            | Goal::PressButtons
+            | Goal::Sweep { .. }
+            | Goal::PutIn { .. }
+            | Goal::TakeOut { .. }
+            | Goal::Straighten { .. }
+            | Goal::Fold { .. } => 0.0,
             Goal::Pick { lift_m, .. }
             | Goal::HandOver { lift_m, .. }
             | Goal::LiftBoth { lift_m, .. } => lift_m,
@@ -697,13 +1058,40 @@ pub fn scene_steps(scene: &SceneState) -> Vec<Step> {
     let mut names: Vec<&'static str> = Task::ALL.iter().flat_map(|t| t.objects()).collect();
     names.sort_unstable();
     names.dedup();
+    // Only what the object can undergo: a container is put in, a jointed
+    // part opened, what lies inside something taken out.
+    let containers: Vec<&str> = scene
+        .objects
+        .iter()
+        .filter(|o| o.interior.is_some())
+        .map(|o| o.name.as_str())
+        .collect();
+    let fits = |skill: Skill, o: &SceneObject| match skill {
+        Skill::PutIn => o.interior.is_some(),
+        Skill::Open => o.joint.is_some(),
+        Skill::TakeOut => containers
+            .iter()
+            .any(|c| *c != o.name && put_in(scene, &o.name, c)),
+        _ => true,
+    };
     let mut steps: Vec<Step> = names
         .into_iter()
-        .filter(|n| scene.object(n).is_some())
-        .flat_map(|n| Skill::ALL.map(|s| Step::new(s, n)))
+        .filter_map(|n| scene.object(n).map(|o| (n, o)))
+        .flat_map(|(n, o)| {
+            Skill::ALL
+                .into_iter()
+                .filter(move |s| fits(*s, o))
+                .map(move |s| Step::new(s, n))
+        })
         .collect();
     if scene.buttons.iter().any(|b| b.target) {
         steps.push(Step::new(Skill::PressBoth, TARGET_BUTTONS));
+    }
+    if scene.object(ROPE_HEAD).is_some() {
+        steps.push(Step::new(Skill::Straighten, ROPE));
+    }
+    if scene.object(TISSUE_LEFT).is_some() {
+        steps.push(Step::new(Skill::Fold, TISSUE));
     }
     steps
 }
@@ -746,12 +1134,44 @@ pub fn clearance_m(scene: &SceneState, name: &str) -> f64 {
 
 /// Whether the object called `name` rests inside the target zone.
 pub fn in_zone(scene: &SceneState, name: &str) -> bool {
-    match (scene.object(name), scene.zone) {
+    in_zone_of(scene, name, scene.zone)
+}
+
+/// Whether the object called `name` rests inside `zone`.
+pub fn in_zone_of(scene: &SceneState, name: &str, zone: Option<crate::scene::TargetZone>) -> bool {
+    match (scene.object(name), zone) {
         (Some(o), Some(z)) => {
             z.contains(o.position_m) && o.position_m.z < 2.0 * o.shape.resting_half_height_m()
         }
         _ => false,
     }
+}
+
+/// The middle of an object's body, its shape and parts weighted by volume,
+/// metres (a tray's plate, not the post it is held by).
+pub fn body_centre_m(o: &SceneObject) -> glam::DVec3 {
+    let pose = o.pose();
+    let (sum, volume) = o.parts.iter().fold(
+        (o.position_m * o.shape.volume_m3(), o.shape.volume_m3()),
+        |(sum, volume), p| {
+            let v = p.shape.volume_m3();
+            (sum + pose.transform_point3(p.offset_m) * v, volume + v)
+        },
+    );
+    sum / volume.max(1e-12)
+}
+
+/// Whether the middle of the object called `name` lies inside `container`.
+pub fn put_in(scene: &SceneState, name: &str, container: &str) -> bool {
+    scene
+        .object(name)
+        .is_some_and(|o| scene.inside(container, body_centre_m(o)))
+}
+
+/// How far apart the objects called `a` and `b` are across the table, metres.
+pub fn distance_xy_m(scene: &SceneState, a: &str, b: &str) -> Option<f64> {
+    let (a, b) = (scene.object(a)?, scene.object(b)?);
+    Some((a.position_m.truncate() - b.position_m.truncate()).length())
 }
 
 /// Fraction of the spilled liquid's spots wiped (1 when there is none).

@@ -6,9 +6,10 @@ use pa_core::Embodiment;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::Task;
+use super::{furniture, linked, Task};
 use crate::scene::{
-    Button, Hinge, SceneObject, SceneState, Shape, StainCell, TargetZone, STAIN_CELL_M,
+    Button, JointKind, ObjectJoint, SceneObject, SceneState, Shape, StainCell, TargetZone,
+    STAIN_CELL_M,
 };
 
 /// Half size of the cube, metres.
@@ -60,7 +61,11 @@ fn object(name: &str, shape: Shape, position_m: DVec3, yaw_rad: f64, mass_kg: f6
         mass_kg,
         friction: 0.7,
         color: [172, 52, 48],
-        hinge: None,
+        joint: None,
+        parts: Vec::new(),
+        fixed: false,
+        interior: None,
+        soft: false,
     }
 }
 
@@ -153,6 +158,9 @@ impl Task {
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x005e_ed0f_7a5c);
         let side = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
         let mut zone = None;
+        let mut second_zone = None;
+        let mut target = None;
+        let mut links = Vec::new();
         let mut stain = Vec::new();
         let mut buttons = Vec::new();
         let objects = match self {
@@ -227,12 +235,14 @@ impl Task {
                 let base = coloured(slab("laptop", base_half, at, yaw, 0.4), [60, 62, 70]);
                 let mut lid = coloured(slab("lid", lid_half, at, yaw, 0.15), [150, 155, 165]);
                 lid.position_m.z += 2.0 * base_half[2];
-                lid.hinge = Some(Hinge {
+                lid.joint = Some(ObjectJoint {
                     parent: 0,
+                    kind: JointKind::Revolute,
                     anchor_in_parent_m: DVec3::new(base_half[0], 0.0, base_half[2]),
                     anchor_in_self_m: DVec3::new(lid_half[0], 0.0, -lid_half[2]),
                     axis: DVec3::Y,
-                    limits_rad: [0.0, 1.9],
+                    limits: [0.0, 1.9],
+                    friction: 0.0,
                 });
                 vec![base, lid]
             }
@@ -394,6 +404,105 @@ impl Task {
                     [40, 110, 120],
                 )]
             }
+            Task::PutItemInDrawer => {
+                // The chest at one side, its drawers opening toward the middle.
+                let chosen = furniture::chosen_drawer(&mut rng);
+                target = Some(chosen.to_string());
+                let mut objects = furniture::chest_of_drawers(0, 0.0, 0.0);
+                let at = DVec2::new(
+                    rng.random_range(0.36..0.38),
+                    side * rng.random_range(0.13..0.15),
+                );
+                furniture::place(&mut objects, side * std::f64::consts::FRAC_PI_2, at);
+                // In front of the chest, on its side: the arm that opens the
+                // drawer puts the item in, without reaching across the other.
+                let item_at = placed(&mut rng, 0.19..0.21, side, 0.06..0.10);
+                let colour = ITEM_COLOURS[rng.random_range(0..ITEM_COLOURS.len())];
+                objects.push(coloured(
+                    slab(
+                        "item",
+                        [0.02; 3],
+                        item_at,
+                        rng.random_range(-0.4..0.4),
+                        0.05,
+                    ),
+                    colour,
+                ));
+                objects
+            }
+            Task::PutBottleInFridge => {
+                let mut objects = furniture::chest_fridge(0, 0.0, 0.0);
+                let at = DVec2::new(
+                    rng.random_range(0.30..0.34),
+                    side * rng.random_range(0.06..0.09),
+                );
+                furniture::place(&mut objects, side * std::f64::consts::FRAC_PI_2, at);
+                // In front of the middle, nearer the fridge's arm.
+                let bottle_at = placed(&mut rng, 0.26..0.31, side, 0.0..0.02);
+                objects.push(coloured(
+                    object(
+                        "bottle",
+                        Shape::Cylinder {
+                            radius_m: 0.025,
+                            half_height_m: 0.05,
+                        },
+                        bottle_at.extend(0.05),
+                        0.0,
+                        0.2,
+                    ),
+                    [60, 140, 90],
+                ));
+                objects
+            }
+            Task::TakeTrayOutOfOven => {
+                let mut objects = furniture::oven(0, 0.0, 0.0);
+                let at = DVec2::new(
+                    rng.random_range(0.31..0.34),
+                    side * rng.random_range(0.19..0.21),
+                );
+                furniture::place(&mut objects, side * std::f64::consts::FRAC_PI_2, at);
+                objects
+            }
+            Task::StraightenRope => {
+                let x = rng.random_range(0.30..0.34);
+                let (head_zone, tail_zone) = linked::rope_zones(x);
+                zone = Some(head_zone);
+                second_zone = Some(tail_zone);
+                let centre = DVec2::new(
+                    x + rng.random_range(-0.02..0.02),
+                    rng.random_range(-0.02..0.02),
+                );
+                let (rope, rope_links) = linked::rope(centre, side * rng.random_range(3.5..4.0));
+                links = rope_links;
+                rope
+            }
+            Task::FoldTissue => {
+                let centre =
+                    DVec2::new(rng.random_range(0.29..0.32), rng.random_range(-0.02..0.02));
+                let (tissue, tissue_links) = linked::tissue(centre);
+                links = tissue_links;
+                tissue
+            }
+            Task::PutPencilInGlass => {
+                let pencil_at = placed(&mut rng, 0.26..0.30, side, 0.10..0.16);
+                let glass_at = placed(&mut rng, 0.32..0.36, -side, 0.0..0.06);
+                vec![
+                    coloured(
+                        object(
+                            "pencil",
+                            Shape::Cylinder {
+                                radius_m: 0.007,
+                                half_height_m: 0.07,
+                            },
+                            pencil_at.extend(0.07),
+                            0.0,
+                            0.012,
+                        ),
+                        [232, 190, 40],
+                    ),
+                    furniture::glass(glass_at),
+                ]
+            }
             Task::PickToy => {
                 let at = placed(&mut rng, 0.28..0.37, side, 0.06..0.17);
                 let colour = ITEM_COLOURS[rng.random_range(0..ITEM_COLOURS.len())];
@@ -412,6 +521,9 @@ impl Task {
         SceneState {
             objects,
             zone,
+            second_zone,
+            target,
+            links,
             stain,
             buttons,
             joints: e.ready_joints(),

@@ -29,11 +29,21 @@ pub enum Skill {
     PressBoth,
     /// Push the loose dirt along the table into the dustpan with the held brush.
     Sweep,
+    /// Pull the held handle of a drawer, door or lid along its joint until open.
+    Open,
+    /// Lower the held object into the container and let go.
+    PutIn,
+    /// Draw the held object out of where it is and let go.
+    TakeOut,
+    /// Pull the held ends of the rope apart into their zones and let go.
+    Straighten,
+    /// Lay the held near corners of the tissue onto its far corners and let go.
+    Fold,
 }
 
 impl Skill {
     /// Every skill.
-    pub const ALL: [Skill; 10] = [
+    pub const ALL: [Skill; 15] = [
         Skill::Grasp,
         Skill::Lift,
         Skill::PushToZone,
@@ -44,6 +54,11 @@ impl Skill {
         Skill::Wipe,
         Skill::PressBoth,
         Skill::Sweep,
+        Skill::Open,
+        Skill::PutIn,
+        Skill::TakeOut,
+        Skill::Straighten,
+        Skill::Fold,
     ];
 
     /// Whether the skill moves both arms.
@@ -55,6 +70,8 @@ impl Skill {
                 | Skill::LiftBoth
                 | Skill::HandOver
                 | Skill::PressBoth
+                | Skill::Straighten
+                | Skill::Fold
         )
     }
 }
@@ -89,6 +106,11 @@ impl Step {
             Skill::Wipe => format!("wipe the liquid with the {o}"),
             Skill::PressBoth => format!("press the {o} together"),
             Skill::Sweep => format!("sweep the dirt into the dustpan with the {o}"),
+            Skill::Open => format!("open the {o}"),
+            Skill::PutIn => format!("put the held object in the {o}"),
+            Skill::TakeOut => format!("take the {o} out"),
+            Skill::Straighten => format!("straighten the {o}"),
+            Skill::Fold => format!("fold the {o} in half"),
         }
     }
 
@@ -123,6 +145,21 @@ impl Step {
             ),
             Skill::Sweep => format!(
                 "lower the held {o} behind the dirt until it touches the table and drag it across the table so the dirt slides into the dustpan"
+            ),
+            Skill::Open => format!(
+                "pull the handle of the {o} held by the gripper along the way it moves until the {o} is open, then let go and move the gripper away"
+            ),
+            Skill::PutIn => format!(
+                "carry the held object above the {o}, lower it inside the {o} and open the gripper, then raise the gripper"
+            ),
+            Skill::TakeOut => format!(
+                "draw the held {o} straight out toward the robot until it is clear, set it down and open the gripper"
+            ),
+            Skill::Straighten => format!(
+                "pull the two held ends of the {o} apart, each into its own zone, until the {o} lies straight, set them down and open both grippers"
+            ),
+            Skill::Fold => format!(
+                "lift the two held near corners of the {o}, carry them over and lay them on its far corners, then open both grippers"
             ),
         }
     }
@@ -159,6 +196,13 @@ impl Step {
         let wipe = any(&[
             "wipe", "wipes", "rub", "rubs", "clean", "cleans", "mop", "scrub",
         ]);
+        let open = any(&["open", "opens", "pull", "pulls", "swing", "swings"]);
+        let put = any(&[
+            "put", "puts", "place", "places", "insert", "inserts", "drop", "drops", "stow", "into",
+        ]);
+        let take_out = any(&["out", "remove", "removes", "extract"]);
+        let straighten = any(&["straighten", "straightens", "stretch", "taut", "straight"]);
+        let fold = any(&["fold", "folds", "folding"]);
         let grasp = any(&[
             "grasp",
             "grasps",
@@ -186,9 +230,16 @@ impl Step {
             Skill::PushToZone | Skill::PushBothToZone => push && !hand && !button,
             Skill::PressBoth => button && (press || push),
             Skill::Lift | Skill::LiftBoth => lift && !push && !hand,
-            Skill::Grasp | Skill::GraspBoth => grasp && !lift && !push && !hand && !wipe,
+            Skill::Grasp | Skill::GraspBoth => {
+                grasp && !lift && !push && !hand && !wipe && !fold && !straighten && !take_out
+            }
             Skill::Wipe => wipe,
             Skill::Sweep => sweep && !grasp_only(&words),
+            Skill::Open => open && !put && !take_out && !fold,
+            Skill::PutIn => put && !take_out && !grasp_only(&words),
+            Skill::TakeOut => take_out && !put,
+            Skill::Straighten => straighten,
+            Skill::Fold => fold,
         };
         let candidates: Vec<Step> = steps
             .iter()
@@ -229,11 +280,25 @@ fn object_mentioned(object: &str, words: &[&str]) -> bool {
         "buttons" => &["button", "buttons"],
         "brush" => &["brush", "broom", "dirt", "dustpan"],
         "laptop" => &["laptop", "computer", "notebook"],
+        "drawer" => &["drawer", "drawers"],
+        "lid" => &["lid", "fridge", "door", "cover"],
+        "door" => &["door", "oven"],
+        "fridge" => &["fridge", "refrigerator", "freezer"],
+        "bottle" => &["bottle", "flask"],
+        "glass" => &["glass", "cup", "tumbler"],
+        "pencil" => &["pencil", "pen", "marker", "crayon"],
+        "rope" => &["rope", "cable", "cord", "string"],
+        "tissue" => &["tissue", "napkin", "paper", "cloth"],
+        "corner" => &["corner", "corners", "edge"],
+        "head" => &["head", "green"],
+        "tail" => &["tail", "blue"],
         other => return words.contains(&other),
     };
     let qualifier_ok = match object.split_once(' ') {
-        // "left ball": the side must be named too.
-        Some((q, _)) if q == "left" || q == "right" => words.contains(&q),
+        // "left ball", "top drawer": the side or the level must be named too.
+        Some((q, _)) if ["left", "right", "top", "middle", "bottom", "far"].contains(&q) => {
+            words.contains(&q)
+        }
         _ => true,
     };
     qualifier_ok && words.iter().any(|w| synonyms.contains(w))
