@@ -348,7 +348,7 @@ pub fn oven(index: usize, front_x_m: f64, y_m: f64) -> Vec<SceneObject> {
     // wide along x so fingers closing across y stay clear of the oven.
     let floor = plinth + WALL_M;
     let plate_half = [0.05, 0.09, 0.005];
-    let post_half = [0.006, 0.03, 0.015];
+    let post_half = [0.012, 0.03, 0.015];
     let post = DVec3::new(
         front_x_m - 0.012,
         y_m - 0.05,
