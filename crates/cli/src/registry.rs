@@ -46,18 +46,26 @@ pub fn tasks(text: &str) -> Result<Vec<Task>> {
 /// One line per task: short name, suite, id, instruction, what varies and
 /// what success means.
 pub fn task_listing() -> String {
+    // Columns as wide as their longest entry.
+    let infos: Vec<_> = Task::ALL.iter().map(|t| t.info()).collect();
+    let quoted: Vec<String> = infos
+        .iter()
+        .map(|i| format!("\"{}\"", i.instruction))
+        .collect();
+    let id_w = infos.iter().map(|i| i.id.len()).max().unwrap_or(2);
+    let short_w = infos.iter().map(|i| i.short.len()).max().unwrap_or(5);
+    let instruction_w = quoted.iter().map(String::len).max().unwrap_or(11);
     let mut s = format!(
-        "  {:<14} {:<9} {:<24} {:<30} {}\n",
+        "  {:<short_w$} {:<9} {:<id_w$} {:<instruction_w$} {}\n",
         "short", "suite", "id", "instruction", "success (varies: ...)"
     );
-    for t in Task::ALL {
-        let i = t.info();
+    for (i, instruction) in infos.iter().zip(&quoted) {
         s.push_str(&format!(
-            "  {:<14} {:<9} {:<24} {:<30} {} (varies: {})\n",
+            "  {:<short_w$} {:<9} {:<id_w$} {:<instruction_w$} {} (varies: {})\n",
             i.short,
             i.suite.id(),
             i.id,
-            format!("\"{}\"", i.instruction),
+            instruction,
             i.success_condition,
             i.variations
         ));

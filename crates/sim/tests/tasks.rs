@@ -452,6 +452,17 @@ fn a_video_prepared_ahead_starts_where_the_trajectory_will_have_left_the_world()
 #[test]
 fn buttons_are_sprung_joints_and_both_targets_must_be_in_at_once() {
     let task = Task::DualPushButtons;
+    // The instruction names the targets' colours, and still finds the task.
+    let scene = world(task, 4).snapshot();
+    let instruction = task.instruction_in(&scene);
+    for b in &scene.buttons {
+        assert_eq!(
+            instruction.contains(&b.colour_name),
+            b.target,
+            "{instruction}"
+        );
+    }
+    assert_eq!(Task::find(&instruction), Some(task));
     let w = scripted_success(task, 4);
     let after = w.snapshot();
     assert!(after.targets_pressed_together);

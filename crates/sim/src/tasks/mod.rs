@@ -721,11 +721,24 @@ impl Task {
     }
 
     /// The instruction for `scene`: the task's, naming what the scene's
-    /// variation chose ("put the item in the top drawer").
+    /// variation chose ("put the item in the top drawer", "push the two
+    /// target buttons, the red and blue ones, at the same time").
     pub fn instruction_in(self, scene: &SceneState) -> String {
         match (self.goal(), &scene.target) {
             (Goal::PutIn { object, .. }, Some(target)) => {
                 format!("put the {object} in the {target}")
+            }
+            (Goal::PressButtons, _) if scene.buttons.iter().any(|b| b.target) => {
+                let colours: Vec<&str> = scene
+                    .buttons
+                    .iter()
+                    .filter(|b| b.target)
+                    .map(|b| b.colour_name.as_str())
+                    .collect();
+                format!(
+                    "push the two target buttons, the {} ones, at the same time",
+                    colours.join(" and ")
+                )
             }
             _ => self.instruction().to_string(),
         }
