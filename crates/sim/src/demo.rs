@@ -124,19 +124,25 @@ impl<'a> Builder<'a> {
         }
     }
 
-    fn jitter_duration(&mut self, nominal_s: f64) -> f64 {
-        let n: f64 = Normal::new(0.0, self.noise.timing_sigma().max(1e-9))
+    /// A zero-mean normal sample of standard deviation `sigma` (floored, so
+    /// a perfect demonstration still draws from the generator alike).
+    fn normal(&mut self, sigma: f64) -> f64 {
+        Normal::new(0.0, sigma.max(1e-9))
             .expect("sigma is positive")
-            .sample(self.rng);
+            .sample(self.rng)
+    }
+
+    fn jitter_duration(&mut self, nominal_s: f64) -> f64 {
+        let n = self.normal(self.noise.timing_sigma());
         (nominal_s * (1.0 + n)).max(0.4 * nominal_s)
     }
 
     fn jitter_position(&mut self, p: DVec3) -> DVec3 {
-        let normal = Normal::new(0.0, self.noise.position_sigma_m().max(1e-9)).expect("positive");
+        let sigma = self.noise.position_sigma_m();
         p + DVec3::new(
-            normal.sample(self.rng),
-            normal.sample(self.rng),
-            normal.sample(self.rng) * 0.5,
+            self.normal(sigma),
+            self.normal(sigma),
+            self.normal(sigma) * 0.5,
         )
     }
 
@@ -312,13 +318,6 @@ impl<'a> Builder<'a> {
         self.move_tcp(arm, t, duration_s)
     }
 
-    /// A zero-mean normal sample scaled by the noise level.
-    fn normal(&mut self, sigma: f64) -> f64 {
-        Normal::new(0.0, (sigma * self.noise.level).max(1e-12))
-            .expect("sigma is positive")
-            .sample(self.rng)
-    }
-
     fn tcp_yaw(&self, arm: usize) -> f64 {
         let y = self.e.tcp(arm, &self.q).y_axis;
         y.y.atan2(y.x)
@@ -346,10 +345,7 @@ pub fn arm_for(e: &Embodiment, y_m: f64) -> usize {
 
 /// The arm that holds the object with index `object` alone, if one does.
 fn holding_arm(scene: &SceneState, object: usize) -> Option<usize> {
-    scene.holds.iter().find_map(|h| match h {
-        Hold::Single { object: o, arm, .. } if *o == object => Some(*arm),
-        _ => None,
-    })
+    single_hold(scene, object).map(|(arm, _)| arm)
 }
 
 /// Whether a cuboid is a bar: much longer than wide, held by one end.
@@ -750,7 +746,7 @@ fn idle_arms_to_ready(b: &mut Builder<'_>, scene: &SceneState, arm: usize) {
     }
 }
 
-/// The grasp of `arm` on `object`, as the object's pose in the tool frame.
+/// The arm that holds `object` alone, and the object's pose in its tool frame.
 fn single_hold(scene: &SceneState, object: usize) -> Option<(usize, DMat4)> {
     scene.holds.iter().find_map(|h| match h {
         Hold::Single {
@@ -780,7 +776,7 @@ fn open_joint(b: &mut Builder<'_>, scene: &SceneState, index: usize) -> Result<(
     let now = scene.joint_coordinate(index);
     let range = joint.limits[1] - joint.limits[0];
     // A good pull ends near the far end of the range; a poor one falls short.
-    let goal = joint.limits[1] - range * (0.05 + b.normal(0.06).abs());
+    let goal = joint.limits[1] - range * (0.05 + b.normal(0.06 * b.noise.level).abs());
     let tcp = e.tcp(arm, &b.q);
     let offset = origin(&tcp) - point_at(now);
     let path_m = (point_at(goal) - point_at(now))
@@ -816,19 +812,13 @@ fn put_into(b: &mut Builder<'_>, scene: &SceneState, container: usize) -> Result
     });
     let Some((held, arm)) = carried else {
         // Already in, or nothing carried: let go of everything and rise.
-        let holding: Vec<usize> = (0..e.arms.len())
-            .filter(|a| scene.holds.iter().any(|h| h.involves(*a)))
-            .collect();
+        let holding = let_go(b, scene, None, 0.5);
         if holding.is_empty() {
             return Err(format!(
                 "no gripper holds anything to put in the {}",
                 c.name
             ));
         }
-        for a in &holding {
-            b.set_gripper(*a, false);
-        }
-        b.push_segment(0.5);
         for a in holding {
             b.shift_tcp(a, DVec3::Z * 0.06, 0.6)?;
         }
@@ -859,24 +849,36 @@ fn put_into(b: &mut Builder<'_>, scene: &SceneState, container: usize) -> Result
     b.gripper(arm, false, 0.5);
     b.move_tcp(arm, at(DVec3::new(over.x, over.y, travel + 0.03)), 0.8)?;
     // Whatever else is still held (a lid) is let go too.
-    let others: Vec<usize> = (0..e.arms.len())
-        .filter(|a| *a != arm && scene.holds.iter().any(|h| h.involves(*a)))
+    let_go(b, scene, Some(arm), 0.4);
+    Ok(())
+}
+
+/// Opens every gripper that holds something in `scene`, but `except`'s,
+/// over `duration_s` (nothing is added when none does); returns their arms.
+fn let_go(
+    b: &mut Builder<'_>,
+    scene: &SceneState,
+    except: Option<usize>,
+    duration_s: f64,
+) -> Vec<usize> {
+    let arms: Vec<usize> = (0..b.e.arms.len())
+        .filter(|a| Some(*a) != except && scene.holds.iter().any(|h| h.involves(*a)))
         .collect();
-    if !others.is_empty() {
-        for a in &others {
+    if !arms.is_empty() {
+        for a in &arms {
             b.set_gripper(*a, false);
         }
-        b.push_segment(0.4);
+        b.push_segment(duration_s);
     }
-    Ok(())
+    arms
 }
 
 /// Draws the held object straight out of the container it is in, toward
 /// the robot, until it is clear, sets it down and lets go.
 fn take_out(b: &mut Builder<'_>, scene: &SceneState, index: usize) -> Result<(), String> {
     let o = &scene.objects[index];
-    let (arm, _) =
-        single_hold(scene, index).ok_or_else(|| format!("no gripper holds the {}", o.name))?;
+    let arm =
+        holding_arm(scene, index).ok_or_else(|| format!("no gripper holds the {}", o.name))?;
     let inside = scene
         .objects
         .iter()
@@ -895,7 +897,7 @@ fn take_out(b: &mut Builder<'_>, scene: &SceneState, index: usize) -> Result<(),
             .iter()
             .map(|p| p.shape.half_extent_along(o.pose() * p.pose(), out))
             .fold(o.shape.half_extent_along(o.pose(), out), f64::max);
-        let pull = front - centre.dot(out) + far_half + 0.02 + b.normal(0.01).abs();
+        let pull = front - centre.dot(out) + far_half + 0.02 + b.normal(0.01 * b.noise.level).abs();
         b.shift_tcp(arm, DVec3::Z * 0.015, 0.5)?;
         b.shift_tcp(arm, out * pull, 2.0)?;
         b.shift_tcp(arm, DVec3::Z * -0.01, 0.4)?;
@@ -911,8 +913,7 @@ fn end_held(b: &Builder<'_>, scene: &SceneState, name: &str) -> Result<(usize, D
     let index = scene
         .object_index(name)
         .ok_or_else(|| format!("the scene has no {name}"))?;
-    let (arm, _) =
-        single_hold(scene, index).ok_or_else(|| format!("no gripper holds the {name}"))?;
+    let arm = holding_arm(scene, index).ok_or_else(|| format!("no gripper holds the {name}"))?;
     Ok((
         arm,
         scene.objects[index].position_m - origin(&b.e.tcp(arm, &b.q)),
@@ -920,7 +921,7 @@ fn end_held(b: &Builder<'_>, scene: &SceneState, name: &str) -> Result<(usize, D
 }
 
 /// Moves two held objects together: each from where it is, raised by
-/// `lift_m`, over to its goal (x, y), down to `z_m`, then lets both go and
+/// `lift_m`, over to its goal and down onto it, then lets both go and
 /// rises.
 fn carry_pair(
     b: &mut Builder<'_>,
@@ -937,7 +938,8 @@ fn carry_pair(
     if held[0].0 == held[1].0 {
         return Err("one gripper holds both ends".into());
     }
-    let mut tcps = [e.tcp(0, &b.q), e.tcp(1, &b.q)];
+    // The tools keep their orientations; only their points move.
+    let tcps = [e.tcp(0, &b.q), e.tcp(1, &b.q)];
     let mut targets = [DVec3::ZERO; 2];
     for (k, (arm, object_from_tcp)) in held.iter().enumerate() {
         let goal = b.jitter_position(goals[k].1);
@@ -950,7 +952,6 @@ fn carry_pair(
     };
     let up = [0, 1].map(|a| pose(&tcps, a, origin(&tcps[a]) + DVec3::Z * lift_m));
     b.move_both(up, 0.7)?;
-    tcps = up;
     let over = [0, 1].map(|a| pose(&tcps, a, targets[a] + DVec3::Z * lift_m));
     b.move_both(over, duration_s)?;
     let down = [0, 1].map(|a| pose(&tcps, a, targets[a]));

@@ -172,30 +172,26 @@ impl SimWorld {
             let (a1, a2) = (j.anchor_in_parent_m.as_vec3(), j.anchor_in_self_m.as_vec3());
             let limits = [j.limits[0] as f32, j.limits[1] as f32];
             let friction = j.friction as f32;
-            let joint: GenericJoint = match j.kind {
-                JointKind::Revolute => {
-                    let mut b = RevoluteJointBuilder::new(j.axis.as_vec3())
-                        .local_anchor1(a1)
-                        .local_anchor2(a2)
-                        .limits(limits)
-                        .contacts_enabled(false);
-                    if friction > 0.0 {
-                        b = b.motor_velocity(0.0, friction);
-                    }
-                    b.into()
-                }
-                JointKind::Prismatic => {
-                    let mut b = PrismaticJointBuilder::new(j.axis.as_vec3())
-                        .local_anchor1(a1)
-                        .local_anchor2(a2)
-                        .limits(limits)
-                        .contacts_enabled(false);
-                    if friction > 0.0 {
-                        b = b.motor_velocity(0.0, friction);
-                    }
-                    b.into()
-                }
+            // One free axis: turning about x or sliding along x of the
+            // joint's frame, whose x is the joint's axis.
+            let (mut joint, free): (GenericJoint, JointAxis) = match j.kind {
+                JointKind::Revolute => (
+                    RevoluteJointBuilder::new(j.axis.as_vec3()).build().into(),
+                    JointAxis::AngX,
+                ),
+                JointKind::Prismatic => (
+                    PrismaticJointBuilder::new(j.axis.as_vec3()).build().into(),
+                    JointAxis::LinX,
+                ),
             };
+            joint
+                .set_local_anchor1(a1)
+                .set_local_anchor2(a2)
+                .set_limits(free, limits)
+                .set_contacts_enabled(false);
+            if friction > 0.0 {
+                joint.set_motor_velocity(free, 0.0, friction);
+            }
             physics.insert_impulse_joint(objects[j.parent], objects[i], joint);
         }
         for link in &state.links {
@@ -547,13 +543,10 @@ impl SimWorld {
                 // A handle on fixed furniture cannot be drawn to the middle
                 // by the fingers: it is caught off-centre, once the nearer
                 // finger reaches it and the other closes on it.
-                let off_centre = if self.state.on_furniture(i) {
-                    2.0 * p.y.abs()
-                } else {
-                    0.0
-                };
+                let fixed_handle = self.state.on_furniture(i);
+                let off_centre = if fixed_handle { 2.0 * p.y.abs() } else { 0.0 };
                 // (Once slipped, closed fingers do not catch it again.)
-                let closing_on = off_centre == 0.0 || opening > width;
+                let closing_on = !fixed_handle || opening > width;
                 if between && closing_on && opening <= width + off_centre + 0.006 {
                     let object_in_tcp = tcp_inv * pose;
                     self.state.holds.push(Hold::Single {

@@ -88,7 +88,7 @@ pub fn rope(centre_m: DVec2, turn_rad: f64) -> (Vec<SceneObject>, Vec<BallLink>)
     }
     let mid = (centres[0] + centres[centres.len() - 1]) / 2.0;
     let last = halves.len() - 1;
-    let mut objects: Vec<SceneObject> = halves
+    let objects: Vec<SceneObject> = halves
         .iter()
         .enumerate()
         .map(|(k, half)| {
@@ -111,6 +111,7 @@ pub fn rope(centre_m: DVec2, turn_rad: f64) -> (Vec<SceneObject>, Vec<BallLink>)
                 mass,
             );
             o.color = color;
+            o.friction = 0.2;
             o
         })
         .collect();
@@ -122,9 +123,6 @@ pub fn rope(centre_m: DVec2, turn_rad: f64) -> (Vec<SceneObject>, Vec<BallLink>)
             BallLink::at(&objects, k - 1, k, end.extend(LINK_THICK_HALF_M))
         })
         .collect();
-    for o in &mut objects {
-        o.friction = 0.2;
-    }
     (objects, links)
 }
 

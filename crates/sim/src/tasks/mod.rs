@@ -88,6 +88,17 @@ pub enum Opening {
     Door(&'static str),
 }
 
+impl Opening {
+    /// What is opened before something goes into `container`.
+    pub fn opener(self, container: &'static str) -> Option<&'static str> {
+        match self {
+            Opening::Nothing => None,
+            Opening::Container => Some(container),
+            Opening::Door(d) => Some(d),
+        }
+    }
+}
+
 /// Most a folded corner may lie from the corner it is folded onto, metres.
 pub const FOLD_TOLERANCE_M: f64 = 0.04;
 
@@ -785,11 +796,11 @@ impl Task {
                 opening,
                 ..
             } => {
-                let openers: Vec<&'static str> = match opening {
-                    Opening::Nothing => vec![],
-                    Opening::Container => containers.to_vec(),
-                    Opening::Door(d) => vec![d],
-                };
+                let mut openers: Vec<&'static str> = containers
+                    .iter()
+                    .filter_map(|c| opening.opener(c))
+                    .collect();
+                openers.dedup();
                 openers
                     .into_iter()
                     .flat_map(|o| [Step::new(Skill::Grasp, o), Step::new(Skill::Open, o)])
@@ -972,11 +983,7 @@ impl Task {
             } => {
                 let container = self.container(scene).unwrap_or_default();
                 let inside = put_in(scene, object, container);
-                let opener = match opening {
-                    Opening::Nothing => None,
-                    Opening::Container => Some(container),
-                    Opening::Door(d) => Some(d),
-                };
+                let opener = opening.opener(container);
                 let mut steps = Vec::new();
                 if let Some(o) = opener.filter(|o| !inside && !scene.is_open(o)) {
                     if scene.arms_holding(o) == 0 {
