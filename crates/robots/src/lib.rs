@@ -9,7 +9,9 @@
 //! their DDS transport. Not built yet: ROS 2 joint trajectories, DDS.
 
 pub mod camera;
+pub mod dds;
 pub mod g1;
+pub mod ros2;
 pub mod safety;
 pub mod ur;
 

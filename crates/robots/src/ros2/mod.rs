@@ -1,0 +1,669 @@
+//! Any robot under ros2_control, over DDS with a pure-Rust ROS 2 client
+//! (no ROS installation needed): trajectories go to each
+//! `joint_trajectory_controller`'s `~/joint_trajectory` topic, the joint state
+//! comes from `/joint_states`, camera frames from a `sensor_msgs/Image` topic
+//! (or an image file). The stop path sends every controller a trajectory that
+//! holds the last measured position.
+
+pub mod msgs;
+
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+use ros2_client::{
+    Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
+    Subscription,
+};
+use serde::{Deserialize, Serialize};
+
+use pa_core::{
+    Cancel, Embodiment, ExecutionReport, JointLimits, JointState, Observation, Robot, Trajectory,
+};
+
+use crate::camera::ImageSource;
+use crate::dds::DdsNetwork;
+use crate::safety::{refusal, FIRST_USE_SPEED_SCALE};
+use crate::RobotError;
+
+/// How long the stop's hold trajectory takes to reach the held position, seconds.
+pub const STOP_DURATION_S: f64 = 0.2;
+
+/// One `joint_trajectory_controller`: its command topic and the embodiment
+/// joints it drives.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerTopic {
+    /// The controller's trajectory topic, e.g. `/left_joint_trajectory_controller/joint_trajectory`.
+    pub topic: String,
+    /// The embodiment's names of the joints it drives (a gripper column may
+    /// be one, in the units the controller expects).
+    pub joints: Vec<String>,
+}
+
+/// The ROS 2 driver's settings (a TOML file, `--robot-config`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Ros2Settings {
+    /// DDS domain and interface.
+    #[serde(default, flatten)]
+    pub network: DdsNetwork,
+    /// The joint state topic.
+    #[serde(default = "default_joint_states")]
+    pub joint_states_topic: String,
+    /// A `sensor_msgs/Image` topic for the observation's frame; without
+    /// one, frames come from the image source given to the driver.
+    #[serde(default)]
+    pub image_topic: Option<String>,
+    /// The controllers; by default one per arm,
+    /// `/{arm}_joint_trajectory_controller/joint_trajectory`, driving its
+    /// joints (not the gripper).
+    #[serde(default)]
+    pub controllers: Vec<ControllerTopic>,
+    /// The robot's names for the embodiment's joints where they differ
+    /// (`left_shoulder_pan = "left_shoulder_pan_joint"`).
+    #[serde(default)]
+    pub ros_names: BTreeMap<String, String>,
+    /// Longest gap in the joint state stream before the stop path, seconds.
+    #[serde(default = "default_timeout")]
+    pub timeout_s: f64,
+    /// Longest wait for discovery: the joint state and every controller's
+    /// subscription, seconds.
+    #[serde(default = "default_connect_timeout")]
+    pub connect_timeout_s: f64,
+    /// How long after the trajectory's end the state is still recorded, seconds.
+    #[serde(default = "default_settle")]
+    pub settle_s: f64,
+}
+
+fn default_joint_states() -> String {
+    "/joint_states".into()
+}
+fn default_timeout() -> f64 {
+    0.5
+}
+fn default_connect_timeout() -> f64 {
+    10.0
+}
+fn default_settle() -> f64 {
+    0.3
+}
+
+impl Ros2Settings {
+    /// The defaults for `e`: one controller per arm.
+    pub fn for_embodiment(e: &Embodiment) -> Self {
+        Self {
+            network: DdsNetwork::default(),
+            joint_states_topic: default_joint_states(),
+            image_topic: None,
+            controllers: default_controllers(e),
+            ros_names: BTreeMap::new(),
+            timeout_s: default_timeout(),
+            connect_timeout_s: default_connect_timeout(),
+            settle_s: default_settle(),
+        }
+    }
+
+    /// Reads a settings file; controllers left out get the defaults for `e`.
+    pub fn load(path: &std::path::Path, e: &Embodiment) -> Result<Self, RobotError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|err| RobotError::Config(format!("{}: {err}", path.display())))?;
+        let mut s: Self = toml::from_str(&text)
+            .map_err(|err| RobotError::Config(format!("{}: {err}", path.display())))?;
+        if s.controllers.is_empty() {
+            s.controllers = default_controllers(e);
+        }
+        Ok(s)
+    }
+
+    /// The robot's name for embodiment joint `name`.
+    pub fn ros_name<'a>(&'a self, name: &'a str) -> &'a str {
+        self.ros_names.get(name).map_or(name, String::as_str)
+    }
+}
+
+fn default_controllers(e: &Embodiment) -> Vec<ControllerTopic> {
+    let torso = e.torso.iter().map(|t| ControllerTopic {
+        topic: "/torso_joint_trajectory_controller/joint_trajectory".into(),
+        joints: t.joint_names.clone(),
+    });
+    torso
+        .chain(e.arms.iter().map(|a| ControllerTopic {
+            topic: format!("/{}_joint_trajectory_controller/joint_trajectory", a.name),
+            joints: a.joint_names.clone(),
+        }))
+        .collect()
+}
+
+/// A topic's name and type as the ROS 2 graph knows them.
+fn topic(
+    node: &mut Node,
+    name: &str,
+    package: &str,
+    ty: &str,
+) -> Result<ros2_client::dds::rustdds::Topic, RobotError> {
+    let (namespace, base) = match name.rsplit_once('/') {
+        Some(("", base)) => ("/", base),
+        Some((ns, base)) => (ns, base),
+        None => ("/", name),
+    };
+    let ros_name = Name::new(namespace, base)
+        .map_err(|e| RobotError::Config(format!("topic \"{name}\": {e:?}")))?;
+    node.create_topic(
+        &ros_name,
+        MessageTypeName::new(package, ty),
+        &QosProfile::publisher_default(),
+    )
+    .map_err(|e| RobotError::Connection(format!("topic {name}: {e:?}")))
+}
+
+/// The live DDS side of the driver.
+struct Link {
+    node: Node,
+    _context: Context,
+    publishers: Vec<Publisher<msgs::JointTrajectory>>,
+    joint_states: Subscription<msgs::JointState>,
+    image: Option<Subscription<msgs::Image>>,
+}
+
+/// A robot under ros2_control as a [`Robot`].
+pub struct Ros2Robot {
+    embodiment: Embodiment,
+    settings: Ros2Settings,
+    /// Per controller, the embodiment columns it drives.
+    columns: Vec<Vec<usize>>,
+    link: Option<Link>,
+    camera: Option<ImageSource>,
+    speed_scale: f64,
+    cancel: Cancel,
+    /// The joint vector as last measured (columns the robot does not
+    /// report keep their last commanded value).
+    joints: Vec<f64>,
+    /// Which columns the joint state has reported.
+    reported: Vec<bool>,
+    last_state_at: Option<Instant>,
+    last_frame: Option<pa_core::Image>,
+    /// Every message published, in order (for records and tests).
+    sent: Vec<(String, msgs::JointTrajectory)>,
+}
+
+impl Ros2Robot {
+    /// Joins the DDS domain and waits for the robot: a joint state with
+    /// every driven joint, and a subscriber on every controller's topic.
+    pub fn connect(
+        e: &Embodiment,
+        settings: Ros2Settings,
+        camera: Option<ImageSource>,
+        speed_scale: f64,
+        cancel: Cancel,
+    ) -> Result<Self, RobotError> {
+        let mut robot = Self::new(e, settings, camera, speed_scale, cancel)?;
+        let s = &robot.settings;
+        let context = Context::from_domain_participant(s.network.participant()?)
+            .map_err(|err| RobotError::Connection(format!("ROS 2 context: {err:?}")))?;
+        let mut node = context
+            .new_node(
+                NodeName::new("/", "physical_agent")
+                    .map_err(|err| RobotError::Config(format!("{err:?}")))?,
+                NodeOptions::new(),
+            )
+            .map_err(|err| RobotError::Connection(format!("ROS 2 node: {err:?}")))?;
+        let mut publishers = Vec::new();
+        for c in &s.controllers {
+            let t = topic(&mut node, &c.topic, "trajectory_msgs", "JointTrajectory")?;
+            publishers.push(
+                node.create_publisher(&t, None)
+                    .map_err(|err| RobotError::Connection(format!("{}: {err:?}", c.topic)))?,
+            );
+        }
+        let t = topic(
+            &mut node,
+            &s.joint_states_topic,
+            "sensor_msgs",
+            "JointState",
+        )?;
+        let joint_states = node
+            .create_subscription(&t, None)
+            .map_err(|err| RobotError::Connection(format!("{}: {err:?}", s.joint_states_topic)))?;
+        let image = match &s.image_topic {
+            Some(name) => {
+                let t = topic(&mut node, name, "sensor_msgs", "Image")?;
+                Some(
+                    node.create_subscription(&t, None)
+                        .map_err(|err| RobotError::Connection(format!("{name}: {err:?}")))?,
+                )
+            }
+            None => None,
+        };
+        robot.link = Some(Link {
+            node,
+            _context: context,
+            publishers,
+            joint_states,
+            image,
+        });
+        let wait = robot.settings.connect_timeout_s;
+        robot.fresh_joints(wait)?;
+        let deadline = Instant::now() + Duration::from_secs_f64(wait);
+        for c in &robot.settings.controllers {
+            let link = robot.link.as_ref().expect("connected");
+            while link.node.subscription_count(&c.topic) == 0 {
+                if Instant::now() > deadline {
+                    return Err(RobotError::Connection(format!(
+                        "nothing subscribes to {} after {wait} s: is the controller running?",
+                        c.topic
+                    )));
+                }
+                std::thread::sleep(Duration::from_millis(10));
+            }
+        }
+        Ok(robot)
+    }
+
+    /// A dry run: every trajectory is checked as a real run would check it
+    /// and the messages are logged, never sent; the robot "is" at the ready
+    /// pose and "reaches" every accepted target.
+    pub fn dry_run(
+        e: &Embodiment,
+        settings: Ros2Settings,
+        camera: Option<ImageSource>,
+        speed_scale: f64,
+    ) -> Result<Self, RobotError> {
+        if camera.is_none() {
+            return Err(RobotError::Config(
+                "a dry run needs an image file or folder for its frames".into(),
+            ));
+        }
+        Self::new(e, settings, camera, speed_scale, Cancel::new())
+    }
+
+    fn new(
+        e: &Embodiment,
+        settings: Ros2Settings,
+        camera: Option<ImageSource>,
+        speed_scale: f64,
+        cancel: Cancel,
+    ) -> Result<Self, RobotError> {
+        let names = e.joint_names();
+        let mut columns = Vec::new();
+        let mut driven = vec![false; names.len()];
+        for c in &settings.controllers {
+            let mut cols = Vec::new();
+            for j in &c.joints {
+                let k = names.iter().position(|n| n == j).ok_or_else(|| {
+                    RobotError::Config(format!(
+                        "controller {} drives \"{j}\", which {} does not have (its joints: {})",
+                        c.topic,
+                        e.name,
+                        names.join(", ")
+                    ))
+                })?;
+                if std::mem::replace(&mut driven[k], true) {
+                    return Err(RobotError::Config(format!(
+                        "\"{j}\" is driven by two controllers"
+                    )));
+                }
+                cols.push(k);
+            }
+            columns.push(cols);
+        }
+        if settings.image_topic.is_none() && camera.is_none() {
+            return Err(RobotError::Config(
+                "no camera: give an image topic or an image file or folder".into(),
+            ));
+        }
+        Ok(Self {
+            joints: e.ready_joints(),
+            embodiment: e.clone(),
+            settings,
+            columns,
+            link: None,
+            camera,
+            speed_scale,
+            cancel,
+            reported: vec![false; names.len()],
+            last_state_at: None,
+            last_frame: None,
+            sent: Vec::new(),
+        })
+    }
+
+    /// The speed scale a first run should use.
+    pub fn first_use_speed_scale() -> f64 {
+        FIRST_USE_SPEED_SCALE
+    }
+
+    /// Every trajectory message published so far, with its topic.
+    pub fn sent(&self) -> &[(String, msgs::JointTrajectory)] {
+        &self.sent
+    }
+
+    /// Takes every joint state that arrived; whether one did.
+    fn drain_joint_states(&mut self) -> Result<bool, RobotError> {
+        let Some(link) = &self.link else {
+            return Ok(false);
+        };
+        let names = self.embodiment.joint_names();
+        let mut got = false;
+        loop {
+            match link.joint_states.take() {
+                Ok(Some((m, _))) => {
+                    for (k, name) in names.iter().enumerate() {
+                        let ros = self.settings.ros_name(name);
+                        if let Some(i) = m.name.iter().position(|n| n == ros) {
+                            if let Some(q) = m.position.get(i).filter(|q| q.is_finite()) {
+                                self.joints[k] = *q;
+                                self.reported[k] = true;
+                            }
+                        }
+                    }
+                    got = true;
+                }
+                Ok(None) => break,
+                Err(e) => {
+                    return Err(RobotError::Protocol(format!(
+                        "{}: {e:?}",
+                        self.settings.joint_states_topic
+                    )))
+                }
+            }
+        }
+        if got {
+            self.last_state_at = Some(Instant::now());
+        }
+        Ok(got)
+    }
+
+    /// The joint vector from a state no older than the timeout, waiting up
+    /// to `wait_s` for one; checks that every driven joint is reported.
+    fn fresh_joints(&mut self, wait_s: f64) -> Result<Vec<f64>, RobotError> {
+        if self.link.is_none() {
+            return Ok(self.joints.clone());
+        }
+        let start = Instant::now();
+        let timeout = Duration::from_secs_f64(self.settings.timeout_s);
+        loop {
+            self.drain_joint_states()?;
+            if self.last_state_at.is_some_and(|t| t.elapsed() <= timeout) {
+                break;
+            }
+            if start.elapsed().as_secs_f64() > wait_s {
+                return Err(RobotError::Stalled(format!(
+                    "no message on {} for {wait_s} s",
+                    self.settings.joint_states_topic
+                )));
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        self.check_reported()?;
+        Ok(self.joints.clone())
+    }
+
+    /// Every driven joint must have appeared in the joint state.
+    fn check_reported(&self) -> Result<(), RobotError> {
+        let names = self.embodiment.joint_names();
+        for &k in self.columns.iter().flatten() {
+            if !self.reported[k] {
+                let ros = self.settings.ros_name(&names[k]);
+                return Err(RobotError::Config(format!(
+                    "{} does not report \"{ros}\" (the embodiment's {}); name it in ros_names",
+                    self.settings.joint_states_topic, names[k]
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    fn frame(&mut self) -> Result<pa_core::Image, RobotError> {
+        if let Some(link) = self.link.as_ref().filter(|l| l.image.is_some()) {
+            let sub = link.image.as_ref().expect("checked");
+            let deadline =
+                Instant::now() + Duration::from_secs_f64(self.settings.connect_timeout_s);
+            loop {
+                let mut newest = None;
+                while let Some((m, _)) = sub
+                    .take()
+                    .map_err(|e| RobotError::Camera(format!("{e:?}")))?
+                {
+                    newest = Some(m);
+                }
+                if let Some(m) = newest {
+                    self.last_frame = Some(m.to_frame().map_err(RobotError::Camera)?);
+                }
+                if let Some(f) = &self.last_frame {
+                    return Ok(f.clone());
+                }
+                if Instant::now() > deadline {
+                    return Err(RobotError::Camera(format!(
+                        "no frame on {} after {} s",
+                        self.settings.image_topic.as_deref().unwrap_or_default(),
+                        self.settings.connect_timeout_s
+                    )));
+                }
+                std::thread::sleep(Duration::from_millis(5));
+            }
+        }
+        self.camera
+            .as_mut()
+            .ok_or_else(|| RobotError::Camera("no camera source".into()))?
+            .frame()
+    }
+
+    /// The message for controller `c`: every point of `t` after its start
+    /// (the controller moves from where it is to the first), stamp zero.
+    fn message(&self, c: usize, t: &Trajectory) -> msgs::JointTrajectory {
+        let cols = &self.columns[c];
+        let t0 = t.times_s.first().copied().unwrap_or(0.0);
+        msgs::JointTrajectory {
+            header: msgs::Header::default(),
+            joint_names: self.ros_joint_names(c),
+            points: t
+                .times_s
+                .iter()
+                .zip(&t.positions)
+                .filter(|(time, _)| **time > t0)
+                .map(|(time, row)| msgs::JointTrajectoryPoint {
+                    positions: cols.iter().map(|&k| row[k]).collect(),
+                    time_from_start: msgs::Duration::from_seconds(time - t0),
+                    ..Default::default()
+                })
+                .collect(),
+        }
+    }
+
+    fn ros_joint_names(&self, c: usize) -> Vec<String> {
+        self.settings.controllers[c]
+            .joints
+            .iter()
+            .map(|j| self.settings.ros_name(j).to_string())
+            .collect()
+    }
+
+    fn publish(&mut self, c: usize, m: msgs::JointTrajectory) -> Result<(), RobotError> {
+        let topic = self.settings.controllers[c].topic.clone();
+        let link = self.link.as_ref().expect("connected");
+        link.publishers[c]
+            .publish(m.clone())
+            .map_err(|e| RobotError::Connection(format!("{topic}: {e:?}")))?;
+        self.sent.push((topic, m));
+        Ok(())
+    }
+
+    /// The stop path: every controller is sent a trajectory that holds the
+    /// last measured position; best effort, as the link may be what failed.
+    pub fn stop(&mut self) {
+        for c in 0..self.columns.len() {
+            let m = msgs::JointTrajectory {
+                header: msgs::Header::default(),
+                joint_names: self.ros_joint_names(c),
+                points: vec![msgs::JointTrajectoryPoint {
+                    positions: self.columns[c].iter().map(|&k| self.joints[k]).collect(),
+                    velocities: vec![0.0; self.columns[c].len()],
+                    time_from_start: msgs::Duration::from_seconds(STOP_DURATION_S),
+                    ..Default::default()
+                }],
+            };
+            if let Err(e) = self.publish(c, m) {
+                tracing::warn!("could not send the hold: {e}");
+            }
+        }
+    }
+
+    /// Checks the driven columns of `t` against the limits; the reason it is refused.
+    fn refusal(&self, t: &Trajectory, measured: &[f64]) -> Option<String> {
+        let cols: Vec<usize> = self.columns.iter().flatten().copied().collect();
+        let limits: Vec<JointLimits> = {
+            let all = self.embodiment.joint_limits();
+            cols.iter().map(|&k| all[k]).collect()
+        };
+        let sub = Trajectory {
+            joint_names: cols.iter().map(|&k| t.joint_names[k].clone()).collect(),
+            times_s: t.times_s.clone(),
+            positions: t
+                .positions
+                .iter()
+                .map(|r| cols.iter().map(|&k| r[k]).collect())
+                .collect(),
+        };
+        let measured: Vec<f64> = cols.iter().map(|&k| measured[k]).collect();
+        refusal(&sub, &limits, self.speed_scale, &measured)
+    }
+
+    /// Records the joint state until the end plus the settle time; the
+    /// stop path on a stall or a cancel.
+    fn follow(&mut self, duration_s: f64) -> Result<Trajectory, RobotError> {
+        let start = Instant::now();
+        let timeout = Duration::from_secs_f64(self.settings.timeout_s);
+        let mut times = Vec::new();
+        let mut rows = Vec::new();
+        let mut last = Instant::now();
+        while start.elapsed().as_secs_f64() < duration_s + self.settings.settle_s {
+            if self.cancel.is_cancelled() {
+                self.stop();
+                return Err(RobotError::Stopped(
+                    "stopped by the user; the arms hold".into(),
+                ));
+            }
+            if self.drain_joint_states()? {
+                last = Instant::now();
+                times.push(start.elapsed().as_secs_f64());
+                rows.push(self.joints.clone());
+            } else if last.elapsed() > timeout {
+                self.stop();
+                return Err(RobotError::Stalled(format!(
+                    "no message on {} for {:.2} s during the motion",
+                    self.settings.joint_states_topic,
+                    last.elapsed().as_secs_f64()
+                )));
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        Ok(Trajectory {
+            joint_names: self.embodiment.joint_names(),
+            times_s: times,
+            positions: rows,
+        })
+    }
+}
+
+impl Robot for Ros2Robot {
+    fn name(&self) -> String {
+        let dry = if self.link.is_none() {
+            " (dry run)"
+        } else {
+            ""
+        };
+        format!("ROS 2 domain {}{dry}", self.settings.network.domain_id)
+    }
+
+    fn joint_names(&self) -> Vec<String> {
+        self.embodiment.joint_names()
+    }
+
+    fn observe(&mut self) -> pa_core::Result<Observation> {
+        let positions = self.fresh_joints(self.settings.timeout_s * 4.0)?;
+        Ok(Observation {
+            image: self.frame()?,
+            joints: JointState {
+                names: self.embodiment.joint_names(),
+                positions,
+            },
+        })
+    }
+
+    fn execute(&mut self, t: &Trajectory) -> pa_core::Result<ExecutionReport> {
+        let measured = self.fresh_joints(self.settings.timeout_s * 4.0)?;
+        if let Some(why) = self.refusal(t, &measured) {
+            return Err(pa_core::Error::Robot(format!(
+                "refused, nothing sent: {why}"
+            )));
+        }
+        let messages: Vec<_> = (0..self.columns.len())
+            .map(|c| self.message(c, t))
+            .collect();
+        let mut events = Vec::new();
+        let undriven: Vec<&str> = {
+            let driven: Vec<usize> = self.columns.iter().flatten().copied().collect();
+            t.joint_names
+                .iter()
+                .enumerate()
+                .filter(|(k, _)| !driven.contains(k))
+                .map(|(_, n)| n.as_str())
+                .collect()
+        };
+        if !undriven.is_empty() {
+            events.push(format!(
+                "no controller drives {}; their targets were dropped",
+                undriven.join(", ")
+            ));
+        }
+        if self.link.is_none() {
+            for (c, m) in messages.iter().enumerate() {
+                tracing::info!(
+                    "dry run: would publish {} points for {:?} on {}, ending at {:?} after {:.2} s",
+                    m.points.len(),
+                    m.joint_names,
+                    self.settings.controllers[c].topic,
+                    m.points.last().map(|p| &p.positions),
+                    m.points.last().map_or(0.0, |p| p.time_from_start.seconds())
+                );
+            }
+            events.push("dry run: nothing was sent".into());
+            if let Some(end) = t.positions.last() {
+                self.joints = end.clone();
+            }
+            return Ok(ExecutionReport {
+                executed: t.clone(),
+                events,
+            });
+        }
+        for (c, m) in messages.into_iter().enumerate() {
+            if let Err(e) = self.publish(c, m) {
+                self.stop();
+                return Err(e.into());
+            }
+        }
+        let executed = self.follow(t.duration_s())?;
+        // Columns nobody reports (grippers without a controller) end where
+        // they were asked to be.
+        if let Some(end) = t.positions.last() {
+            let driven: Vec<usize> = self.columns.iter().flatten().copied().collect();
+            let reported = executed.positions.last().cloned().unwrap_or_default();
+            let worst = driven
+                .iter()
+                .map(|&k| {
+                    (
+                        (end[k] - reported.get(k).copied().unwrap_or(end[k])).abs(),
+                        k,
+                    )
+                })
+                .fold((0.0, 0), |a, b| if b.0 > a.0 { b } else { a });
+            events.push(format!(
+                "{} joint states recorded; largest distance from the last target {:.3} rad ({})",
+                executed.times_s.len(),
+                worst.0,
+                t.joint_names[worst.1]
+            ));
+        }
+        Ok(ExecutionReport { executed, events })
+    }
+}

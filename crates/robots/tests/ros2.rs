@@ -1,0 +1,541 @@
+//! The ROS 2 driver against a fake ros2_control on a private DDS domain on
+//! 127.0.0.1: a node that subscribes to each controller's trajectory topic,
+//! moves its joints along what it receives, publishes `/joint_states` at
+//! 100 Hz and a `bgr8` camera image, as the real controller manager and a
+//! camera driver do.
+
+use std::collections::BTreeMap;
+use std::sync::{Arc, Mutex};
+use std::thread;
+use std::time::{Duration, Instant};
+
+use pa_core::{Cancel, Robot, Trajectory};
+use pa_robots::camera::ImageSource;
+use pa_robots::dds::DdsNetwork;
+use pa_robots::ros2::msgs::{Header, Image, JointState, JointTrajectory};
+use pa_robots::ros2::{Ros2Robot, Ros2Settings};
+use ros2_client::{
+    Context, MessageTypeName, Name, NodeName, NodeOptions, Publisher, QosProfile, Subscription,
+};
+
+const IMAGE_TOPIC: &str = "/camera/color/image_raw";
+
+#[derive(Default)]
+struct Controllers {
+    /// Joint positions by the robot's names.
+    q: BTreeMap<String, f64>,
+    /// Every trajectory received, with its topic.
+    received: Vec<(String, JointTrajectory)>,
+    /// Per controller, the motion under way: when it started, from where, its message.
+    active: BTreeMap<String, (Instant, BTreeMap<String, f64>, JointTrajectory)>,
+    /// Stop publishing the joint state this long after a trajectory arrives.
+    stall_after_s: Option<f64>,
+    stalled: bool,
+}
+
+impl Controllers {
+    /// Moves the joints along the active trajectory (linear between points,
+    /// from where each joint was when it arrived), as the controller does.
+    fn advance(&mut self) {
+        for (start, from, m) in self.active.values() {
+            let t = start.elapsed().as_secs_f64();
+            for (j, name) in m.joint_names.iter().enumerate() {
+                let mut prev = (0.0, from[name]);
+                let mut q = prev.1;
+                for p in &m.points {
+                    let (tp, qp) = (p.time_from_start.seconds(), p.positions[j]);
+                    if t >= tp {
+                        q = qp;
+                        prev = (tp, qp);
+                    } else {
+                        let u = (t - prev.0) / (tp - prev.0);
+                        q = prev.1 + (qp - prev.1) * u;
+                        break;
+                    }
+                }
+                self.q.insert(name.clone(), q);
+            }
+        }
+    }
+}
+
+struct FakeRos2Control {
+    state: Arc<Mutex<Controllers>>,
+    _stop: Arc<Mutex<bool>>,
+}
+
+fn topic(
+    node: &mut ros2_client::Node,
+    name: &str,
+    pkg: &str,
+    ty: &str,
+) -> ros2_client::dds::rustdds::Topic {
+    let (ns, base) = name.rsplit_once('/').unwrap();
+    let ns = if ns.is_empty() { "/" } else { ns };
+    node.create_topic(
+        &Name::new(ns, base).unwrap(),
+        MessageTypeName::new(pkg, ty),
+        &QosProfile::publisher_default(),
+    )
+    .unwrap()
+}
+
+impl FakeRos2Control {
+    /// Controllers on `topics` for joints starting at `q` (the robot's
+    /// names), on DDS domain `domain`.
+    fn start(
+        domain: u16,
+        topics: Vec<String>,
+        q: BTreeMap<String, f64>,
+        stall_after_s: Option<f64>,
+    ) -> Self {
+        let state = Arc::new(Mutex::new(Controllers {
+            q,
+            stall_after_s,
+            ..Default::default()
+        }));
+        let stop = Arc::new(Mutex::new(false));
+        let (st, sp) = (state.clone(), stop.clone());
+        let ready = Arc::new(Mutex::new(false));
+        let r = ready.clone();
+        thread::spawn(move || {
+            let context = Context::from_domain_participant(
+                DdsNetwork::loopback(domain).participant().unwrap(),
+            )
+            .unwrap();
+            let mut node = context
+                .new_node(
+                    NodeName::new("/", "controller_manager").unwrap(),
+                    NodeOptions::new(),
+                )
+                .unwrap();
+            let subs: Vec<(String, Subscription<JointTrajectory>)> = topics
+                .iter()
+                .map(|t| {
+                    let tp = topic(&mut node, t, "trajectory_msgs", "JointTrajectory");
+                    (t.clone(), node.create_subscription(&tp, None).unwrap())
+                })
+                .collect();
+            let tp = topic(&mut node, "/joint_states", "sensor_msgs", "JointState");
+            let states: Publisher<JointState> = node.create_publisher(&tp, None).unwrap();
+            let tp = topic(&mut node, IMAGE_TOPIC, "sensor_msgs", "Image");
+            let images: Publisher<Image> = node.create_publisher(&tp, None).unwrap();
+            *r.lock().unwrap() = true;
+            let mut tick = 0u64;
+            while !*sp.lock().unwrap() {
+                thread::sleep(Duration::from_millis(10));
+                tick += 1;
+                let mut s = st.lock().unwrap();
+                for (name, sub) in &subs {
+                    while let Ok(Some((m, _))) = sub.take() {
+                        let from = s.q.clone();
+                        s.received.push((name.clone(), m.clone()));
+                        s.active.insert(name.clone(), (Instant::now(), from, m));
+                    }
+                }
+                s.advance();
+                let first = s.active.values().map(|a| a.0).min();
+                if let (Some(after), Some(start)) = (s.stall_after_s, first) {
+                    if start.elapsed().as_secs_f64() > after {
+                        s.stalled = true;
+                    }
+                }
+                if s.stalled {
+                    continue;
+                }
+                let mut names: Vec<String> = s.q.keys().cloned().collect();
+                let mut position: Vec<f64> = s.q.values().copied().collect();
+                // A joint the embodiment does not have, which must be ignored.
+                names.push("head_pan_joint".into());
+                position.push(0.7);
+                let _ = states.publish(JointState {
+                    header: Header::default(),
+                    name: names,
+                    position,
+                    velocity: vec![],
+                    effort: vec![],
+                });
+                drop(s);
+                if tick.is_multiple_of(10) {
+                    // 3 x 2 pixels, bgr8, rows padded to 12 bytes.
+                    let mut data = Vec::new();
+                    for row in 0..2u8 {
+                        for col in 0..3u8 {
+                            data.extend_from_slice(&[10 * col, 100 + row, 200]);
+                        }
+                        data.extend_from_slice(&[0, 0, 0]);
+                    }
+                    let _ = images.publish(Image {
+                        header: Header::default(),
+                        height: 2,
+                        width: 3,
+                        encoding: "bgr8".into(),
+                        is_bigendian: 0,
+                        step: 12,
+                        data,
+                    });
+                }
+            }
+        });
+        while !*ready.lock().unwrap() {
+            thread::sleep(Duration::from_millis(5));
+        }
+        Self { state, _stop: stop }
+    }
+
+    fn received(&self) -> Vec<(String, JointTrajectory)> {
+        self.state.lock().unwrap().received.clone()
+    }
+
+    /// What was received once `n` messages have arrived (or 2 s passed).
+    fn received_n(&self, n: usize) -> Vec<(String, JointTrajectory)> {
+        let start = Instant::now();
+        while self.received().len() < n && start.elapsed() < Duration::from_secs(2) {
+            thread::sleep(Duration::from_millis(5));
+        }
+        self.received()
+    }
+}
+
+impl Drop for FakeRos2Control {
+    fn drop(&mut self) {
+        *self._stop.lock().unwrap() = true;
+    }
+}
+
+fn ur3() -> pa_core::Embodiment {
+    pa_embodiment::shipped("ur3-bimanual").unwrap()
+}
+
+/// The robot's names: the embodiment's with `_joint` appended.
+fn settings(domain: u16, e: &pa_core::Embodiment) -> Ros2Settings {
+    let mut s = Ros2Settings::for_embodiment(e);
+    s.network = DdsNetwork::loopback(domain);
+    s.image_topic = Some(IMAGE_TOPIC.into());
+    s.connect_timeout_s = 10.0;
+    for a in &e.arms {
+        for j in &a.joint_names {
+            s.ros_names.insert(j.clone(), format!("{j}_joint"));
+        }
+    }
+    s
+}
+
+/// The fake's initial joints: the ready pose, 0.01 rad further per joint.
+fn initial(e: &pa_core::Embodiment) -> BTreeMap<String, f64> {
+    let ready = e.ready_joints();
+    let mut q = BTreeMap::new();
+    for (a, arm) in e.arms.iter().enumerate() {
+        let o = e.arm_offset(a);
+        for (k, j) in arm.joint_names.iter().enumerate() {
+            q.insert(format!("{j}_joint"), ready[o + k] + 0.01 * (k + 1) as f64);
+        }
+    }
+    q
+}
+
+fn rig(domain: u16, stall_after_s: Option<f64>, cancel: Cancel) -> (FakeRos2Control, Ros2Robot) {
+    let e = ur3();
+    let s = settings(domain, &e);
+    let topics = s.controllers.iter().map(|c| c.topic.clone()).collect();
+    let fake = FakeRos2Control::start(domain, topics, initial(&e), stall_after_s);
+    let robot = Ros2Robot::connect(&e, s, None, 0.25, cancel).unwrap();
+    (fake, robot)
+}
+
+/// A smooth move of every arm joint (not the grippers) by `delta_rad`.
+fn smooth_move(
+    e: &pa_core::Embodiment,
+    start: &[f64],
+    delta_rad: f64,
+    duration_s: f64,
+) -> Trajectory {
+    let n = 31;
+    let grippers: Vec<usize> = (0..e.arms.len())
+        .map(|a| e.arm_offset(a) + e.arms[a].joint_names.len())
+        .collect();
+    Trajectory {
+        joint_names: e.joint_names(),
+        times_s: (0..n)
+            .map(|i| duration_s * i as f64 / (n - 1) as f64)
+            .collect(),
+        positions: (0..n)
+            .map(|i| {
+                let u = i as f64 / (n - 1) as f64;
+                let s = 3.0 * u * u - 2.0 * u * u * u;
+                start
+                    .iter()
+                    .enumerate()
+                    .map(|(k, q)| {
+                        if grippers.contains(&k) {
+                            *q
+                        } else {
+                            q + delta_rad * s
+                        }
+                    })
+                    .collect()
+            })
+            .collect(),
+    }
+}
+
+#[test]
+fn both_controllers_get_their_joints_trajectory_and_the_state_and_frame_are_read() {
+    let (fake, mut robot) = rig(41, None, Cancel::new());
+    let e = ur3();
+    let o = robot.observe().unwrap();
+    // Joints by the robot's names, in the embodiment's order.
+    let q0 = initial(&e);
+    assert!((o.joints.positions[0] - q0["left_shoulder_pan_joint"]).abs() < 1e-12);
+    assert!((o.joints.positions[7 + 5] - q0["right_wrist_3_joint"]).abs() < 1e-12);
+    // The bgr8 frame, its row padding dropped, as RGB.
+    assert_eq!((o.image.width, o.image.height), (3, 2));
+    assert_eq!(&o.image.rgb[..6], &[200, 100, 0, 200, 100, 10]);
+    assert_eq!(&o.image.rgb[15..18], &[200, 101, 20]);
+
+    let t = smooth_move(&e, &o.joints.positions, 0.1, 1.5);
+    let report = robot.execute(&t).unwrap();
+    let got = fake.received_n(2);
+    assert_eq!(got.len(), 2, "one message per controller");
+    for (a, arm) in e.arms.iter().enumerate() {
+        let (topic, m) = &got[a];
+        assert_eq!(
+            topic,
+            &format!("/{}_joint_trajectory_controller/joint_trajectory", arm.name)
+        );
+        let names: Vec<String> = arm
+            .joint_names
+            .iter()
+            .map(|j| format!("{j}_joint"))
+            .collect();
+        assert_eq!(m.joint_names, names);
+        assert_eq!(m.header.stamp.sec, 0, "stamp zero: start on receipt");
+        assert_eq!(
+            m.points.len(),
+            t.times_s.len() - 1,
+            "every point after the start"
+        );
+        let last = m.points.last().unwrap();
+        assert!((last.time_from_start.seconds() - 1.5).abs() < 1e-9);
+        let o = e.arm_offset(a);
+        for (k, p) in m.points.iter().enumerate() {
+            assert_eq!(p.positions, t.positions[k + 1][o..o + 6].to_vec());
+            assert!(p.velocities.is_empty());
+        }
+    }
+    // The arm got there, and the record says so.
+    let end = t.positions.last().unwrap();
+    let measured = report.executed.positions.last().unwrap();
+    for (k, name) in e.joint_names().iter().enumerate() {
+        if !name.ends_with("gripper") {
+            assert!(
+                (measured[k] - end[k]).abs() < 1e-6,
+                "{name}: {} vs {}",
+                measured[k],
+                end[k]
+            );
+        }
+    }
+    assert!(
+        report.executed.times_s.len() > 100,
+        "the state was recorded through the motion"
+    );
+    assert!(
+        report
+            .events
+            .iter()
+            .any(|e| e.contains("left_gripper, right_gripper")),
+        "{:?}",
+        report.events
+    );
+}
+
+#[test]
+fn an_over_limit_trajectory_never_reaches_the_wire() {
+    let (fake, mut robot) = rig(42, None, Cancel::new());
+    let e = ur3();
+    let q = robot.observe().unwrap().joints.positions;
+    // 0.5 rad in 0.5 s: over a quarter of the UR3's speed limits.
+    let err = robot
+        .execute(&smooth_move(&e, &q, 0.5, 0.5))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("refused, nothing sent") && err.contains("25% of its limit"),
+        "{err}"
+    );
+    // Starting away from where the robot is.
+    let mut away = smooth_move(&e, &q, 0.1, 2.0);
+    for row in &mut away.positions {
+        row[2] += 0.2;
+    }
+    let err = robot.execute(&away).unwrap_err().to_string();
+    assert!(err.contains("the robot is at"), "{err}");
+    thread::sleep(Duration::from_millis(300));
+    assert!(fake.received().is_empty(), "nothing was published");
+    assert!(robot.sent().is_empty());
+}
+
+/// The hold the stop path sends each controller: one point at the last
+/// measured position, at rest.
+fn assert_holds(fake: &FakeRos2Control) {
+    let got = fake.received_n(4);
+    assert_eq!(got.len(), 4, "the motion and the hold, per controller");
+    for (topic, hold) in &got[2..] {
+        assert!(topic.contains("joint_trajectory_controller"));
+        assert_eq!(hold.points.len(), 1, "{hold:?}");
+        let p = &hold.points[0];
+        assert_eq!(p.velocities, vec![0.0; 6]);
+        assert!(p.time_from_start.seconds() >= 0.1);
+        assert_eq!(hold.joint_names.len(), 6);
+    }
+}
+
+#[test]
+fn a_stalled_joint_state_stream_takes_the_stop_path() {
+    let (fake, mut robot) = rig(43, Some(0.4), Cancel::new());
+    let e = ur3();
+    let q = robot.observe().unwrap().joints.positions;
+    let t = smooth_move(&e, &q, 0.1, 2.0);
+    let started = Instant::now();
+    let err = robot.execute(&t).unwrap_err().to_string();
+    assert!(
+        err.contains("stalled") && err.contains("/joint_states"),
+        "{err}"
+    );
+    assert!(
+        started.elapsed() < Duration::from_secs_f64(1.5),
+        "stopped before the motion's end"
+    );
+    assert_holds(&fake);
+    // The hold is where the arm was last seen: part of the way along.
+    let hold = &fake.received()[2].1.points[0].positions;
+    let (from, to) = (q[0], t.positions.last().unwrap()[0]);
+    assert!(
+        hold[0] > from + 0.001 && hold[0] < to - 0.001,
+        "{} in ({from}, {to})",
+        hold[0]
+    );
+}
+
+#[test]
+fn ctrl_c_holds_the_arms() {
+    let cancel = Cancel::new();
+    let (fake, mut robot) = rig(44, None, cancel.clone());
+    let e = ur3();
+    let q = robot.observe().unwrap().joints.positions;
+    let t = smooth_move(&e, &q, 0.1, 2.0);
+    let c = cancel.clone();
+    thread::spawn(move || {
+        thread::sleep(Duration::from_millis(500));
+        c.cancel();
+    });
+    let err = robot.execute(&t).unwrap_err().to_string();
+    assert!(err.contains("stopped by the user"), "{err}");
+    assert_holds(&fake);
+}
+
+#[test]
+fn a_controller_nobody_runs_and_an_unreported_joint_are_clear_errors() {
+    let e = ur3();
+    let mut s = settings(45, &e);
+    s.connect_timeout_s = 1.5;
+    let topics = vec![s.controllers[0].topic.clone()];
+    let _fake = FakeRos2Control::start(45, topics, initial(&e), None);
+    let err = Ros2Robot::connect(&e, s.clone(), None, 0.25, Cancel::new())
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        err.contains("nothing subscribes to /right_joint_trajectory_controller/joint_trajectory"),
+        "{err}"
+    );
+    s.ros_names
+        .insert("left_elbow".into(), "elbow_joint".into());
+    let err = Ros2Robot::connect(&e, s, None, 0.25, Cancel::new())
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(err.contains("does not report \"elbow_joint\""), "{err}");
+}
+
+#[test]
+fn a_dry_run_checks_and_reports_without_a_network() {
+    let e = ur3();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("frame.png");
+    image::save_buffer(
+        &path,
+        &[90u8; 4 * 3 * 3],
+        4,
+        3,
+        image::ExtendedColorType::Rgb8,
+    )
+    .unwrap();
+    let mut s = Ros2Settings::for_embodiment(&e);
+    s.image_topic = None;
+    let mut robot =
+        Ros2Robot::dry_run(&e, s, Some(ImageSource::open(&path).unwrap()), 0.25).unwrap();
+    assert!(robot.name().contains("dry run"));
+    let q = robot.observe().unwrap().joints.positions;
+    assert_eq!(q, e.ready_joints());
+    let t = smooth_move(&e, &q, 0.1, 2.0);
+    let report = robot.execute(&t).unwrap();
+    assert!(report.events.iter().any(|e| e.contains("nothing was sent")));
+    assert_eq!(
+        robot.observe().unwrap().joints.positions,
+        *t.positions.last().unwrap()
+    );
+    let fast = smooth_move(&e, t.positions.last().unwrap(), 0.5, 0.5);
+    assert!(
+        robot.execute(&fast).is_err(),
+        "a dry run refuses what a real one would"
+    );
+}
+
+#[test]
+fn a_settings_file_names_topics_and_joints_and_an_unknown_joint_is_refused() {
+    let e = ur3();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("ros2.toml");
+    std::fs::write(
+        &path,
+        r#"
+domain_id = 7
+interface = "127.0.0.1"
+image_topic = "/camera/image_raw"
+[[controllers]]
+topic = "/arms_controller/joint_trajectory"
+joints = ["left_shoulder_pan", "right_shoulder_pan"]
+[ros_names]
+left_shoulder_pan = "left_shoulder_pan_joint"
+"#,
+    )
+    .unwrap();
+    let s = Ros2Settings::load(&path, &e).unwrap();
+    assert_eq!(s.network, DdsNetwork::loopback(7));
+    assert_eq!(s.controllers.len(), 1);
+    assert_eq!(s.ros_name("left_shoulder_pan"), "left_shoulder_pan_joint");
+    assert_eq!(s.ros_name("right_shoulder_pan"), "right_shoulder_pan");
+    assert_eq!(s.joint_states_topic, "/joint_states");
+    let err = Ros2Robot::dry_run(&e, s.clone(), None, 0.25)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(err.contains("image file"), "{err}");
+    let frame = dir.path().join("frame.png");
+    image::save_buffer(&frame, &[0u8; 3], 1, 1, image::ExtendedColorType::Rgb8).unwrap();
+    let mut bad = s.clone();
+    bad.controllers[0].joints.push("left_knee".into());
+    let err = Ros2Robot::dry_run(&e, bad, Some(ImageSource::open(&frame).unwrap()), 0.25)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        err.contains("drives \"left_knee\", which ur3-bimanual does not have"),
+        "{err}"
+    );
+    std::fs::write(&path, "domain_id = 7\ncontrolers = []\n").unwrap();
+    let err = Ros2Settings::load(&path, &e).err().unwrap().to_string();
+    assert!(err.contains("controlers"), "{err}");
+}
