@@ -4,7 +4,14 @@
 
 use std::net::IpAddr;
 
-use ros2_client::dds::rustdds::{DomainParticipant, DomainParticipantBuilder};
+use std::time::{Duration, Instant};
+
+use ros2_client::dds::rustdds::{DomainParticipant, DomainParticipantBuilder, Topic};
+use ros2_client::{
+    Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
+    Subscription,
+};
+use serde::{de::DeserializeOwned, Serialize};
 
 use crate::RobotError;
 
@@ -48,6 +55,98 @@ impl DdsNetwork {
         builder
             .build()
             .map_err(|e| RobotError::Connection(format!("DDS domain {}: {e}", self.domain_id)))
+    }
+}
+
+/// Subscriptions are best effort, newest sample only: they match reliable
+/// and best-effort publishers alike (camera drivers and the G1 publish best
+/// effort), and a driver only ever wants the latest state.
+pub const SENSOR_QOS: QosProfile = QosProfile::subscription_default();
+
+/// A ROS 2 node on a domain: what both DDS drivers talk through (the G1's
+/// SDK topics are ROS-style names, `rt/` and `..::msg::dds_::Name_`).
+pub struct DdsNode {
+    /// The node.
+    pub node: Node,
+    _context: Context,
+}
+
+impl DdsNetwork {
+    /// Joins the domain as a node called `name`.
+    pub fn node(&self, name: &str) -> Result<DdsNode, RobotError> {
+        let context = Context::from_domain_participant(self.participant()?)
+            .map_err(|e| RobotError::Connection(format!("DDS domain {}: {e:?}", self.domain_id)))?;
+        let node = context
+            .new_node(
+                NodeName::new("/", name).map_err(|e| RobotError::Config(format!("{e:?}")))?,
+                NodeOptions::new(),
+            )
+            .map_err(|e| RobotError::Connection(format!("DDS node {name}: {e:?}")))?;
+        Ok(DdsNode {
+            node,
+            _context: context,
+        })
+    }
+}
+
+impl DdsNode {
+    /// Topic `name` (a ROS name such as `/joint_states`) of type `package/ty`.
+    fn topic(&mut self, name: &str, package: &str, ty: &str) -> Result<Topic, RobotError> {
+        let (namespace, base) = match name.rsplit_once('/') {
+            Some(("", base)) => ("/", base),
+            Some((ns, base)) => (ns, base),
+            None => ("/", name),
+        };
+        let ros_name = Name::new(namespace, base)
+            .map_err(|e| RobotError::Config(format!("topic \"{name}\": {e:?}")))?;
+        self.node
+            .create_topic(
+                &ros_name,
+                MessageTypeName::new(package, ty),
+                &QosProfile::publisher_default(),
+            )
+            .map_err(|e| RobotError::Connection(format!("topic {name}: {e:?}")))
+    }
+
+    /// A reliable publisher on topic `name` of type `package/ty`.
+    pub fn publisher<M: Serialize>(
+        &mut self,
+        name: &str,
+        package: &str,
+        ty: &str,
+    ) -> Result<Publisher<M>, RobotError> {
+        let t = self.topic(name, package, ty)?;
+        self.node
+            .create_publisher(&t, None)
+            .map_err(|e| RobotError::Connection(format!("{name}: {e:?}")))
+    }
+
+    /// A best-effort, newest-only subscription ([`SENSOR_QOS`]).
+    pub fn subscription<M: DeserializeOwned + 'static>(
+        &mut self,
+        name: &str,
+        package: &str,
+        ty: &str,
+    ) -> Result<Subscription<M>, RobotError> {
+        let t = self.topic(name, package, ty)?;
+        self.node
+            .create_subscription(&t, Some(SENSOR_QOS))
+            .map_err(|e| RobotError::Connection(format!("{name}: {e:?}")))
+    }
+
+    /// Waits until something subscribes to `topic`, up to `wait_s`; the
+    /// error says what to check (`hint`).
+    pub fn wait_for_reader(&self, topic: &str, wait_s: f64, hint: &str) -> Result<(), RobotError> {
+        let deadline = Instant::now() + Duration::from_secs_f64(wait_s);
+        while self.node.subscription_count(topic) == 0 {
+            if Instant::now() > deadline {
+                return Err(RobotError::Connection(format!(
+                    "nothing subscribes to {topic} after {wait_s} s: {hint}"
+                )));
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        Ok(())
     }
 }
 

@@ -4,9 +4,9 @@
 //! stop path (the arm halts) when the connection stalls, the controller
 //! leaves its safe mode, or the user presses Ctrl-C.
 //!
-//! Built: Universal Robots over RTDE with a URScript follower ([`ur`]); the
-//! Unitree G1's `rt/arm_sdk` messages, CRC and blend ramps ([`g1`]), without
-//! their DDS transport. Not built yet: ROS 2 joint trajectories, DDS.
+//! Built: any robot under ros2_control, over DDS ([`ros2`]); Universal
+//! Robots over RTDE with a URScript follower ([`ur`]); the Unitree G1's arms
+//! over its SDK topics on DDS ([`g1`]).
 
 pub mod camera;
 pub mod dds;

@@ -86,6 +86,39 @@ pub fn refusal(
     None
 }
 
+/// [`refusal`] for the columns `cols` of `t` (the joints a driver sends),
+/// with `limits` and `measured` given for every column of `t`.
+pub fn refusal_of_columns(
+    t: &Trajectory,
+    cols: &[usize],
+    limits: &[JointLimits],
+    speed_scale: f64,
+    measured: &[f64],
+) -> Option<String> {
+    if t.joint_names.len() != limits.len() || measured.len() != limits.len() {
+        return Some(format!(
+            "the trajectory has {} joints, the robot {}",
+            t.joint_names.len(),
+            limits.len()
+        ));
+    }
+    if let Some(bad) = t.positions.iter().find(|r| r.len() != limits.len()) {
+        return Some(format!(
+            "malformed trajectory: a row of {} values for {} joints",
+            bad.len(),
+            limits.len()
+        ));
+    }
+    let pick = |row: &[f64]| -> Vec<f64> { cols.iter().map(|&k| row[k]).collect() };
+    let sub = Trajectory {
+        joint_names: cols.iter().map(|&k| t.joint_names[k].clone()).collect(),
+        times_s: t.times_s.clone(),
+        positions: t.positions.iter().map(|r| pick(r)).collect(),
+    };
+    let lim: Vec<JointLimits> = cols.iter().map(|&k| limits[k]).collect();
+    refusal(&sub, &lim, speed_scale, &pick(measured))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

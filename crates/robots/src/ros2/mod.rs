@@ -10,19 +10,14 @@ pub mod msgs;
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
-use ros2_client::{
-    Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
-    Subscription,
-};
+use ros2_client::{Publisher, Subscription};
 use serde::{Deserialize, Serialize};
 
-use pa_core::{
-    Cancel, Embodiment, ExecutionReport, JointLimits, JointState, Observation, Robot, Trajectory,
-};
+use pa_core::{Cancel, Embodiment, ExecutionReport, JointState, Observation, Robot, Trajectory};
 
 use crate::camera::ImageSource;
-use crate::dds::DdsNetwork;
-use crate::safety::{refusal, FIRST_USE_SPEED_SCALE};
+use crate::dds::{DdsNetwork, DdsNode};
+use crate::safety::{refusal_of_columns, FIRST_USE_SPEED_SCALE};
 use crate::RobotError;
 
 /// How long the stop's hold trajectory takes to reach the held position, seconds.
@@ -134,32 +129,9 @@ fn default_controllers(e: &Embodiment) -> Vec<ControllerTopic> {
         .collect()
 }
 
-/// A topic's name and type as the ROS 2 graph knows them.
-fn topic(
-    node: &mut Node,
-    name: &str,
-    package: &str,
-    ty: &str,
-) -> Result<ros2_client::dds::rustdds::Topic, RobotError> {
-    let (namespace, base) = match name.rsplit_once('/') {
-        Some(("", base)) => ("/", base),
-        Some((ns, base)) => (ns, base),
-        None => ("/", name),
-    };
-    let ros_name = Name::new(namespace, base)
-        .map_err(|e| RobotError::Config(format!("topic \"{name}\": {e:?}")))?;
-    node.create_topic(
-        &ros_name,
-        MessageTypeName::new(package, ty),
-        &QosProfile::publisher_default(),
-    )
-    .map_err(|e| RobotError::Connection(format!("topic {name}: {e:?}")))
-}
-
 /// The live DDS side of the driver.
 struct Link {
-    node: Node,
-    _context: Context,
+    node: DdsNode,
     publishers: Vec<Publisher<msgs::JointTrajectory>>,
     joint_states: Subscription<msgs::JointState>,
     image: Option<Subscription<msgs::Image>>,
@@ -198,63 +170,28 @@ impl Ros2Robot {
     ) -> Result<Self, RobotError> {
         let mut robot = Self::new(e, settings, camera, speed_scale, cancel)?;
         let s = &robot.settings;
-        let context = Context::from_domain_participant(s.network.participant()?)
-            .map_err(|err| RobotError::Connection(format!("ROS 2 context: {err:?}")))?;
-        let mut node = context
-            .new_node(
-                NodeName::new("/", "physical_agent")
-                    .map_err(|err| RobotError::Config(format!("{err:?}")))?,
-                NodeOptions::new(),
-            )
-            .map_err(|err| RobotError::Connection(format!("ROS 2 node: {err:?}")))?;
+        let mut node = s.network.node("physical_agent")?;
         let mut publishers = Vec::new();
         for c in &s.controllers {
-            let t = topic(&mut node, &c.topic, "trajectory_msgs", "JointTrajectory")?;
-            publishers.push(
-                node.create_publisher(&t, None)
-                    .map_err(|err| RobotError::Connection(format!("{}: {err:?}", c.topic)))?,
-            );
+            publishers.push(node.publisher(&c.topic, "trajectory_msgs", "JointTrajectory")?);
         }
-        let t = topic(
-            &mut node,
-            &s.joint_states_topic,
-            "sensor_msgs",
-            "JointState",
-        )?;
-        let joint_states = node
-            .create_subscription(&t, None)
-            .map_err(|err| RobotError::Connection(format!("{}: {err:?}", s.joint_states_topic)))?;
+        let joint_states = node.subscription(&s.joint_states_topic, "sensor_msgs", "JointState")?;
         let image = match &s.image_topic {
-            Some(name) => {
-                let t = topic(&mut node, name, "sensor_msgs", "Image")?;
-                Some(
-                    node.create_subscription(&t, None)
-                        .map_err(|err| RobotError::Connection(format!("{name}: {err:?}")))?,
-                )
-            }
+            Some(name) => Some(node.subscription(name, "sensor_msgs", "Image")?),
             None => None,
         };
         robot.link = Some(Link {
             node,
-            _context: context,
             publishers,
             joint_states,
             image,
         });
         let wait = robot.settings.connect_timeout_s;
         robot.fresh_joints(wait)?;
-        let deadline = Instant::now() + Duration::from_secs_f64(wait);
+        let link = robot.link.as_ref().expect("connected");
         for c in &robot.settings.controllers {
-            let link = robot.link.as_ref().expect("connected");
-            while link.node.subscription_count(&c.topic) == 0 {
-                if Instant::now() > deadline {
-                    return Err(RobotError::Connection(format!(
-                        "nothing subscribes to {} after {wait} s: is the controller running?",
-                        c.topic
-                    )));
-                }
-                std::thread::sleep(Duration::from_millis(10));
-            }
+            link.node
+                .wait_for_reader(&c.topic, wait, "is the controller running?")?;
         }
         Ok(robot)
     }
@@ -511,21 +448,8 @@ impl Ros2Robot {
     /// Checks the driven columns of `t` against the limits; the reason it is refused.
     fn refusal(&self, t: &Trajectory, measured: &[f64]) -> Option<String> {
         let cols: Vec<usize> = self.columns.iter().flatten().copied().collect();
-        let limits: Vec<JointLimits> = {
-            let all = self.embodiment.joint_limits();
-            cols.iter().map(|&k| all[k]).collect()
-        };
-        let sub = Trajectory {
-            joint_names: cols.iter().map(|&k| t.joint_names[k].clone()).collect(),
-            times_s: t.times_s.clone(),
-            positions: t
-                .positions
-                .iter()
-                .map(|r| cols.iter().map(|&k| r[k]).collect())
-                .collect(),
-        };
-        let measured: Vec<f64> = cols.iter().map(|&k| measured[k]).collect();
-        refusal(&sub, &limits, self.speed_scale, &measured)
+        let limits = self.embodiment.joint_limits();
+        refusal_of_columns(t, &cols, &limits, self.speed_scale, measured)
     }
 
     /// Records the joint state until the end plus the settle time; the

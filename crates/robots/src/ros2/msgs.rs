@@ -113,17 +113,18 @@ pub struct Image {
 impl Image {
     /// The frame as RGB, or why it cannot be read.
     pub fn to_frame(&self) -> Result<Frame, String> {
-        let (channels, order): (usize, [usize; 3]) =
-            match self.encoding.as_str() {
-                "rgb8" => (3, [0, 1, 2]),
-                "bgr8" => (3, [2, 1, 0]),
-                "rgba8" => (4, [0, 1, 2]),
-                "bgra8" => (4, [2, 1, 0]),
-                "mono8" => (1, [0, 0, 0]),
-                other => return Err(format!(
+        let (channels, order): (usize, [usize; 3]) = match self.encoding.as_str() {
+            "rgb8" => (3, [0, 1, 2]),
+            "bgr8" => (3, [2, 1, 0]),
+            "rgba8" => (4, [0, 1, 2]),
+            "bgra8" => (4, [2, 1, 0]),
+            "mono8" => (1, [0, 0, 0]),
+            other => {
+                return Err(format!(
                     "image encoding \"{other}\" is not read (rgb8, bgr8, rgba8, bgra8, mono8 are)"
-                )),
-            };
+                ))
+            }
+        };
         let (w, h, step) = (
             self.width as usize,
             self.height as usize,

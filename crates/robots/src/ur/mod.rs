@@ -14,7 +14,7 @@ use std::time::Duration;
 use pa_core::{Cancel, Embodiment, ExecutionReport, JointState, Observation, Robot, Trajectory};
 
 use crate::camera::ImageSource;
-use crate::safety::{refusal, FIRST_USE_SPEED_SCALE};
+use crate::safety::{refusal_of_columns, FIRST_USE_SPEED_SCALE};
 use crate::RobotError;
 use rtde::{Recipe, RtdeClient};
 use script::{FollowerSettings, PERIOD_S};
@@ -367,25 +367,12 @@ impl Robot for UrRobot {
         let e = self.embodiment.clone();
         let measured = self.joints().map_err(pa_core::Error::from)?;
         // Refuse before anything moves: every arm's columns are checked first.
+        let limits = e.joint_limits();
         let mut plans = Vec::new();
         for a in 0..e.arms.len() {
             let o = e.arm_offset(a);
             let cols: Vec<usize> = (o..o + 6).collect();
-            let arm_t = Trajectory {
-                joint_names: cols.iter().map(|&c| t.joint_names[c].clone()).collect(),
-                times_s: t.times_s.clone(),
-                positions: t
-                    .positions
-                    .iter()
-                    .map(|r| cols.iter().map(|&c| r[c]).collect())
-                    .collect(),
-            };
-            if let Some(why) = refusal(
-                &arm_t,
-                &e.arms[a].limits,
-                self.speed_scale,
-                &measured[o..o + 6],
-            ) {
+            if let Some(why) = refusal_of_columns(t, &cols, &limits, self.speed_scale, &measured) {
                 return Err(pa_core::Error::Robot(format!(
                     "refused, nothing sent: {why}"
                 )));

@@ -1,8 +1,9 @@
-//! The Unitree G1's arm interface messages (IDL module `unitree_hg`): the
+//! The command the G1's arm interface takes (IDL module `unitree_hg`): the
 //! `LowCmd_` published on `rt/arm_sdk` to take over the arms while the
 //! locomotion controller keeps balance, its CRC, and the blend-weight ramps
-//! before and after a motion. The DDS transport is not built yet; these are
-//! the bytes it will carry.
+//! before and after a motion.
+
+use serde::{Deserialize, Serialize};
 
 /// Motors in a `LowCmd_` (29 joints and spares).
 pub const MOTORS: usize = 35;
@@ -25,7 +26,7 @@ pub const C_SIZE: usize = 1004;
 pub const PERIOD_S: f64 = 0.02;
 
 /// One motor's command.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct MotorCmd {
     /// Motor mode (1 enable).
     pub mode: u8,
@@ -100,26 +101,67 @@ impl LowCmd {
     /// The CRC the robot expects: CRC-32/MPEG-2 run over the little-endian
     /// 32-bit words before the CRC word, each word most significant bit first.
     pub fn checksum(&self) -> u32 {
-        let bytes = self.c_layout();
-        let words: Vec<u32> = bytes[..C_SIZE - 4]
-            .chunks_exact(4)
-            .map(|w| u32::from_le_bytes([w[0], w[1], w[2], w[3]]))
-            .collect();
-        crc32_words(&words)
+        crc_of_c_layout(&self.c_layout())
     }
 
     /// Sets the CRC; the robot drops a message whose CRC is wrong.
     pub fn seal(&mut self) {
         self.crc = self.checksum();
     }
+}
 
-    /// The DDS payload: the CDR little-endian encapsulation header, then the
-    /// fields, whose CDR alignment here equals the C layout.
-    pub fn cdr(&self) -> Vec<u8> {
-        let mut out = vec![0x00, 0x01, 0x00, 0x00];
-        out.extend_from_slice(&self.c_layout());
-        out
+/// `LowCmd_` as serde sees it, for the DDS writer: the motors split 32 + 3
+/// (serde's arrays stop at 32; CDR lays a pair of arrays out as one).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct LowCmdWire {
+    mode_pr: u8,
+    mode_machine: u8,
+    motor_cmd: ([MotorCmd; 32], [MotorCmd; MOTORS - 32]),
+    reserve: [u32; 4],
+    crc: u32,
+}
+
+impl From<&LowCmd> for LowCmdWire {
+    fn from(c: &LowCmd) -> Self {
+        Self {
+            mode_pr: c.mode_pr,
+            mode_machine: c.mode_machine,
+            motor_cmd: (
+                std::array::from_fn(|k| c.motor_cmd[k]),
+                std::array::from_fn(|k| c.motor_cmd[32 + k]),
+            ),
+            reserve: c.reserve,
+            crc: c.crc,
+        }
     }
+}
+
+impl From<&LowCmdWire> for LowCmd {
+    fn from(w: &LowCmdWire) -> Self {
+        Self {
+            mode_pr: w.mode_pr,
+            mode_machine: w.mode_machine,
+            motor_cmd: std::array::from_fn(|k| {
+                if k < 32 {
+                    w.motor_cmd.0[k]
+                } else {
+                    w.motor_cmd.1[k - 32]
+                }
+            }),
+            reserve: w.reserve,
+            crc: w.crc,
+        }
+    }
+}
+
+/// The CRC of a message laid out as C structs: over its little-endian
+/// 32-bit words, the last (the CRC itself) left out.
+pub fn crc_of_c_layout(bytes: &[u8]) -> u32 {
+    let words: Vec<u32> = bytes[..bytes.len() - 4]
+        .chunks_exact(4)
+        .map(|w| u32::from_le_bytes([w[0], w[1], w[2], w[3]]))
+        .collect();
+    crc32_words(&words)
 }
 
 /// CRC-32/MPEG-2 (polynomial 0x04C11DB7, initial value 0xFFFFFFFF, no
@@ -302,8 +344,20 @@ mod tests {
         let mut other = cmd.clone();
         other.motor_cmd[20].kd = 1.6;
         assert_ne!(other.checksum(), cmd.crc);
-        assert_eq!(cmd.cdr().len(), 1008);
-        assert_eq!(&cmd.cdr()[..4], &[0, 1, 0, 0]);
+        // On the wire CDR aligns each field by its own size, not by its
+        // struct's: motor 0's mode follows the two mode bytes directly, so
+        // the payload is 1,000 bytes, not the C layout's 1,004, and the
+        // CRC is computed over a layout that never travels.
+        let wire = ros2_client::dds::rustdds::cdr_encoding::to_vec::<_, byteorder::LittleEndian>(
+            &LowCmdWire::from(&cmd),
+        )
+        .unwrap();
+        assert_eq!(wire.len(), 1000);
+        assert_eq!(&wire[..4], &[1, 5, 1, 0]);
+        assert_eq!(&wire[4..8], &0.5f32.to_le_bytes());
+        assert_eq!(&wire[24..28], &7u32.to_le_bytes());
+        assert_eq!(&wire[996..1000], &cmd.crc.to_le_bytes());
+        assert_eq!(LowCmd::from(&LowCmdWire::from(&cmd)), cmd);
     }
 
     #[test]
