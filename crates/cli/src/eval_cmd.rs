@@ -339,6 +339,7 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
                 rehearse: m.rehearse,
                 generate_ahead: m.ahead,
                 latency,
+                robot: Default::default(),
             };
             let runs = args.out.join("runs").join(method).join(name).join(view);
             let (s, dir) = run_episode(&episode, e, (**model).clone(), &runs)?;

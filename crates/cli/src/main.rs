@@ -7,6 +7,7 @@ mod models_args;
 mod registry;
 #[cfg(feature = "rerun")]
 mod rerun_export;
+mod robot_args;
 mod run_cmd;
 mod tasks_cmd;
 
@@ -27,7 +28,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Runs a task in the embedded simulated world and writes a run folder.
-    Run(run_cmd::RunArgs),
+    Run(Box<run_cmd::RunArgs>),
     /// Collects data for, and trains, the embodiment adapter.
     #[command(subcommand)]
     Adapter(AdapterCommand),
@@ -162,7 +163,7 @@ fn main() -> ExitCode {
     // A single run reports each verdict as it comes; experiments run many
     // episodes at once and show a progress bar instead.
     let default_filter = match cli.command {
-        Command::Run(_) => "warn,pa_agent=info",
+        Command::Run(_) => "warn,pa_agent=info,pa_robots=info",
         _ => "warn",
     };
     tracing_subscriber::fmt()
@@ -174,7 +175,7 @@ fn main() -> ExitCode {
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .init();
     let result = match cli.command {
-        Command::Run(args) => run_cmd::run(args),
+        Command::Run(args) => run_cmd::run(*args),
         Command::Eval(command) => eval_cmd::run(command),
         Command::Tasks(args) => tasks_cmd::run(args),
         Command::Prompts { out } => prompts(out.as_deref()),

@@ -16,6 +16,7 @@ use pa_sim::robot::lock;
 use pa_sim::{DemoNoise, ImaginationWorldModel, OracleReasoner, SimRobot, Task};
 
 use crate::models_args::ModelArgs;
+use crate::robot_args::{self, RobotArgs, RobotChoice};
 use crate::{adapter_cmd, registry};
 
 /// Arguments of `run`.
@@ -36,9 +37,10 @@ pub struct RunArgs {
     /// Most attempts at the task.
     #[arg(long, default_value_t = 10)]
     max_attempts: usize,
-    /// Fraction of the joint speed and acceleration limits to use.
-    #[arg(long, default_value_t = 1.0)]
-    speed_scale: f64,
+    /// Fraction of the joint speed and acceleration limits to use (1 in
+    /// the simulator, 0.25 on a real robot unless given).
+    #[arg(long)]
+    speed_scale: Option<f64>,
     /// Embodiment: a shipped one (ur3-bimanual, g1, gr1) or the path of an embodiment file.
     #[arg(long, default_value = pa_sim::ur3::NAME)]
     embodiment: String,
@@ -72,6 +74,9 @@ pub struct RunArgs {
     /// Also write the run as a Rerun recording (needs `--features rerun`).
     #[arg(long, value_name = "FILE.rrd")]
     rerun: Option<PathBuf>,
+    /// Which robot executes.
+    #[command(flatten)]
+    robot: RobotArgs,
 }
 
 /// Runs the task and prints the run folder's path last.
@@ -79,8 +84,12 @@ pub fn run(args: RunArgs) -> Result<()> {
     if !(args.noise >= 0.0 && args.noise.is_finite()) {
         bail!("--noise must be a non-negative number, got {}", args.noise);
     }
-    if !(args.speed_scale > 0.0 && args.speed_scale <= 1.0) {
-        bail!("--speed-scale must be in (0, 1], got {}", args.speed_scale);
+    let robot = args.robot.resolve()?;
+    let speed_scale = args
+        .speed_scale
+        .unwrap_or_else(|| robot.default_speed_scale());
+    if !(speed_scale > 0.0 && speed_scale <= 1.0) {
+        bail!("--speed-scale must be in (0, 1], got {speed_scale}");
     }
     if args.max_attempts == 0 {
         bail!("--max-attempts must be at least 1");
@@ -90,6 +99,12 @@ pub fn run(args: RunArgs) -> Result<()> {
         bail!("--rerun needs a build with Rerun: cargo run --release --features rerun -- run ...");
     }
     let tasks = registry::tasks(&args.task)?;
+    if tasks.len() > 1 && robot.is_real() {
+        bail!(
+            "a real robot runs one task at a time; give a task, not the suite \"{}\"",
+            args.task
+        );
+    }
     if tasks.len() > 1 && args.rerun.is_some() {
         bail!(
             "--rerun records one task; give a task, not the suite \"{}\"",
@@ -115,7 +130,7 @@ pub fn run(args: RunArgs) -> Result<()> {
             seed: args.seed,
             noise: args.noise,
             max_attempts: args.max_attempts,
-            speed_scale: args.speed_scale,
+            speed_scale,
             view: args.view.clone(),
             adapter_path: adapter_cmd::cache_dir(&args.data, &e, &args.view).join("model.json"),
             models: models.clone(),
@@ -124,6 +139,7 @@ pub fn run(args: RunArgs) -> Result<()> {
             rehearse: args.rehearse,
             generate_ahead: args.generate_ahead,
             latency,
+            robot: robot.clone(),
         };
         eprintln!(
             "running \"{}\" (seed {}) ...",
@@ -165,6 +181,18 @@ pub fn run(args: RunArgs) -> Result<()> {
     if let Some((_, _, dir)) = outcomes.last() {
         println!("{}", dir.display());
     }
+    // A run that an error ended (a robot that stopped answering, a refused
+    // trajectory) is not a task failure: the exit status says so.
+    let errors: Vec<String> = outcomes
+        .iter()
+        .filter_map(|(task, s, _)| s.error.as_ref().map(|e| format!("{}: {e}", task.id())))
+        .collect();
+    if !errors.is_empty() {
+        bail!(
+            "the run ended with an error; what was recorded is in the run folder\n{}",
+            errors.join("\n")
+        );
+    }
     Ok(())
 }
 
@@ -177,6 +205,9 @@ fn print_summary(task: Task, summary: &RunSummary) {
             s.verdict.as_str(),
             s.reason
         );
+    }
+    if let Some(err) = &summary.error {
+        println!("ended by an error: {err}");
     }
     println!(
         "{}: {} after {} attempt(s), {} execution(s), {:.1} s",
@@ -223,6 +254,8 @@ pub struct Episode {
     pub generate_ahead: bool,
     /// Waits injected to make the stand-ins as slow as real models and robots.
     pub latency: Latency,
+    /// The robot that executes (the simulated one unless chosen).
+    pub robot: RobotChoice,
 }
 
 /// The flags that make the stand-ins as slow as real models and robots,
@@ -311,28 +344,33 @@ pub fn run_episode(
         .map(|w| task.instruction_in(&w.snapshot()))
         .unwrap_or_else(|_| task.instruction().to_string());
     lock(&world)?.settle(30);
-    let mut robot: Box<dyn Robot> = Box::new(SimRobot::new(
+    let mut sim_robot: Box<dyn Robot> = Box::new(SimRobot::new(
         world.clone(),
         camera.clone(),
         RenderOptions::default(),
     ));
     let latency = episode.latency;
-    if latency.real_time {
-        robot = Box::new(pa_agent::RealTime::new(robot, episode.cancel.clone()));
+    if latency.real_time && !episode.robot.is_real() {
+        sim_robot = Box::new(pa_agent::RealTime::new(sim_robot, episode.cancel.clone()));
     }
     let env = pa_models::config::process_env;
     let models = &episode.models;
-    let mut reasoner: Box<dyn Reasoner> = match models
+    let remote_reasoner = models
         .build_reasoner(e, &episode.cancel, &env)
-        .map_err(anyhow::Error::msg)?
-    {
+        .map_err(anyhow::Error::msg)?;
+    let embedded_reasoner = remote_reasoner.is_none();
+    let mut reasoner: Box<dyn Reasoner> = match remote_reasoner {
         Some(vlm) => Box::new(vlm),
         None => Box::new(OracleReasoner::new(world.clone())),
     };
-    let mut world_model: Box<dyn WorldModel> = match models
+    let remote_world_model = models
         .build_world_model(&episode.cancel, &env)
-        .map_err(anyhow::Error::msg)?
-    {
+        .map_err(anyhow::Error::msg)?;
+    let embedded_world_model = remote_world_model.is_none();
+    if episode.robot.is_real() && !embedded_world_model && embedded_reasoner {
+        bail!("the oracle reasoner judges the simulated scene; on a real robot with a remote world model, give a real reasoner (--reasoner)");
+    }
+    let mut world_model: Box<dyn WorldModel> = match remote_world_model {
         Some(remote) => Box::new(remote),
         None => Box::new(ImaginationWorldModel::new(
             world.clone(),
@@ -356,6 +394,14 @@ pub fn run_episode(
             episode.cancel.clone(),
         ));
     }
+    let mut robot = robot_args::loop_robot(
+        &episode.robot,
+        e,
+        sim_robot,
+        embedded_world_model,
+        episode.speed_scale,
+        &episode.cancel,
+    )?;
     let mut rehearsal = episode
         .rehearse
         .then(|| pa_sim::Rehearsal::new(world.clone(), task));
@@ -394,7 +440,7 @@ pub fn run_episode(
             "candidate_judge": if episode.rehearse { "rehearsal in the simulator" } else { "verifier" },
             "generate_ahead": episode.generate_ahead,
             "latency": latency,
-            "robot": "simulated",
+            "robot": robot.name(),
             "adapter": episode.adapter_path,
         }),
     )?;
@@ -404,6 +450,10 @@ pub fn run_episode(
             .map(|w| task.success(&w.snapshot()))
             .unwrap_or(false)
     };
+    // The simulated world knows whether the task succeeded while it is the
+    // scene (alone, or as a real robot's twin); a real robot seen only
+    // through its camera has only the reasoner's word.
+    let sim_tracks = !episode.robot.is_real() || embedded_world_model;
     let summary = run_task(
         Stages {
             reasoner: reasoner.as_mut(),
@@ -419,7 +469,7 @@ pub fn run_episode(
         RunContext {
             task: task.id().to_string(),
             embodiment: e,
-            success_check: Some(&success),
+            success_check: sim_tracks.then_some(&success as &dyn Fn() -> bool),
         },
         &instruction,
         &mut record,

@@ -63,6 +63,11 @@ impl DdsNetwork {
 /// effort), and a driver only ever wants the latest state.
 pub const SENSOR_QOS: QosProfile = QosProfile::subscription_default();
 
+/// How long a driver waits after its last command of a stop before it
+/// may be dropped: DDS sends from its own thread, and a participant dropped
+/// at once (the process ending) can lose what was just written.
+pub const LINGER_S: f64 = 0.2;
+
 /// A ROS 2 node on a domain: what both DDS drivers talk through (the G1's
 /// SDK topics are ROS-style names, `rt/` and `..::msg::dds_::Name_`).
 pub struct DdsNode {

@@ -6,6 +6,8 @@
 //! on `std::net` because the faults need control of the raw socket that
 //! mocking crates do not give. Every connection is closed after one answer.
 
+pub mod ros2_control;
+
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::{Shutdown, TcpListener, TcpStream};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};

@@ -376,6 +376,7 @@ impl G1Robot {
         while self.pending().0 > 0 && Instant::now() < deadline {
             std::thread::sleep(Duration::from_millis(5));
         }
+        std::thread::sleep(Duration::from_secs_f64(crate::dds::LINGER_S));
     }
 
     /// The per-period commands of a motion: the weight up holding the start

@@ -443,6 +443,7 @@ impl Ros2Robot {
                 tracing::warn!("could not send the hold: {e}");
             }
         }
+        std::thread::sleep(std::time::Duration::from_secs_f64(crate::dds::LINGER_S));
     }
 
     /// Checks the driven columns of `t` against the limits; the reason it is refused.

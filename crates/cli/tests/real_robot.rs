@@ -1,0 +1,169 @@
+//! `run --robot`: the whole loop with a real driver. The ROS 2 robot is a
+//! fake ros2_control on a loopback DDS domain (`pa_testkit::ros2_control`);
+//! the embedded stand-in models imagine in the simulated world, which runs
+//! as the robot's twin.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::Command;
+
+use pa_testkit::ros2_control::{FakeRos2Control, IMAGE_TOPIC};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_physical-agent"))
+}
+
+fn ur3() -> pa_core::Embodiment {
+    pa_embodiment::shipped("ur3-bimanual").unwrap()
+}
+
+/// The UR3 pair's arm joints at the ready pose, by the embodiment's names.
+fn ready(e: &pa_core::Embodiment) -> BTreeMap<String, f64> {
+    let q = e.ready_joints();
+    let mut out = BTreeMap::new();
+    for (a, arm) in e.arms.iter().enumerate() {
+        for (k, j) in arm.joint_names.iter().enumerate() {
+            out.insert(j.clone(), q[e.arm_offset(a) + k]);
+        }
+    }
+    out
+}
+
+fn topics(e: &pa_core::Embodiment) -> Vec<String> {
+    e.arms
+        .iter()
+        .map(|a| format!("/{}_joint_trajectory_controller/joint_trajectory", a.name))
+        .collect()
+}
+
+fn settings_file(dir: &Path, domain: u16) -> std::path::PathBuf {
+    let path = dir.join("ros2.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "domain_id = {domain}\ninterface = \"127.0.0.1\"\nimage_topic = \"{IMAGE_TOPIC}\"\n"
+        ),
+    )
+    .unwrap();
+    path
+}
+
+fn run(dir: &Path, config: &Path, extra: &[&str]) -> std::process::Output {
+    bin()
+        .args(["run", "--task", "lift_ball", "--max-attempts", "3"])
+        .args(["--adapter-samples", "400", "--data"])
+        .arg(dir.join("data"))
+        .arg("--out")
+        .arg(dir.join("runs"))
+        .args(["--robot", "ros2", "--robot-config"])
+        .arg(config)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+fn config_json(dir: &Path) -> serde_json::Value {
+    let runs = dir.join("runs");
+    let run = std::fs::read_dir(&runs)
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    serde_json::from_str(&std::fs::read_to_string(run.join("config.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn the_loop_drives_a_ros2_robot_with_the_simulated_world_as_its_twin() {
+    let e = ur3();
+    let dir = tempfile::tempdir().unwrap();
+    let fake = FakeRos2Control::start(61, topics(&e), ready(&e), None);
+    let config = settings_file(dir.path(), 61);
+    let out = run(dir.path(), &config, &["--speed-scale", "1"]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let got = fake.received();
+    // Every execution sent both arms their part, in order.
+    assert!(
+        got.len() >= 4 && got.len().is_multiple_of(2),
+        "{} messages",
+        got.len()
+    );
+    for pair in got.chunks(2) {
+        assert!(pair[0].0.starts_with("/left_") && pair[1].0.starts_with("/right_"));
+        assert_eq!(pair[0].1.joint_names.len(), 6);
+        assert!(pair[0].1.points.len() > 10);
+    }
+    let executions = stdout.lines().filter(|l| l.starts_with("attempt")).count();
+    assert_eq!(got.len(), 2 * executions, "{stdout}");
+    let c = config_json(dir.path());
+    let robot = c["robot"].as_str().unwrap();
+    assert!(
+        robot.contains("ROS 2 domain 61") && robot.contains("twin"),
+        "{robot}"
+    );
+}
+
+#[test]
+fn a_robot_that_stops_answering_ends_the_run_with_the_arms_held() {
+    let e = ur3();
+    let dir = tempfile::tempdir().unwrap();
+    let fake = FakeRos2Control::start(62, topics(&e), ready(&e), Some(0.5));
+    let config = settings_file(dir.path(), 62);
+    let out = run(dir.path(), &config, &[]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("stalled") && err.contains("/joint_states"),
+        "{err}"
+    );
+    // The motion, then the hold, per arm.
+    let got = fake.received_n(4);
+    assert_eq!(got.len(), 4);
+    assert!(got[2..].iter().all(|(_, m)| m.points.len() == 1));
+    // What was recorded so far stays: the run folder and its configuration.
+    assert_eq!(
+        config_json(dir.path())["speed_scale"],
+        0.25,
+        "a quarter of the limits by default"
+    );
+}
+
+#[test]
+fn robot_flags_that_do_not_fit_are_refused() {
+    let out = bin()
+        .args(["run", "--task", "lift_ball", "--robot", "kuka"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("expected sim, ros2"));
+    let out = bin()
+        .args(["run", "--task", "lift_ball", "--dry-run"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("for a real robot"));
+    let out = bin()
+        .args(["run", "--task", "rlbench2", "--robot", "ros2", "--dry-run"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("one task at a time"));
+    let out = bin()
+        .args([
+            "run",
+            "--task",
+            "lift_ball",
+            "--robot",
+            "ur-rtde://127.0.0.1,127.0.0.2",
+            "--dry-run",
+        ])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--camera PATH is needed"));
+}
