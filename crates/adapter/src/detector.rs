@@ -17,6 +17,25 @@ pub struct MarkerDetector {
 /// Per keypoint: `[x, y]` in pixels, or `None` when not seen.
 pub type Keypoints = Vec<Option<[f64; 2]>>;
 
+/// Finds a robot's keypoints in a frame: the simulator's marker detector, or
+/// a learned pose model ([`crate::pose`]).
+pub trait KeypointDetector: Send + Sync {
+    /// Per keypoint, in the embodiment's order, its pixel position or `None`.
+    fn detect(&self, image: &Image) -> pa_core::Result<Keypoints>;
+    /// What it is, for records.
+    fn describe(&self) -> String;
+}
+
+impl KeypointDetector for MarkerDetector {
+    fn detect(&self, image: &Image) -> pa_core::Result<Keypoints> {
+        Ok(MarkerDetector::detect(self, image))
+    }
+
+    fn describe(&self) -> String {
+        format!("marker colours ({} keypoints)", self.colors.len())
+    }
+}
+
 impl MarkerDetector {
     /// A detector for markers of `colors`.
     pub fn new(colors: Vec<[u8; 3]>) -> Self {

@@ -4,7 +4,8 @@
 //! imputation ([`imputer`]) -> multi-output gradient boosting ([`regressor`]).
 //! [`collect`] gathers the training set from the simulator; [`train`] fits
 //! and evaluates the model; [`model`] is the saved file; [`video`] applies it
-//! to a whole video as a [`pa_core::Adapter`].
+//! to a whole video as a [`pa_core::Adapter`]; [`pose`] runs a learned pose
+//! model in place of the markers (feature `onnx`).
 
 pub mod collect;
 pub mod detector;
@@ -13,11 +14,13 @@ pub mod export;
 pub mod features;
 pub mod imputer;
 pub mod model;
+pub mod pose;
 pub mod regressor;
 pub mod train;
 pub mod video;
 
 pub use collect::{collect, marker_detector, CollectOptions};
+pub use detector::KeypointDetector;
 pub use model::AdapterModel;
 pub use train::{train, TrainMetrics};
 pub use video::KeypointAdapter;

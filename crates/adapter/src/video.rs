@@ -3,13 +3,13 @@
 
 use pa_core::{Adapter, AdapterOutput, Error, Result, Trajectory, Video};
 
-use crate::detector::MarkerDetector;
+use crate::detector::KeypointDetector;
 use crate::features::features;
 use crate::model::AdapterModel;
 
-/// Marker detection plus the trained model.
+/// A keypoint detector plus the trained model.
 pub struct KeypointAdapter {
-    detector: MarkerDetector,
+    detector: Box<dyn KeypointDetector>,
     model: AdapterModel,
     skeleton: Vec<pa_core::SkeletonEdge>,
 }
@@ -18,7 +18,16 @@ impl KeypointAdapter {
     /// An adapter for the embodiment `e` with its trained `model`.
     pub fn new(
         e: &pa_core::Embodiment,
-        detector: MarkerDetector,
+        detector: impl KeypointDetector + 'static,
+        model: AdapterModel,
+    ) -> Result<Self> {
+        Self::with_detector(e, Box::new(detector), model)
+    }
+
+    /// An adapter whose detector is chosen at run time (markers or a pose model).
+    pub fn with_detector(
+        e: &pa_core::Embodiment,
+        detector: Box<dyn KeypointDetector>,
         model: AdapterModel,
     ) -> Result<Self> {
         if model.embodiment != e.name
@@ -48,11 +57,11 @@ impl Adapter for KeypointAdapter {
                 "the video has no frames or no frame rate".into(),
             ));
         }
-        let keypoints_px: Vec<_> = video
+        let keypoints_px = video
             .frames
             .iter()
             .map(|f| self.detector.detect(f))
-            .collect();
+            .collect::<Result<Vec<_>>>()?;
         let positions = keypoints_px
             .iter()
             .map(|k| self.model.predict(&features(k, &self.skeleton)))

@@ -340,6 +340,7 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
                 generate_ahead: m.ahead,
                 latency,
                 robot: Default::default(),
+                pose_model: None,
             };
             let runs = args.out.join("runs").join(method).join(name).join(view);
             let (s, dir) = run_episode(&episode, e, (**model).clone(), &runs)?;

@@ -77,6 +77,11 @@ pub struct RunArgs {
     /// Which robot executes.
     #[command(flatten)]
     robot: RobotArgs,
+    /// A YOLO-Pose model in ONNX (an Ultralytics export) that finds the
+    /// keypoints in the videos, in place of the simulator's markers (needs
+    /// `--features onnx`).
+    #[arg(long, value_name = "FILE.onnx")]
+    pose_model: Option<PathBuf>,
 }
 
 /// Runs the task and prints the run folder's path last.
@@ -95,6 +100,11 @@ pub fn run(args: RunArgs) -> Result<()> {
         bail!("--max-attempts must be at least 1");
     }
     let latency = args.latency.resolve()?;
+    if args.pose_model.is_some() && !cfg!(feature = "onnx") {
+        bail!(
+            "--pose-model needs a build with ONNX: cargo run --release --features onnx -- run ..."
+        );
+    }
     if args.rerun.is_some() && !cfg!(feature = "rerun") {
         bail!("--rerun needs a build with Rerun: cargo run --release --features rerun -- run ...");
     }
@@ -140,6 +150,7 @@ pub fn run(args: RunArgs) -> Result<()> {
             generate_ahead: args.generate_ahead,
             latency,
             robot: robot.clone(),
+            pose_model: args.pose_model.clone(),
         };
         eprintln!(
             "running \"{}\" (seed {}) ...",
@@ -256,6 +267,8 @@ pub struct Episode {
     pub latency: Latency,
     /// The robot that executes (the simulated one unless chosen).
     pub robot: RobotChoice,
+    /// A pose model in place of the marker detector.
+    pub pose_model: Option<PathBuf>,
 }
 
 /// The flags that make the stand-ins as slow as real models and robots,
@@ -337,7 +350,9 @@ pub fn run_episode(
         .camera_for(&episode.view)
         .map_err(anyhow::Error::msg)?
         .clone();
-    let adapter = pa_adapter::KeypointAdapter::new(e, pa_adapter::marker_detector(e), model)?;
+    let detector = keypoint_detector(e, episode.pose_model.as_deref())?;
+    let detector_name = detector.describe();
+    let adapter = pa_adapter::KeypointAdapter::with_detector(e, detector, model)?;
     let world = pa_sim::shared_world(e.clone(), task, episode.seed);
     // The instruction names what the scene's variation chose (which drawer).
     let instruction = pa_sim::robot::lock(&world)
@@ -442,6 +457,7 @@ pub fn run_episode(
             "latency": latency,
             "robot": robot.name(),
             "adapter": episode.adapter_path,
+            "keypoint_detector": detector_name,
         }),
     )?;
     let success_world = world.clone();
@@ -479,4 +495,22 @@ pub fn run_episode(
         tracing::warn!("the run's report page could not be written: {err}");
     }
     Ok((summary, record.dir().to_path_buf()))
+}
+
+/// The keypoint detector: the simulator's markers, or a pose model.
+fn keypoint_detector(
+    e: &Embodiment,
+    pose_model: Option<&Path>,
+) -> Result<Box<dyn pa_adapter::KeypointDetector>> {
+    match pose_model {
+        None => Ok(Box::new(pa_adapter::marker_detector(e))),
+        #[cfg(feature = "onnx")]
+        Some(path) => Ok(Box::new(pa_adapter::pose::OnnxPoseDetector::load(
+            path,
+            e.keypoints.len(),
+            pa_adapter::pose::PoseSettings::default(),
+        )?)),
+        #[cfg(not(feature = "onnx"))]
+        Some(_) => bail!("--pose-model needs a build with ONNX (--features onnx)"),
+    }
 }

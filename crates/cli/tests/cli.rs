@@ -126,6 +126,23 @@ fn bad_flags_are_refused() {
     assert!(String::from_utf8(out.stderr)
         .unwrap()
         .contains("unknown embodiment"));
+    let out = bin()
+        .args([
+            "run",
+            "--task",
+            "pick the cube",
+            "--pose-model",
+            "missing.onnx",
+        ])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8(out.stderr).unwrap();
+    if cfg!(feature = "onnx") {
+        assert!(err.contains("missing.onnx"), "{err}");
+    } else {
+        assert!(err.contains("--features onnx"), "{err}");
+    }
 }
 
 #[test]
