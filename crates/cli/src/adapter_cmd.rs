@@ -119,7 +119,13 @@ fn train_for(
 /// keypoint pixel errors against the projected ground truth, joint MAE from
 /// the detected keypoints, and `overlay.mp4` of the first `frames` test
 /// frames with detections (white rings) and ground truth (red crosses).
-pub fn eval(data: &Path, model_path: &Path, out: &Path, frames: usize) -> Result<()> {
+pub fn eval(
+    data: &Path,
+    model_path: &Path,
+    out: &Path,
+    frames: usize,
+    pose_model: Option<&Path>,
+) -> Result<()> {
     use pa_video::overlay::{overlay_video, Layer, Mark, DETECTED, GROUND_TRUTH};
     let (e, view) = collection_of(data)?;
     let model = AdapterModel::load(model_path)
@@ -141,7 +147,7 @@ pub fn eval(data: &Path, model_path: &Path, out: &Path, frames: usize) -> Result
     if truth.len() != joints.len() {
         anyhow::bail!("test.csv and test_keypoints.csv have different row counts");
     }
-    let detector = pa_adapter::marker_detector(&e);
+    let detector = keypoint_detector(&e, pose_model)?;
     let mut detected = Vec::with_capacity(truth.len());
     let mut images = Vec::new();
     for k in 0..truth.len() {
@@ -159,7 +165,7 @@ pub fn eval(data: &Path, model_path: &Path, out: &Path, frames: usize) -> Result
             height: img.height(),
             rgb: img.into_raw(),
         };
-        detected.push(detector.detect(&frame));
+        detected.push(detector.detect(&frame)?);
         if k < frames {
             images.push(frame);
         }
@@ -209,6 +215,7 @@ pub fn eval(data: &Path, model_path: &Path, out: &Path, frames: usize) -> Result
     let report = serde_json::json!({
         "collection": data,
         "model": model_path,
+        "detector": detector.describe(),
         "test_frames": truth.len(),
         "keypoints": errors,
         "joint_mae": joint_names.iter().zip(&abs_error).map(|(n, v)| serde_json::json!({"joint": n, "mae": v})).collect::<Vec<_>>(),
@@ -323,4 +330,24 @@ pub fn cached_model(
     let metrics = train_for(e, view, &data, &model_path, GbmParams::default())?;
     eprint!("{}", metrics.table());
     AdapterModel::load(&model_path).map_err(Into::into)
+}
+
+/// The keypoint detector: the simulator's markers, or a pose model.
+pub fn keypoint_detector(
+    e: &Embodiment,
+    pose_model: Option<&Path>,
+) -> Result<Box<dyn pa_adapter::KeypointDetector>> {
+    match pose_model {
+        None => Ok(Box::new(pa_adapter::marker_detector(e))),
+        #[cfg(feature = "onnx")]
+        Some(path) => Ok(Box::new(pa_adapter::pose::OnnxPoseDetector::load(
+            path,
+            e.keypoints.len(),
+            pa_adapter::pose::PoseSettings::default(),
+        )?)),
+        #[cfg(not(feature = "onnx"))]
+        Some(_) => anyhow::bail!(
+            "--pose-model needs a build with ONNX: cargo run --release --features onnx -- ..."
+        ),
+    }
 }

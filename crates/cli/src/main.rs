@@ -102,6 +102,10 @@ enum AdapterCommand {
         /// Test frames shown in the overlay video.
         #[arg(long, default_value_t = 64)]
         frames: usize,
+        /// Score this ONNX pose model instead of the marker detector (needs
+        /// `--features onnx`).
+        #[arg(long, value_name = "FILE.onnx")]
+        pose_model: Option<PathBuf>,
     },
     /// Writes a collection as a pose-model training set (images, one label
     /// file per image, data.yaml) and prints the training command.
@@ -198,7 +202,8 @@ fn main() -> ExitCode {
             model,
             out,
             frames,
-        }) => adapter_cmd::eval(&data, &model, &out, frames),
+            pose_model,
+        }) => adapter_cmd::eval(&data, &model, &out, frames, pose_model.as_deref()),
         Command::Adapter(AdapterCommand::Export { format, data, out }) => {
             adapter_cmd::export(format, &data, &out)
         }

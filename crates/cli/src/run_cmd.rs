@@ -350,7 +350,7 @@ pub fn run_episode(
         .camera_for(&episode.view)
         .map_err(anyhow::Error::msg)?
         .clone();
-    let detector = keypoint_detector(e, episode.pose_model.as_deref())?;
+    let detector = adapter_cmd::keypoint_detector(e, episode.pose_model.as_deref())?;
     let detector_name = detector.describe();
     let adapter = pa_adapter::KeypointAdapter::with_detector(e, detector, model)?;
     let world = pa_sim::shared_world(e.clone(), task, episode.seed);
@@ -495,22 +495,4 @@ pub fn run_episode(
         tracing::warn!("the run's report page could not be written: {err}");
     }
     Ok((summary, record.dir().to_path_buf()))
-}
-
-/// The keypoint detector: the simulator's markers, or a pose model.
-fn keypoint_detector(
-    e: &Embodiment,
-    pose_model: Option<&Path>,
-) -> Result<Box<dyn pa_adapter::KeypointDetector>> {
-    match pose_model {
-        None => Ok(Box::new(pa_adapter::marker_detector(e))),
-        #[cfg(feature = "onnx")]
-        Some(path) => Ok(Box::new(pa_adapter::pose::OnnxPoseDetector::load(
-            path,
-            e.keypoints.len(),
-            pa_adapter::pose::PoseSettings::default(),
-        )?)),
-        #[cfg(not(feature = "onnx"))]
-        Some(_) => bail!("--pose-model needs a build with ONNX (--features onnx)"),
-    }
 }

@@ -73,3 +73,70 @@ fn the_loop_reads_its_videos_with_an_onnx_pose_model() {
         assert_eq!(k[13], None);
     }
 }
+
+#[test]
+fn adapter_eval_scores_an_onnx_pose_model_against_the_projected_keypoints() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = dir.path().join("pose.onnx");
+    let mut row = vec![32.0, 32.0, 60.0, 60.0, 0.9];
+    for k in 0..14 {
+        row.extend([4.0 + 4.0 * k as f32, 30.0, if k == 13 { 0.1 } else { 0.9 }]);
+    }
+    onnx_model::write_pose_model(&model, &[row], None);
+    let bin = || Command::new(env!("CARGO_BIN_EXE_physical-agent"));
+    let data = dir.path().join("collection");
+    let adapter = dir.path().join("adapter.json");
+    for args in [
+        vec![
+            "adapter",
+            "collect",
+            "--samples",
+            "120",
+            "--out",
+            data.to_str().unwrap(),
+        ],
+        vec![
+            "adapter",
+            "train",
+            "--data",
+            data.to_str().unwrap(),
+            "--out",
+            adapter.to_str().unwrap(),
+        ],
+    ] {
+        let out = bin().args(&args).output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    let out_dir = dir.path().join("eval");
+    let out = bin()
+        .args(["adapter", "eval", "--frames", "2", "--data"])
+        .arg(&data)
+        .arg("--model")
+        .arg(&adapter)
+        .arg("--out")
+        .arg(&out_dir)
+        .arg("--pose-model")
+        .arg(&model)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("eval.json")).unwrap()).unwrap();
+    assert!(report["detector"]
+        .as_str()
+        .unwrap()
+        .contains("ONNX pose model"));
+    let k = report["keypoints"].as_array().unwrap();
+    assert_eq!(k[13]["detected_fraction"], 0.0, "{}", k[13]);
+    assert_eq!(k[0]["detected_fraction"], 1.0, "{}", k[0]);
+    // The constant model is far from where the robot is.
+    assert!(k[0]["median_px"].as_f64().unwrap() > 5.0, "{}", k[0]);
+}
