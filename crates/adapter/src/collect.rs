@@ -10,6 +10,7 @@ use std::path::Path;
 
 use glam::{DMat4, DQuat, DVec3};
 use indicatif::ProgressBar;
+use pa_core::embodiment::NamedCamera;
 use pa_core::{Embodiment, PinholeCamera};
 use pa_sim::ik::{solve_tcp, tcp_pointing_down};
 use pa_sim::render::{render, RenderOptions};
@@ -221,24 +222,7 @@ pub fn collect(
     fs::create_dir_all(out.join("frames"))?;
     let detector = marker_detector(e);
     progress.set_length(options.samples as u64);
-    let mut order: Vec<usize> = (0..options.samples).collect();
-    order.shuffle(&mut ChaCha8Rng::seed_from_u64(options.seed ^ 0x7e57));
-    let n_test = ((options.samples as f64 * options.test_fraction).round() as usize)
-        .clamp(1, options.samples - 1);
-    let mut is_test = vec![false; options.samples];
-    for &i in &order[..n_test] {
-        is_test[i] = true;
-    }
-    // Row k of a split's CSV is that split's frame k.
-    let mut next = [0usize; 2];
-    let split: Vec<(&str, usize)> = is_test
-        .iter()
-        .map(|&t| {
-            let k = next[t as usize];
-            next[t as usize] += 1;
-            (if t { "test" } else { "train" }, k)
-        })
-        .collect();
+    let split = splits(options.samples, options.test_fraction, options.seed);
     let samples: Vec<Result<Sample, AdapterError>> = (0..options.samples)
         .into_par_iter()
         .map(|i| {
@@ -276,6 +260,53 @@ pub fn collect(
         })
         .collect();
     let samples: Vec<Sample> = samples.into_iter().collect::<Result<_, _>>()?;
+    let names: Vec<&str> = split.iter().map(|(name, _)| *name).collect();
+    write_collection(
+        out,
+        e,
+        &camera,
+        &samples,
+        &names,
+        serde_json::json!({"view": options.view, "seed": options.seed}),
+    )?;
+    progress.finish();
+    Ok(())
+}
+
+/// Which split each collected sample is in: `test_fraction` of `samples`
+/// (at least one, at most all but one) chosen by `seed`; with each sample's
+/// split name and its row within the split.
+pub fn splits(samples: usize, test_fraction: f64, seed: u64) -> Vec<(&'static str, usize)> {
+    let mut order: Vec<usize> = (0..samples).collect();
+    order.shuffle(&mut ChaCha8Rng::seed_from_u64(seed ^ 0x7e57));
+    let n_test = ((samples as f64 * test_fraction).round() as usize).clamp(1, samples.max(2) - 1);
+    let mut is_test = vec![false; samples];
+    for &i in order.iter().take(n_test) {
+        is_test[i] = true;
+    }
+    let mut next = [0usize; 2];
+    is_test
+        .iter()
+        .map(|&t| {
+            let k = next[t as usize];
+            next[t as usize] += 1;
+            (if t { "test" } else { "train" }, k)
+        })
+        .collect()
+}
+
+/// Writes samples as a collection: `train.csv` and `test.csv` (features
+/// then joints), `train_keypoints.csv` and `test_keypoints.csv` (projected
+/// keypoints), `collection.json` (`extra` merged into it). `split[i]` is
+/// sample `i`'s split name; frames are the caller's.
+pub fn write_collection(
+    out: &Path,
+    e: &Embodiment,
+    camera: &NamedCamera,
+    samples: &[Sample],
+    split: &[&str],
+    extra: serde_json::Value,
+) -> Result<(), AdapterError> {
     let header: Vec<String> = feature_names(e)
         .into_iter()
         .chain(e.joint_names())
@@ -296,7 +327,7 @@ pub fn collect(
         let mut kps = fs::File::create(out.join(format!("{name}_keypoints.csv")))?;
         writeln!(rows, "{}", header.join(","))?;
         writeln!(kps, "{}", kp_header.join(","))?;
-        for (s, _) in samples.iter().zip(&split).filter(|(_, sp)| sp.0 == name) {
+        for (s, _) in samples.iter().zip(split).filter(|(_, sp)| **sp == name) {
             let fields: Vec<String> = s
                 .features
                 .iter()
@@ -312,24 +343,25 @@ pub fn collect(
             writeln!(kps, "{}", k.join(","))?;
         }
     }
-    let meta = serde_json::json!({
+    let n_test = split.iter().filter(|s| **s == "test").count();
+    let mut meta = serde_json::json!({
         "embodiment": e.name,
-        "view": options.view,
-        "samples": options.samples,
-        "train_samples": options.samples - n_test,
+        "samples": samples.len(),
+        "train_samples": samples.len() - n_test,
         "test_samples": n_test,
-        "seed": options.seed,
         "camera": camera,
         "keypoints": e.keypoints.iter().map(|k| &k.name).collect::<Vec<_>>(),
         "joints": e.joint_names(),
         // The whole description, so that training needs no file but this folder.
         "embodiment_description": e,
     });
+    if let (Some(m), serde_json::Value::Object(x)) = (meta.as_object_mut(), extra) {
+        m.extend(x);
+    }
     fs::write(
         out.join("collection.json"),
         serde_json::to_string_pretty(&meta)?,
     )?;
-    progress.finish();
     Ok(())
 }
 

@@ -2,7 +2,8 @@
 //!
 //! Keypoints per frame ([`detector`]) -> 40 features ([`features`]) -> mean
 //! imputation ([`imputer`]) -> multi-output gradient boosting ([`regressor`]).
-//! [`collect`] gathers the training set from the simulator; [`train`] fits
+//! [`collect`] gathers the training set from the simulator, [`record`] from
+//! a real robot; [`train`] fits
 //! and evaluates the model; [`model`] is the saved file; [`video`] applies it
 //! to a whole video as a [`pa_core::Adapter`]; [`pose`] runs a learned pose
 //! model in place of the markers (feature `onnx`).
@@ -15,6 +16,7 @@ pub mod features;
 pub mod imputer;
 pub mod model;
 pub mod pose;
+pub mod record;
 pub mod regressor;
 pub mod train;
 pub mod video;

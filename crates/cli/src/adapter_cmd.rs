@@ -39,6 +39,77 @@ pub fn collect(
     Ok(())
 }
 
+/// Records a collection on a real robot: `samples` random poses (or those
+/// of `poses`), each move checked by the verifier before it is sent.
+#[allow(clippy::too_many_arguments)]
+pub fn record(
+    embodiment: &str,
+    view: &str,
+    samples: usize,
+    seed: u64,
+    out: &Path,
+    robot: &crate::robot_args::RobotChoice,
+    poses: Option<&Path>,
+    speed_scale: Option<f64>,
+) -> Result<()> {
+    use pa_core::Verifier;
+    let e = registry::embodiment(embodiment)?;
+    let speed_scale = speed_scale.unwrap_or_else(|| robot.default_speed_scale());
+    if !(speed_scale > 0.0 && speed_scale <= 1.0) {
+        anyhow::bail!("--speed-scale must be in (0, 1], got {speed_scale}");
+    }
+    let poses = match poses {
+        Some(p) => pa_adapter::record::Poses::Given(
+            serde_json::from_str(
+                &std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
+            )
+            .with_context(|| format!("{}: expected a JSON array of joint vectors", p.display()))?,
+        ),
+        None => pa_adapter::record::Poses::Random { samples, seed },
+    };
+    let cancel = pa_core::Cancel::new();
+    let flag = cancel.clone();
+    if let Err(err) = ctrlc::set_handler(move || flag.cancel()) {
+        tracing::warn!("Ctrl-C will not stop the recording cleanly: {err}");
+    }
+    let mut driver = robot.driver(&e, speed_scale, &cancel)?;
+    let verifier = pa_agent::SafetyVerifier::new(&e, speed_scale);
+    let check = |t: &pa_core::Trajectory| -> std::result::Result<(), String> {
+        let evidence = pa_core::Evidence {
+            keypoints_px: &[],
+            frame_size_px: [0, 0],
+            fps: 0.0,
+        };
+        let report = verifier.check(t, &evidence);
+        if report.accepted {
+            Ok(())
+        } else {
+            Err(report.findings.join("; "))
+        }
+    };
+    let options = pa_adapter::record::RecordOptions {
+        poses,
+        test_fraction: 0.2,
+        view: view.to_string(),
+        speed_scale,
+    };
+    let n = pa_adapter::record::record_on_robot(
+        driver.as_mut(),
+        &e,
+        &options,
+        &check,
+        out,
+        &cancel,
+        &indicatif::ProgressBar::new(0),
+    )?;
+    println!(
+        "recorded {n} samples on {} for {embodiment} ({view}) in {}",
+        driver.name(),
+        out.display()
+    );
+    Ok(())
+}
+
 fn collect_for(
     e: &Embodiment,
     view: &str,

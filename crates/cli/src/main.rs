@@ -74,6 +74,17 @@ enum AdapterCommand {
         /// Do not save the frames as PNG (only the CSV files).
         #[arg(long)]
         no_frames: bool,
+        /// Record on this robot instead of the simulator (see `run --robot`).
+        #[command(flatten)]
+        robot: robot_args::RobotArgs,
+        /// On a robot: the poses to visit, a JSON array of joint vectors
+        /// (random ones, `--samples` of them, when absent).
+        #[arg(long, value_name = "FILE.json")]
+        poses: Option<PathBuf>,
+        /// On a robot: fraction of the speed and acceleration limits of the
+        /// moves between poses (0.25 unless given).
+        #[arg(long)]
+        speed_scale: Option<f64>,
     },
     /// Trains the adapter on a collection and writes the model and metrics.json.
     Train {
@@ -191,7 +202,26 @@ fn main() -> ExitCode {
             seed,
             out,
             no_frames,
-        }) => adapter_cmd::collect(&embodiment, &view, samples, seed, &out, !no_frames),
+            robot,
+            poses,
+            speed_scale,
+        }) => match robot.resolve() {
+            Ok(choice) if choice.is_real() => adapter_cmd::record(
+                &embodiment,
+                &view,
+                samples,
+                seed,
+                &out,
+                &choice,
+                poses.as_deref(),
+                speed_scale,
+            ),
+            Ok(_) if poses.is_some() || speed_scale.is_some() => Err(anyhow::anyhow!(
+                "--poses and --speed-scale are for recording on a robot (--robot)"
+            )),
+            Ok(_) => adapter_cmd::collect(&embodiment, &view, samples, seed, &out, !no_frames),
+            Err(err) => Err(err),
+        },
         Command::Adapter(AdapterCommand::Train {
             data,
             out,

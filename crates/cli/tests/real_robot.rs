@@ -167,3 +167,58 @@ fn robot_flags_that_do_not_fit_are_refused() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--camera PATH is needed"));
 }
+
+#[test]
+fn a_collection_is_recorded_on_a_ros2_robot_in_the_simulator_s_layout() {
+    let e = ur3();
+    let dir = tempfile::tempdir().unwrap();
+    let fake = FakeRos2Control::start(63, topics(&e), ready(&e), None);
+    let config = settings_file(dir.path(), 63);
+    let data = dir.path().join("recorded");
+    let out = bin()
+        .args(["adapter", "collect", "--samples", "5", "--speed-scale", "1"])
+        .args(["--robot", "ros2", "--robot-config"])
+        .arg(&config)
+        .arg("--out")
+        .arg(&data)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("recorded 5 samples on ROS 2 domain 63"),
+        "{stdout}"
+    );
+    // Five moves out and one back, two arms each.
+    assert_eq!(fake.received_n(12).len(), 12);
+    let frames = std::fs::read_dir(data.join("frames")).unwrap().count();
+    assert_eq!(frames, 5);
+    // Each row's keypoints are its measured joints projected through the camera.
+    let (_, joints) =
+        pa_adapter::collect::read_csv(&data.join("test.csv"), &e.joint_names()).unwrap();
+    let truth = pa_adapter::evaluate::read_keypoints_csv(
+        &data.join("test_keypoints.csv"),
+        e.keypoints.len(),
+    )
+    .unwrap();
+    assert_eq!(joints.len(), truth.len());
+    let camera = e.camera_for("third-person").unwrap();
+    for (q, kps) in joints.iter().zip(&truth) {
+        let want = pa_adapter::collect::project_keypoints(&e, &e.place_camera(camera, q), q);
+        for ((p, v), (w, wv)) in kps.iter().zip(&want) {
+            assert_eq!(v, wv);
+            if *v {
+                assert!((p[0] - w[0]).abs() < 1e-3 && (p[1] - w[1]).abs() < 1e-3);
+            }
+        }
+    }
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(data.join("collection.json")).unwrap())
+            .unwrap();
+    assert_eq!(meta["recorded_on_robot"], true);
+    assert_eq!(meta["samples"], 5);
+}
