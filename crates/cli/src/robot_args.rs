@@ -130,6 +130,36 @@ impl RobotChoice {
         }
     }
 
+    /// What can be checked before any work starts (training an adapter
+    /// takes minutes): the camera source a driver needs, and its settings
+    /// file.
+    pub fn preflight(&self, e: &Embodiment) -> Result<()> {
+        if let Some(p) = &self.camera {
+            ImageSource::open(p)?;
+        }
+        match &self.target {
+            RobotTarget::Sim => {}
+            RobotTarget::Ros2 => {
+                let settings = match &self.config {
+                    Some(p) => Ros2Settings::load(p, e)?,
+                    None => Ros2Settings::for_embodiment(e),
+                };
+                if settings.image_topic.is_none() && self.camera.is_none() {
+                    bail!("--camera PATH is needed: the ROS 2 settings name no image topic");
+                }
+            }
+            RobotTarget::UrRtde(_) | RobotTarget::G1Dds => {
+                if let (RobotTarget::G1Dds, Some(p)) = (&self.target, &self.config) {
+                    G1Settings::load(p)?;
+                }
+                if self.camera.is_none() {
+                    bail!("--camera PATH is needed: this driver has no camera stream of its own");
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Connects the driver (or sets up its dry run) for embodiment `e`.
     pub fn driver(
         &self,

@@ -122,6 +122,10 @@ pub fn run(args: RunArgs) -> Result<()> {
         );
     }
     let e = registry::embodiment(&args.embodiment)?;
+    robot.preflight(&e)?;
+    // A pose model that does not load, or does not fit, is found before any
+    // adapter is trained.
+    adapter_cmd::keypoint_detector(&e, args.pose_model.as_deref())?;
     // Keys, prompt files and workflows are checked before any work starts.
     let models = args.models.resolve(&args.data)?;
     models

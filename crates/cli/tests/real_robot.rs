@@ -135,6 +135,13 @@ fn a_robot_that_stops_answering_ends_the_run_with_the_arms_held() {
 
 #[test]
 fn robot_flags_that_do_not_fit_are_refused() {
+    // Refused before any work: nothing is trained into this folder.
+    let data = tempfile::tempdir().unwrap();
+    let bin = || {
+        let mut c = bin();
+        c.env("PHYSICAL_AGENT_DATA", data.path());
+        c
+    };
     let out = bin()
         .args(["run", "--task", "lift_ball", "--robot", "kuka"])
         .output()
@@ -166,6 +173,17 @@ fn robot_flags_that_do_not_fit_are_refused() {
         .unwrap();
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--camera PATH is needed"));
+    let out = bin()
+        .args(["run", "--task", "lift_ball", "--robot", "ros2", "--dry-run"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no image topic"));
+    assert_eq!(
+        std::fs::read_dir(data.path()).unwrap().count(),
+        0,
+        "nothing was trained"
+    );
 }
 
 #[test]
