@@ -147,6 +147,9 @@ impl RobotChoice {
                 if settings.image_topic.is_none() && self.camera.is_none() {
                     bail!("--camera PATH is needed: the ROS 2 settings name no image topic");
                 }
+                if self.dry_run && self.camera.is_none() {
+                    bail!("--camera PATH is needed: a dry run reads no image topic");
+                }
             }
             RobotTarget::UrRtde(_) | RobotTarget::G1Dds => {
                 if let (RobotTarget::G1Dds, Some(p)) = (&self.target, &self.config) {
