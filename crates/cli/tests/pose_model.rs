@@ -10,17 +10,22 @@ use std::process::Command;
 
 use pa_adapter::pose::yolo::Letterbox;
 
-#[test]
-fn the_loop_reads_its_videos_with_an_onnx_pose_model() {
-    let dir = tempfile::tempdir().unwrap();
-    let model = dir.path().join("pose.onnx");
-    // One anchor, one class, the UR3 pair's 14 keypoints along a row;
-    // keypoint 13 not visible.
+/// A model in `dir` that always finds the UR3 pair's 14 keypoints along a
+/// row, at input (4 + 4k, 30), keypoint 13 not visible: one anchor, one class.
+fn row_model(dir: &std::path::Path) -> std::path::PathBuf {
+    let model = dir.join("pose.onnx");
     let mut row = vec![32.0, 32.0, 60.0, 60.0, 0.9];
     for k in 0..14 {
         row.extend([4.0 + 4.0 * k as f32, 30.0, if k == 13 { 0.1 } else { 0.9 }]);
     }
     onnx_model::write_pose_model(&model, &[row], None);
+    model
+}
+
+#[test]
+fn the_loop_reads_its_videos_with_an_onnx_pose_model() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = row_model(dir.path());
     let out = Command::new(env!("CARGO_BIN_EXE_physical-agent"))
         .args(["run", "--task", "pick_cube", "--max-attempts", "1"])
         .args(["--adapter-samples", "400", "--data"])
@@ -77,12 +82,7 @@ fn the_loop_reads_its_videos_with_an_onnx_pose_model() {
 #[test]
 fn adapter_eval_scores_an_onnx_pose_model_against_the_projected_keypoints() {
     let dir = tempfile::tempdir().unwrap();
-    let model = dir.path().join("pose.onnx");
-    let mut row = vec![32.0, 32.0, 60.0, 60.0, 0.9];
-    for k in 0..14 {
-        row.extend([4.0 + 4.0 * k as f32, 30.0, if k == 13 { 0.1 } else { 0.9 }]);
-    }
-    onnx_model::write_pose_model(&model, &[row], None);
+    let model = row_model(dir.path());
     let bin = || Command::new(env!("CARGO_BIN_EXE_physical-agent"));
     let data = dir.path().join("collection");
     let adapter = dir.path().join("adapter.json");
