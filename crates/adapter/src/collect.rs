@@ -241,14 +241,7 @@ pub fn collect(
             let detected = detector.detect(&frame);
             if options.save_frames {
                 let (name, k) = split[i];
-                image::save_buffer(
-                    out.join("frames").join(format!("{name}_{k:05}.png")),
-                    &frame.rgb,
-                    frame.width,
-                    frame.height,
-                    image::ExtendedColorType::Rgb8,
-                )
-                .map_err(|err| AdapterError::Io(std::io::Error::other(err.to_string())))?;
+                save_frame(out, name, k, &frame)?;
             }
             progress.inc(1);
             Ok(Sample {
@@ -271,6 +264,23 @@ pub fn collect(
     )?;
     progress.finish();
     Ok(())
+}
+
+/// Writes `frame` as a collection's `frames/{split}_{k:05}.png`.
+pub fn save_frame(
+    out: &Path,
+    split: &str,
+    k: usize,
+    frame: &pa_core::Image,
+) -> Result<(), AdapterError> {
+    image::save_buffer(
+        out.join("frames").join(format!("{split}_{k:05}.png")),
+        &frame.rgb,
+        frame.width,
+        frame.height,
+        image::ExtendedColorType::Rgb8,
+    )
+    .map_err(|err| AdapterError::Io(std::io::Error::other(err.to_string())))
 }
 
 /// Which split each collected sample is in: `test_fraction` of `samples`

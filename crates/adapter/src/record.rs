@@ -13,7 +13,9 @@ use pa_core::{Cancel, Embodiment, JointLimits, Robot, Trajectory};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::collect::{project_keypoints, random_configuration, splits, write_collection, Sample};
+use crate::collect::{
+    project_keypoints, random_configuration, save_frame, splits, write_collection, Sample,
+};
 use crate::features::features;
 use crate::AdapterError;
 
@@ -172,14 +174,7 @@ pub fn record_on_robot(
     }
     let split = splits(recorded.len(), options.test_fraction, 0);
     for ((_, frame), (name, k)) in recorded.iter().zip(&split) {
-        image::save_buffer(
-            out.join("frames").join(format!("{name}_{k:05}.png")),
-            &frame.rgb,
-            frame.width,
-            frame.height,
-            image::ExtendedColorType::Rgb8,
-        )
-        .map_err(|err| AdapterError::Io(std::io::Error::other(err.to_string())))?;
+        save_frame(out, name, *k, frame)?;
     }
     let samples: Vec<Sample> = recorded.into_iter().map(|(s, _)| s).collect();
     let names: Vec<&str> = split.iter().map(|(n, _)| *n).collect();
