@@ -40,6 +40,15 @@ pub struct CollectOptions {
     pub view: String,
     /// Save every frame as PNG (needed to train a pose model on them later).
     pub save_frames: bool,
+    /// Draw the keypoint markers. Without them the features are those of
+    /// the projected keypoints in view (a perfect detector's), until a
+    /// learned detector's replace them (`adapter train --keypoint-net`).
+    #[serde(default = "markers_by_default")]
+    pub markers: bool,
+}
+
+fn markers_by_default() -> bool {
+    true
 }
 
 impl Default for CollectOptions {
@@ -50,6 +59,7 @@ impl Default for CollectOptions {
             test_fraction: 0.2,
             view: "third-person".into(),
             save_frames: true,
+            markers: true,
         }
     }
 }
@@ -237,8 +247,23 @@ pub fn collect(
                 ..Default::default()
             };
             let camera = e.place_camera(&camera, &q);
-            let frame = render(e, &scene, &camera, RenderOptions { markers: true });
-            let detected = detector.detect(&frame);
+            let frame = render(
+                e,
+                &scene,
+                &camera,
+                RenderOptions {
+                    markers: options.markers,
+                },
+            );
+            let projected = project_keypoints(e, &camera, &q);
+            let detected = if options.markers {
+                detector.detect(&frame)
+            } else {
+                projected
+                    .iter()
+                    .map(|&(p, seen)| seen.then_some(p))
+                    .collect()
+            };
             if options.save_frames {
                 let (name, k) = split[i];
                 save_frame(out, name, k, &frame)?;
@@ -246,7 +271,7 @@ pub fn collect(
             progress.inc(1);
             Ok(Sample {
                 features: features(&detected, &e.skeleton),
-                projected: project_keypoints(e, &camera, &q),
+                projected,
                 detected,
                 joints: q,
             })
@@ -260,7 +285,7 @@ pub fn collect(
         &camera,
         &samples,
         &names,
-        serde_json::json!({"view": options.view, "seed": options.seed}),
+        serde_json::json!({"view": options.view, "seed": options.seed, "markers": options.markers}),
     )?;
     progress.finish();
     Ok(())
@@ -281,6 +306,25 @@ pub fn save_frame(
         image::ExtendedColorType::Rgb8,
     )
     .map_err(|err| AdapterError::Io(std::io::Error::other(err.to_string())))
+}
+
+/// Reads row `k`'s frame of `split` back from the collection in `data`;
+/// the error names the file and how frames come to be missing.
+pub fn load_frame(data: &Path, split: &str, k: usize) -> Result<pa_core::Image, AdapterError> {
+    let path = data.join("frames").join(format!("{split}_{k:05}.png"));
+    let img = image::open(&path)
+        .map_err(|err| {
+            AdapterError::Data(format!(
+                "{}: {err} (this needs the collection's frames: was it collected with --no-frames?)",
+                path.display()
+            ))
+        })?
+        .to_rgb8();
+    Ok(pa_core::Image {
+        width: img.width(),
+        height: img.height(),
+        rgb: img.into_raw(),
+    })
 }
 
 /// Which split each collected sample is in: `test_fraction` of `samples`

@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use serde::Serialize;
+use serde::{Deserialize, Deserializer, Serialize};
 
 use crate::AdapterError;
 
@@ -13,7 +13,7 @@ use crate::AdapterError;
 pub type Truth = Vec<([f64; 2], bool)>;
 
 /// One keypoint's detection quality over a set of frames.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct KeypointError {
     /// Keypoint name.
     pub name: String,
@@ -22,11 +22,19 @@ pub struct KeypointError {
     /// Fraction of those where it was detected.
     pub detected_fraction: f64,
     /// Mean distance of detections from the truth, pixels (NaN if never detected).
+    #[serde(deserialize_with = "nan_when_null")]
     pub mean_px: f64,
     /// Median distance, pixels.
+    #[serde(deserialize_with = "nan_when_null")]
     pub median_px: f64,
     /// 95th percentile distance, pixels.
+    #[serde(deserialize_with = "nan_when_null")]
     pub p95_px: f64,
+}
+
+/// JSON writes NaN as `null`; read it back as NaN.
+fn nan_when_null<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 /// Detection quality per keypoint. Only frames where the keypoint is

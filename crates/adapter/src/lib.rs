@@ -6,7 +6,8 @@
 //! a real robot; [`train`] fits
 //! and evaluates the model; [`model`] is the saved file; [`video`] applies it
 //! to a whole video as a [`pa_core::Adapter`]; [`pose`] runs a learned pose
-//! model in place of the markers (feature `onnx`).
+//! model in place of the markers (feature `onnx`); [`keypoint_net`] learns
+//! a keypoint network here, for frames without markers.
 
 pub mod collect;
 pub mod detector;
@@ -14,6 +15,7 @@ pub mod evaluate;
 pub mod export;
 pub mod features;
 pub mod imputer;
+pub mod keypoint_net;
 pub mod model;
 pub mod pose;
 pub mod record;

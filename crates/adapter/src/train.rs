@@ -6,8 +6,12 @@ use std::time::Instant;
 use pa_core::Embodiment;
 use serde::{Deserialize, Serialize};
 
-use crate::collect::read_csv;
-use crate::features::feature_names;
+use indicatif::ProgressBar;
+use rayon::prelude::*;
+
+use crate::collect::{read_csv, CsvRows};
+use crate::detector::KeypointDetector;
+use crate::features::{feature_names, features};
 use crate::imputer::MeanImputer;
 use crate::model::AdapterModel;
 use crate::regressor::{GbmParams, MultiOutputGbm};
@@ -55,8 +59,64 @@ pub fn train(
     params: GbmParams,
 ) -> Result<(AdapterModel, TrainMetrics), AdapterError> {
     let joint_names = e.joint_names();
-    let (x, y) = read_csv(&data.join("train.csv"), &joint_names)?;
-    let (xt, yt) = read_csv(&data.join("test.csv"), &joint_names)?;
+    let train_rows = read_csv(&data.join("train.csv"), &joint_names)?;
+    let test_rows = read_csv(&data.join("test.csv"), &joint_names)?;
+    fit(e, view, data, train_rows, test_rows, params)
+}
+
+/// Fits like [`train`], with every row's features taken from what
+/// `detector` finds in the row's frame rather than from the CSV files: the
+/// adapter learns from the keypoints it will be given at run time.
+pub fn train_with_detector(
+    e: &Embodiment,
+    view: &str,
+    data: &Path,
+    params: GbmParams,
+    detector: &dyn KeypointDetector,
+    progress: &ProgressBar,
+) -> Result<(AdapterModel, TrainMetrics), AdapterError> {
+    let joint_names = e.joint_names();
+    let (_, y) = read_csv(&data.join("train.csv"), &joint_names)?;
+    let (_, yt) = read_csv(&data.join("test.csv"), &joint_names)?;
+    progress.set_length((y.len() + yt.len()) as u64);
+    let x = detected_features(e, data, "train", y.len(), detector, progress)?;
+    let xt = detected_features(e, data, "test", yt.len(), detector, progress)?;
+    progress.finish();
+    fit(e, view, data, (x, y), (xt, yt), params)
+}
+
+/// Features of the `rows` frames of a collection's split, as `detector`
+/// finds their keypoints.
+pub fn detected_features(
+    e: &Embodiment,
+    data: &Path,
+    split: &str,
+    rows: usize,
+    detector: &dyn KeypointDetector,
+    progress: &ProgressBar,
+) -> Result<Vec<Vec<f32>>, AdapterError> {
+    (0..rows)
+        .into_par_iter()
+        .map(|k| {
+            let frame = crate::collect::load_frame(data, split, k)?;
+            let keypoints = detector
+                .detect(&frame)
+                .map_err(|err| AdapterError::Data(format!("{split}_{k:05}.png: {err}")))?;
+            progress.inc(1);
+            Ok(features(&keypoints, &e.skeleton))
+        })
+        .collect()
+}
+
+fn fit(
+    e: &Embodiment,
+    view: &str,
+    data: &Path,
+    (x, y): CsvRows,
+    (xt, yt): CsvRows,
+    params: GbmParams,
+) -> Result<(AdapterModel, TrainMetrics), AdapterError> {
+    let joint_names = e.joint_names();
     let names = feature_names(e);
     if x[0].len() != names.len() {
         return Err(AdapterError::Data(format!(

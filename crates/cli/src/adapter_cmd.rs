@@ -29,9 +29,25 @@ pub fn collect(
     seed: u64,
     out: &Path,
     frames: bool,
+    markers: bool,
 ) -> Result<()> {
     let e = registry::embodiment(embodiment)?;
-    collect_for(&e, view, samples, seed, out, frames)?;
+    let options = CollectOptions {
+        samples,
+        seed,
+        view: view.to_string(),
+        save_frames: frames,
+        markers,
+        ..Default::default()
+    };
+    pa_adapter::collect(
+        &e,
+        &e.ready_joints(),
+        &options,
+        out,
+        &progress("collecting"),
+    )
+    .with_context(|| format!("collecting into {}", out.display()))?;
     println!(
         "collected {samples} samples for {embodiment} ({view}) in {}",
         out.display()
@@ -157,14 +173,36 @@ fn collection_of(data: &Path) -> Result<(Embodiment, String)> {
 }
 
 /// Trains on `data` and writes the model to `out` and metrics.json beside it.
-pub fn train(data: &Path, out: &Path, max_bins: usize) -> Result<()> {
+/// With `keypoint_net`, the features are what that network finds in the
+/// collection's frames.
+pub fn train(data: &Path, out: &Path, max_bins: usize, keypoint_net: Option<&Path>) -> Result<()> {
     let (e, view) = collection_of(data)?;
     let view = view.as_str();
     let params = GbmParams {
         max_bins,
         ..Default::default()
     };
-    let metrics = train_for(&e, view, data, out, params)?;
+    let metrics = match keypoint_net {
+        None => train_for(&e, view, data, out, params)?,
+        Some(dir) => {
+            let detector = keypoint_detector(&e, &KeypointSource::KeypointNet(dir.to_path_buf()))?;
+            let (model, metrics) = pa_adapter::train::train_with_detector(
+                &e,
+                view,
+                data,
+                params,
+                detector.as_ref(),
+                &progress("detecting"),
+            )
+            .with_context(|| format!("training on {}", data.display()))?;
+            model.save(out)?;
+            std::fs::write(
+                out.with_file_name("metrics.json"),
+                serde_json::to_string_pretty(&metrics)?,
+            )?;
+            metrics
+        }
+    };
     print!("{}", metrics.table());
     println!("model written to {}", out.display());
     Ok(())
@@ -195,7 +233,7 @@ pub fn eval(
     model_path: &Path,
     out: &Path,
     frames: usize,
-    pose_model: Option<&Path>,
+    source: &KeypointSource,
 ) -> Result<()> {
     use pa_video::overlay::{overlay_video, Layer, Mark, DETECTED, GROUND_TRUTH};
     let (e, view) = collection_of(data)?;
@@ -218,24 +256,11 @@ pub fn eval(
     if truth.len() != joints.len() {
         anyhow::bail!("test.csv and test_keypoints.csv have different row counts");
     }
-    let detector = keypoint_detector(&e, pose_model)?;
+    let detector = keypoint_detector(&e, source)?;
     let mut detected = Vec::with_capacity(truth.len());
     let mut images = Vec::new();
     for k in 0..truth.len() {
-        let path = data.join("frames").join(format!("test_{k:05}.png"));
-        let img = image::open(&path)
-            .with_context(|| {
-                format!(
-                    "{}: the collection has no frames (it was collected with --no-frames?)",
-                    path.display()
-                )
-            })?
-            .to_rgb8();
-        let frame = pa_core::Image {
-            width: img.width(),
-            height: img.height(),
-            rgb: img.into_raw(),
-        };
+        let frame = pa_adapter::collect::load_frame(data, "test", k)?;
         detected.push(detector.detect(&frame)?);
         if k < frames {
             images.push(frame);
@@ -403,22 +428,198 @@ pub fn cached_model(
     AdapterModel::load(&model_path).map_err(Into::into)
 }
 
-/// The keypoint detector: the simulator's markers, or a pose model.
+/// Where an episode's keypoints come from.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub enum KeypointSource {
+    /// The simulator's markers, found by colour (frames drawn with markers).
+    #[default]
+    Markers,
+    /// A YOLO-Pose model in ONNX (feature `onnx`).
+    PoseModel(PathBuf),
+    /// A keypoint network trained here (its folder).
+    KeypointNet(PathBuf),
+}
+
+impl KeypointSource {
+    /// Whether the simulator draws the keypoint markers for it: only the
+    /// marker detector needs them; learned detectors see the robot bare.
+    pub fn markers_drawn(&self) -> bool {
+        matches!(self, KeypointSource::Markers)
+    }
+}
+
+/// The keypoint detector of `source`.
 pub fn keypoint_detector(
     e: &Embodiment,
-    pose_model: Option<&Path>,
+    source: &KeypointSource,
 ) -> Result<Box<dyn pa_adapter::KeypointDetector>> {
-    match pose_model {
-        None => Ok(Box::new(pa_adapter::marker_detector(e))),
+    match source {
+        KeypointSource::Markers => Ok(Box::new(pa_adapter::marker_detector(e))),
+        KeypointSource::KeypointNet(dir) => {
+            let net = pa_adapter::keypoint_net::KeypointNetDetector::load(dir)?;
+            let d = net.description();
+            let names: Vec<&String> = e.keypoints.iter().map(|k| &k.name).collect();
+            if d.embodiment != e.name || d.keypoints.iter().ne(names.iter().copied()) {
+                anyhow::bail!(
+                    "{} finds the keypoints of {}, not of {}",
+                    pa_adapter::keypoint_net::description_path(dir).display(),
+                    d.embodiment,
+                    e.name
+                );
+            }
+            Ok(Box::new(net))
+        }
         #[cfg(feature = "onnx")]
-        Some(path) => Ok(Box::new(pa_adapter::pose::OnnxPoseDetector::load(
+        KeypointSource::PoseModel(path) => Ok(Box::new(pa_adapter::pose::OnnxPoseDetector::load(
             path,
             e.keypoints.len(),
             pa_adapter::pose::PoseSettings::default(),
         )?)),
         #[cfg(not(feature = "onnx"))]
-        Some(_) => anyhow::bail!(
+        KeypointSource::PoseModel(_) => anyhow::bail!(
             "--pose-model needs a build with ONNX: cargo run --release --features onnx -- ..."
         ),
     }
+}
+
+/// Trains a keypoint network on the frames of the collection `data` and
+/// saves it in the folder `out`.
+pub fn train_detector(
+    data: &Path,
+    out: &Path,
+    settings: &pa_adapter::keypoint_net::KeypointNetTraining,
+) -> Result<()> {
+    let (e, view) = collection_of(data)?;
+    let d = train_detector_for(&e, &view, data, out, settings)?;
+    print!("{}", detector_report(&d));
+    println!("keypoint network written to {}", out.display());
+    Ok(())
+}
+
+fn train_detector_for(
+    e: &Embodiment,
+    view: &str,
+    data: &Path,
+    out: &Path,
+    settings: &pa_adapter::keypoint_net::KeypointNetTraining,
+) -> Result<pa_adapter::keypoint_net::KeypointNetDescription> {
+    eprintln!(
+        "training a keypoint network on the frames of {} ...",
+        data.display()
+    );
+    pa_adapter::keypoint_net::train_keypoint_net(
+        e,
+        view,
+        data,
+        settings,
+        out,
+        &progress("training"),
+    )
+    .with_context(|| format!("training a keypoint network on {}", data.display()))
+}
+
+/// The network's training summary and its held-out error per keypoint.
+fn detector_report(d: &pa_adapter::keypoint_net::KeypointNetDescription) -> String {
+    let t = &d.training;
+    let mut report = format!(
+        "keypoint network for {} ({}): {} frames x {} epochs in {:.0} s; on {} held-out frames {:.1}% of the keypoints in view found, {:.2} px mean error\n",
+        d.embodiment,
+        d.view,
+        t.train_frames,
+        t.epochs,
+        t.fit_time_s,
+        t.test_frames,
+        100.0 * t.test_detected_fraction,
+        t.test_mean_px
+    );
+    report.push_str(&format!(
+        "{:<22} {:>9} {:>9} {:>9}\n",
+        "keypoint", "found", "mean px", "p95 px"
+    ));
+    for k in &t.test_keypoints {
+        report.push_str(&format!(
+            "{:<22} {:>8.1}% {:>9.2} {:>9.2}\n",
+            k.name,
+            100.0 * k.detected_fraction,
+            k.mean_px,
+            k.p95_px
+        ));
+    }
+    report
+}
+
+/// The cached adapter that reads frames without markers: a collection drawn
+/// without them, a keypoint network trained on it, and the adapter trained
+/// on what that network finds; each made once, when missing. Returns the
+/// adapter and the network's folder.
+pub fn cached_learned_model(
+    root: &Path,
+    e: &Embodiment,
+    view: &str,
+    samples: usize,
+) -> Result<(AdapterModel, PathBuf)> {
+    let dir = cache_dir(root, e, view).join("learned");
+    let data = dir.join("collection");
+    let model_path = dir.join("model.json");
+    let collected = data.join("test.csv").exists()
+        && collection_of(&data).is_ok_and(|(made_for, v)| made_for == *e && v == view);
+    if !collected {
+        eprintln!(
+            "no marker-free adapter for {} ({view}) yet: collecting {samples} samples without markers into {} (once; cached after)",
+            e.name,
+            data.display()
+        );
+        let options = CollectOptions {
+            samples,
+            view: view.to_string(),
+            markers: false,
+            ..Default::default()
+        };
+        pa_adapter::collect(
+            e,
+            &e.ready_joints(),
+            &options,
+            &data,
+            &progress("collecting"),
+        )
+        .with_context(|| format!("collecting into {}", data.display()))?;
+        // What was made from an older collection is stale.
+        let _ = std::fs::remove_file(&model_path);
+        let _ = std::fs::remove_file(dir.join(pa_adapter::keypoint_net::DESCRIPTION_FILE));
+    }
+    let source = KeypointSource::KeypointNet(dir.clone());
+    let detector = match keypoint_detector(e, &source) {
+        Ok(d) => d,
+        Err(_) => {
+            let d = train_detector_for(e, view, &data, &dir, &Default::default())?;
+            eprint!("{}", detector_report(&d));
+            let _ = std::fs::remove_file(&model_path);
+            keypoint_detector(e, &source)?
+        }
+    };
+    if let Ok(m) = AdapterModel::load(&model_path) {
+        if m.embodiment == e.name && m.view == view && m.joint_names == e.joint_names() {
+            return Ok((m, dir));
+        }
+    }
+    eprintln!(
+        "training the adapter on the keypoints the network finds in {} ...",
+        data.display()
+    );
+    let (model, metrics) = pa_adapter::train::train_with_detector(
+        e,
+        view,
+        &data,
+        GbmParams::default(),
+        detector.as_ref(),
+        &progress("detecting"),
+    )
+    .with_context(|| format!("training on {}", data.display()))?;
+    model.save(&model_path)?;
+    std::fs::write(
+        dir.join("metrics.json"),
+        serde_json::to_string_pretty(&metrics)?,
+    )?;
+    eprint!("{}", metrics.table());
+    Ok((model, dir))
 }

@@ -16,8 +16,8 @@ use pa_eval::stats::{mean_t_interval, one_way_anova, wilson};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::run_cmd::{run_episode, Episode, Latency, LatencyArgs};
-use crate::{adapter_cmd, registry};
+use crate::registry;
+use crate::run_cmd::{run_episode, DetectorArgs, Episode, Latency, LatencyArgs};
 
 /// The eval subcommands.
 #[derive(Subcommand)]
@@ -76,6 +76,9 @@ pub struct ExperimentArgs {
     /// Waits that make the stand-ins as slow as real models and robots.
     #[command(flatten)]
     latency: LatencyArgs,
+    /// How the adapter finds the robot's keypoints.
+    #[command(flatten)]
+    detector: DetectorArgs,
 }
 
 /// One episode's outcome, as `results.json` and `results.csv` hold it.
@@ -282,8 +285,13 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
     for name in embodiments {
         let e = registry::embodiment(&name)?;
         for view in list(&args.views) {
-            let model = adapter_cmd::cached_model(&args.data, &e, &view, args.adapter_samples)?;
-            models.insert((name.clone(), view.clone()), (e.clone(), Arc::new(model)));
+            let (model, path, keypoints) =
+                args.detector
+                    .adapter(&args.data, &e, &view, args.adapter_samples)?;
+            models.insert(
+                (name.clone(), view.clone()),
+                (e.clone(), Arc::new(model), path, keypoints),
+            );
         }
     }
     let mut plan = Vec::new();
@@ -322,7 +330,7 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
                     return Ok(r);
                 }
             }
-            let (e, model) = &models[&(name.clone(), view.clone())];
+            let (e, model, adapter_path, keypoints) = &models[&(name.clone(), view.clone())];
             let m = parse_method(method)?;
             let episode = Episode {
                 task: *task,
@@ -332,7 +340,7 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
                 max_attempts: m.max_attempts,
                 speed_scale: 1.0,
                 view: view.clone(),
-                adapter_path: adapter_cmd::cache_dir(&args.data, e, view).join("model.json"),
+                adapter_path: adapter_path.clone(),
                 models: Default::default(),
                 cancel: Default::default(),
                 candidates: m.candidates,
@@ -340,7 +348,7 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
                 generate_ahead: m.ahead,
                 latency,
                 robot: Default::default(),
-                pose_model: None,
+                keypoints: keypoints.clone(),
             };
             let runs = args.out.join("runs").join(method).join(name).join(view);
             let (s, dir) = run_episode(&episode, e, (**model).clone(), &runs)?;

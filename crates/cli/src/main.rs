@@ -74,6 +74,11 @@ enum AdapterCommand {
         /// Do not save the frames as PNG (only the CSV files).
         #[arg(long)]
         no_frames: bool,
+        /// Draw the robot without its keypoint markers, for a learned
+        /// detector (`adapter train-detector`); the CSV features are then
+        /// the projected keypoints in view.
+        #[arg(long)]
+        no_markers: bool,
         /// Record on this robot instead of the simulator (see `run --robot`).
         #[command(flatten)]
         robot: robot_args::RobotArgs,
@@ -97,6 +102,32 @@ enum AdapterCommand {
         /// Most histogram bins per feature (2 to 255).
         #[arg(long, default_value_t = 255, value_parser = clap::value_parser!(u16).range(2..=255))]
         max_bins: u16,
+        /// Take the features from what this keypoint network (a folder
+        /// written by `adapter train-detector`) finds in the frames.
+        #[arg(long, value_name = "DIR")]
+        keypoint_net: Option<PathBuf>,
+    },
+    /// Trains a keypoint network on a collection's frames (best made with
+    /// `--no-markers`) and writes it to a folder, with its held-out error.
+    TrainDetector {
+        /// Folder written by `adapter collect` (with its frames).
+        #[arg(long)]
+        data: PathBuf,
+        /// Folder to write keypoint_net.json and keypoint_net.safetensors to.
+        #[arg(long)]
+        out: PathBuf,
+        /// Passes over the training frames.
+        #[arg(long, default_value_t = 8)]
+        epochs: usize,
+        /// Most training frames used.
+        #[arg(long, default_value_t = 4000)]
+        frames: usize,
+        /// Side of the network's square input, pixels (a multiple of 8).
+        #[arg(long, default_value_t = 96)]
+        input_px: usize,
+        /// Seed of the initial weights and the batch order.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
     },
     /// Scores the detector and the model on a collection's test split and
     /// writes eval.json and overlay.mp4 (detected vs projected keypoints).
@@ -115,8 +146,12 @@ enum AdapterCommand {
         frames: usize,
         /// Score this ONNX pose model instead of the marker detector (needs
         /// `--features onnx`).
-        #[arg(long, value_name = "FILE.onnx")]
+        #[arg(long, value_name = "FILE.onnx", conflicts_with = "keypoint_net")]
         pose_model: Option<PathBuf>,
+        /// Score this keypoint network (from `adapter train-detector`)
+        /// instead of the marker detector.
+        #[arg(long, value_name = "DIR")]
+        keypoint_net: Option<PathBuf>,
     },
     /// Writes a collection as a pose-model training set (images, one label
     /// file per image, data.yaml) and prints the training command.
@@ -202,6 +237,7 @@ fn main() -> ExitCode {
             seed,
             out,
             no_frames,
+            no_markers,
             robot,
             poses,
             speed_scale,
@@ -219,21 +255,56 @@ fn main() -> ExitCode {
             Ok(_) if poses.is_some() || speed_scale.is_some() => Err(anyhow::anyhow!(
                 "--poses and --speed-scale are for recording on a robot (--robot)"
             )),
-            Ok(_) => adapter_cmd::collect(&embodiment, &view, samples, seed, &out, !no_frames),
+            Ok(_) => adapter_cmd::collect(
+                &embodiment,
+                &view,
+                samples,
+                seed,
+                &out,
+                !no_frames,
+                !no_markers,
+            ),
             Err(err) => Err(err),
         },
         Command::Adapter(AdapterCommand::Train {
             data,
             out,
             max_bins,
-        }) => adapter_cmd::train(&data, &out, max_bins as usize),
+            keypoint_net,
+        }) => adapter_cmd::train(&data, &out, max_bins as usize, keypoint_net.as_deref()),
+        Command::Adapter(AdapterCommand::TrainDetector {
+            data,
+            out,
+            epochs,
+            frames,
+            input_px,
+            seed,
+        }) => adapter_cmd::train_detector(
+            &data,
+            &out,
+            &pa_adapter::keypoint_net::KeypointNetTraining {
+                epochs,
+                max_train_frames: frames,
+                input_px,
+                seed,
+                ..Default::default()
+            },
+        ),
         Command::Adapter(AdapterCommand::Eval {
             data,
             model,
             out,
             frames,
             pose_model,
-        }) => adapter_cmd::eval(&data, &model, &out, frames, pose_model.as_deref()),
+            keypoint_net,
+        }) => {
+            let source = match (pose_model, keypoint_net) {
+                (Some(p), _) => adapter_cmd::KeypointSource::PoseModel(p),
+                (None, Some(dir)) => adapter_cmd::KeypointSource::KeypointNet(dir),
+                (None, None) => adapter_cmd::KeypointSource::Markers,
+            };
+            adapter_cmd::eval(&data, &model, &out, frames, &source)
+        }
         Command::Adapter(AdapterCommand::Export { format, data, out }) => {
             adapter_cmd::export(format, &data, &out)
         }

@@ -15,6 +15,7 @@ use pa_sim::render::RenderOptions;
 use pa_sim::robot::lock;
 use pa_sim::{DemoNoise, ImaginationWorldModel, OracleReasoner, SimRobot, Task};
 
+use crate::adapter_cmd::KeypointSource;
 use crate::models_args::ModelArgs;
 use crate::robot_args::{self, RobotArgs, RobotChoice};
 use crate::{adapter_cmd, registry};
@@ -80,8 +81,60 @@ pub struct RunArgs {
     /// A YOLO-Pose model in ONNX (an Ultralytics export) that finds the
     /// keypoints in the videos, in place of the simulator's markers (needs
     /// `--features onnx`).
-    #[arg(long, value_name = "FILE.onnx")]
+    #[arg(long, value_name = "FILE.onnx", conflicts_with = "detector")]
     pose_model: Option<PathBuf>,
+    /// How the adapter finds the robot's keypoints in the videos.
+    #[command(flatten)]
+    detector: DetectorArgs,
+}
+
+/// Which keypoint detector the adapter uses in the simulator, shared by
+/// `run` and the experiments.
+#[derive(Args, Clone, Debug)]
+pub struct DetectorArgs {
+    /// `markers`: the robot is drawn with coloured joint markers, found by
+    /// colour. `learned`: drawn without them, and a keypoint network
+    /// trained here (once, cached beside the adapter) finds the joints.
+    #[arg(long, value_enum, default_value = "markers")]
+    pub detector: DetectorKind,
+}
+
+/// The simulator's keypoint detectors.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum DetectorKind {
+    /// Coloured markers on the joints.
+    Markers,
+    /// A keypoint network learned here, on frames without markers.
+    Learned,
+}
+
+impl DetectorArgs {
+    /// The adapter model and where the keypoints come from, made first
+    /// when missing (`adapter_samples` samples).
+    pub fn adapter(
+        &self,
+        root: &Path,
+        e: &Embodiment,
+        view: &str,
+        adapter_samples: usize,
+    ) -> Result<(AdapterModel, PathBuf, KeypointSource)> {
+        Ok(match self.detector {
+            DetectorKind::Markers => (
+                adapter_cmd::cached_model(root, e, view, adapter_samples)?,
+                adapter_cmd::cache_dir(root, e, view).join("model.json"),
+                KeypointSource::Markers,
+            ),
+            DetectorKind::Learned => {
+                let (model, dir) =
+                    adapter_cmd::cached_learned_model(root, e, view, adapter_samples)?;
+                (
+                    model,
+                    dir.join("model.json"),
+                    KeypointSource::KeypointNet(dir),
+                )
+            }
+        })
+    }
 }
 
 /// Runs the task and prints the run folder's path last.
@@ -125,14 +178,22 @@ pub fn run(args: RunArgs) -> Result<()> {
     robot.preflight(&e)?;
     // A pose model that does not load, or does not fit, is found before any
     // adapter is trained.
-    adapter_cmd::keypoint_detector(&e, args.pose_model.as_deref())?;
+    if let Some(path) = &args.pose_model {
+        adapter_cmd::keypoint_detector(&e, &KeypointSource::PoseModel(path.clone()))?;
+    }
     // Keys, prompt files and workflows are checked before any work starts.
     let models = args.models.resolve(&args.data)?;
     models
         .check(&pa_models::config::process_env)
         .map_err(|e| anyhow::anyhow!(e))?;
     let cancel = stop_on_ctrl_c();
-    let model = adapter_cmd::cached_model(&args.data, &e, &args.view, args.adapter_samples)?;
+    let (model, adapter_path, keypoints) =
+        args.detector
+            .adapter(&args.data, &e, &args.view, args.adapter_samples)?;
+    let keypoints = match &args.pose_model {
+        Some(path) => KeypointSource::PoseModel(path.clone()),
+        None => keypoints,
+    };
     let mut outcomes = Vec::new();
     for task in &tasks {
         if cancel.is_cancelled() {
@@ -146,7 +207,7 @@ pub fn run(args: RunArgs) -> Result<()> {
             max_attempts: args.max_attempts,
             speed_scale,
             view: args.view.clone(),
-            adapter_path: adapter_cmd::cache_dir(&args.data, &e, &args.view).join("model.json"),
+            adapter_path: adapter_path.clone(),
             models: models.clone(),
             cancel: cancel.clone(),
             candidates: args.candidates as usize,
@@ -154,7 +215,7 @@ pub fn run(args: RunArgs) -> Result<()> {
             generate_ahead: args.generate_ahead,
             latency,
             robot: robot.clone(),
-            pose_model: args.pose_model.clone(),
+            keypoints: keypoints.clone(),
         };
         eprintln!(
             "running \"{}\" (seed {}) ...",
@@ -271,8 +332,8 @@ pub struct Episode {
     pub latency: Latency,
     /// The robot that executes (the simulated one unless chosen).
     pub robot: RobotChoice,
-    /// A pose model in place of the marker detector.
-    pub pose_model: Option<PathBuf>,
+    /// Where the adapter's keypoints come from (markers drawn or not).
+    pub keypoints: KeypointSource,
 }
 
 /// The flags that make the stand-ins as slow as real models and robots,
@@ -354,7 +415,10 @@ pub fn run_episode(
         .camera_for(&episode.view)
         .map_err(anyhow::Error::msg)?
         .clone();
-    let detector = adapter_cmd::keypoint_detector(e, episode.pose_model.as_deref())?;
+    let detector = adapter_cmd::keypoint_detector(e, &episode.keypoints)?;
+    let render_options = RenderOptions {
+        markers: episode.keypoints.markers_drawn(),
+    };
     let detector_name = detector.describe();
     let adapter = pa_adapter::KeypointAdapter::with_detector(e, detector, model)?;
     let world = pa_sim::shared_world(e.clone(), task, episode.seed);
@@ -363,11 +427,8 @@ pub fn run_episode(
         .map(|w| task.instruction_in(&w.snapshot()))
         .unwrap_or_else(|_| task.instruction().to_string());
     lock(&world)?.settle(30);
-    let mut sim_robot: Box<dyn Robot> = Box::new(SimRobot::new(
-        world.clone(),
-        camera.clone(),
-        RenderOptions::default(),
-    ));
+    let mut sim_robot: Box<dyn Robot> =
+        Box::new(SimRobot::new(world.clone(), camera.clone(), render_options));
     let latency = episode.latency;
     if latency.real_time && !episode.robot.is_real() {
         sim_robot = Box::new(pa_agent::RealTime::new(sim_robot, episode.cancel.clone()));
@@ -391,13 +452,16 @@ pub fn run_episode(
     }
     let mut world_model: Box<dyn WorldModel> = match remote_world_model {
         Some(remote) => Box::new(remote),
-        None => Box::new(ImaginationWorldModel::new(
-            world.clone(),
-            camera.clone(),
-            DemoNoise {
-                level: episode.noise,
-            },
-        )),
+        None => Box::new(
+            ImaginationWorldModel::new(
+                world.clone(),
+                camera.clone(),
+                DemoNoise {
+                    level: episode.noise,
+                },
+            )
+            .with_render_options(render_options),
+        ),
     };
     if latency.world_model_s > 0.0 {
         world_model = Box::new(pa_agent::WithLatency::new(

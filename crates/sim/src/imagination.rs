@@ -37,6 +37,13 @@ impl ImaginationWorldModel {
             render_options: RenderOptions::default(),
         }
     }
+
+    /// Draws its videos with `options` (without markers, for a learned
+    /// keypoint detector).
+    pub fn with_render_options(mut self, options: RenderOptions) -> Self {
+        self.render_options = options;
+        self
+    }
 }
 
 impl WorldModel for ImaginationWorldModel {
