@@ -22,6 +22,12 @@ pub type Keypoints = Vec<Option<[f64; 2]>>;
 pub trait KeypointDetector: Send + Sync {
     /// Per keypoint, in the embodiment's order, its pixel position or `None`.
     fn detect(&self, image: &Image) -> pa_core::Result<Keypoints>;
+    /// Keypoints of every frame of a video, in order. A detector that can
+    /// use a frame's neighbours (to keep a keypoint on the same arm)
+    /// overrides it; by default each frame is on its own.
+    fn detect_video(&self, frames: &[Image]) -> pa_core::Result<Vec<Keypoints>> {
+        frames.iter().map(|f| self.detect(f)).collect()
+    }
     /// What it is, for records.
     fn describe(&self) -> String;
 }

@@ -57,11 +57,7 @@ impl Adapter for KeypointAdapter {
                 "the video has no frames or no frame rate".into(),
             ));
         }
-        let keypoints_px = video
-            .frames
-            .iter()
-            .map(|f| self.detector.detect(f))
-            .collect::<Result<Vec<_>>>()?;
+        let keypoints_px = self.detector.detect_video(&video.frames)?;
         let positions = keypoints_px
             .iter()
             .map(|k| self.model.predict(&features(k, &self.skeleton)))

@@ -9,6 +9,7 @@
 //! `keypoint_net.safetensors` (the weights).
 
 pub mod net;
+pub mod track;
 pub mod train;
 
 use std::path::{Path, PathBuf};
@@ -34,6 +35,9 @@ pub const PRESENCE_THRESHOLD: f32 = 0.5;
 /// Half-width of the window around the strongest cell whose probabilities
 /// give the sub-cell position, cells.
 const REFINE_RADIUS_CELLS: usize = 2;
+
+/// Frames of a video run through the network at once.
+const VIDEO_BATCH_FRAMES: usize = 32;
 
 /// What `keypoint_net.json` holds.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -103,8 +107,59 @@ impl KeypointNetDetector {
         &self.description
     }
 
-    /// Keypoints of several frames at once (one forward pass).
+    /// Keypoints of several frames at once (one forward pass), each frame
+    /// on its own.
     pub fn detect_all(&self, frames: &[&Image]) -> Result<Vec<Keypoints>, AdapterError> {
+        let maps = self.heatmaps(frames)?;
+        let cells = self.net.shape().heatmap_cells();
+        Ok(frames
+            .iter()
+            .zip(&maps)
+            .map(|(frame, keypoints)| {
+                keypoints
+                    .iter()
+                    .map(|k| {
+                        k.present.then(|| {
+                            let best = track::peak_candidates(&k.map, cells)[0].0;
+                            self.frame_pixels(frame, refined_cell(&k.map, cells, best))
+                        })
+                    })
+                    .collect()
+            })
+            .collect())
+    }
+
+    /// Keypoints of a video's frames, each keypoint kept on the same part
+    /// from frame to frame (see [`track`]).
+    pub fn detect_tracked(&self, frames: &[&Image]) -> Result<Vec<Keypoints>, AdapterError> {
+        let mut maps = Vec::with_capacity(frames.len());
+        for chunk in frames.chunks(VIDEO_BATCH_FRAMES) {
+            maps.extend(self.heatmaps(chunk)?);
+        }
+        let cells = self.net.shape().heatmap_cells();
+        let k = self.description.keypoints.len();
+        let mut keypoints: Vec<Keypoints> = vec![vec![None; k]; frames.len()];
+        for j in 0..k {
+            let candidates: Vec<Vec<(usize, f32)>> = maps
+                .iter()
+                .map(|m| match m[j].present {
+                    true => track::peak_candidates(&m[j].map, cells),
+                    false => Vec::new(),
+                })
+                .collect();
+            let path = track::smoothest_path(&candidates, cells);
+            for (t, choice) in path.iter().enumerate() {
+                if let Some(i) = *choice {
+                    let cell = refined_cell(&maps[t][j].map, cells, candidates[t][i].0);
+                    keypoints[t][j] = Some(self.frame_pixels(frames[t], cell));
+                }
+            }
+        }
+        Ok(keypoints)
+    }
+
+    /// Per frame and keypoint, its cell probabilities and whether it is in view.
+    fn heatmaps(&self, frames: &[&Image]) -> Result<Vec<Vec<Heatmap>>, AdapterError> {
         if frames.is_empty() {
             return Ok(Vec::new());
         }
@@ -117,37 +172,48 @@ impl KeypointNetDetector {
         let present = net::presence_logits(&probabilities, &presence).map_err(candle_error)?;
         let probabilities: Vec<Vec<Vec<f32>>> = probabilities.to_vec3().map_err(candle_error)?;
         let present: Vec<Vec<f32>> = present.to_vec2().map_err(candle_error)?;
-        let cells = self.net.shape().heatmap_cells();
-        Ok(frames
-            .iter()
-            .zip(probabilities.iter().zip(&present))
-            .map(|(frame, (maps, logits))| {
-                let scale = [
-                    frame.width as f64 / side as f64,
-                    frame.height as f64 / side as f64,
-                ];
-                maps.iter()
+        Ok(probabilities
+            .into_iter()
+            .zip(present)
+            .map(|(maps, logits)| {
+                maps.into_iter()
                     .zip(logits)
-                    .map(|(map, &logit)| {
-                        (sigmoid(logit) >= PRESENCE_THRESHOLD).then(|| {
-                            let [x, y] = refined_cell(map, cells);
-                            // Cell i's centre is input pixel (i + 0.5) * STRIDE.
-                            [
-                                (x + 0.5) * STRIDE as f64 * scale[0],
-                                (y + 0.5) * STRIDE as f64 * scale[1],
-                            ]
-                        })
+                    .map(|(map, logit)| Heatmap {
+                        map,
+                        present: sigmoid(logit) >= PRESENCE_THRESHOLD,
                     })
                     .collect()
             })
             .collect())
     }
+
+    /// A heatmap position (column, row) in `frame`'s pixels.
+    fn frame_pixels(&self, frame: &Image, [x, y]: [f64; 2]) -> [f64; 2] {
+        let side = self.net.shape().input_px as f64;
+        // Cell i's centre is input pixel (i + 0.5) * STRIDE.
+        [
+            (x + 0.5) * STRIDE as f64 * frame.width as f64 / side,
+            (y + 0.5) * STRIDE as f64 * frame.height as f64 / side,
+        ]
+    }
+}
+
+/// One keypoint's output for one frame.
+struct Heatmap {
+    map: Vec<f32>,
+    present: bool,
 }
 
 impl KeypointDetector for KeypointNetDetector {
     fn detect(&self, image: &Image) -> pa_core::Result<Keypoints> {
         self.detect_all(&[image])
             .map(|mut k| k.remove(0))
+            .map_err(|e| pa_core::Error::Adapter(format!("keypoint network: {e}")))
+    }
+
+    fn detect_video(&self, frames: &[Image]) -> pa_core::Result<Vec<Keypoints>> {
+        let frames: Vec<&Image> = frames.iter().collect();
+        self.detect_tracked(&frames)
             .map_err(|e| pa_core::Error::Adapter(format!("keypoint network: {e}")))
     }
 
@@ -173,15 +239,10 @@ fn sigmoid(x: f32) -> f32 {
     1.0 / (1.0 + (-x).exp())
 }
 
-/// Sub-cell position (column, row) of a heatmap: the probability-weighted
-/// mean of the cells near the strongest one, so a second bump elsewhere
-/// does not pull it away.
-fn refined_cell(map: &[f32], cells: usize) -> [f64; 2] {
-    let best = map
-        .iter()
-        .enumerate()
-        .max_by(|a, b| a.1.total_cmp(b.1))
-        .map_or(0, |(i, _)| i);
+/// Sub-cell position (column, row) of a heatmap's peak at cell `best`: the
+/// probability-weighted mean of the cells near it, so a second bump
+/// elsewhere does not pull it away.
+fn refined_cell(map: &[f32], cells: usize, best: usize) -> [f64; 2] {
     let (bx, by) = (best % cells, best / cells);
     let r = REFINE_RADIUS_CELLS;
     let (mut sum, mut sx, mut sy) = (0.0f64, 0.0f64, 0.0f64);
@@ -237,7 +298,7 @@ mod tests {
         map[4 * cells + 2] = 0.3;
         map[4 * cells + 3] = 0.3;
         map[7] = 0.25;
-        let [x, y] = refined_cell(&map, cells);
+        let [x, y] = refined_cell(&map, cells, 4 * cells + 2);
         assert!((x - 2.5).abs() < 1e-9 && (y - 4.0).abs() < 1e-9, "{x} {y}");
     }
 
