@@ -162,6 +162,9 @@ enum StepOutcome {
     /// generated ahead.
     Judged(Verdict, bool, bool),
     Fatal(String),
+    /// The robot moved and did not follow (or was stopped): the loop ends,
+    /// the step is recorded as executed.
+    Faulted(String),
 }
 
 /// Runs `instruction` to its end, writing everything into `record`.
@@ -229,6 +232,9 @@ pub fn run_task(
     };
     let mut next = 0;
     let mut ending = Ending::Error;
+    // A robot that did not follow what it was sent: the task is not done,
+    // whatever its twin or the scene says.
+    let mut robot_faulted = false;
     let mut ahead: Option<Ahead> = None;
     let mut ahead_dropped = 0;
     while fatal.is_none() {
@@ -292,6 +298,28 @@ pub fn run_task(
                 fatal = Some(e);
                 break;
             }
+            StepOutcome::Faulted(reason) => {
+                executions += 1;
+                history.push(StepRecord {
+                    attempt,
+                    subtask: subtask.name.clone(),
+                    verdict: VerdictKind::Abort,
+                    reason: reason.clone(),
+                    executed: true,
+                    folder: folder.clone(),
+                    wall_time_s: t0.elapsed().as_secs_f64(),
+                    started_s,
+                    stage_times_s,
+                    from_ahead: false,
+                });
+                robot_faulted = true;
+                if settings.cancel.is_cancelled() {
+                    ending = Ending::Cancelled;
+                } else {
+                    fatal = Some(reason);
+                }
+                break;
+            }
         };
         executions += executed as usize;
         if let Some(a) = ahead_next {
@@ -351,10 +379,11 @@ pub fn run_task(
         }
     }
     let plan_done = ending == Ending::PlanCompleted;
-    let success = match context.success_check {
-        Some(check) => check(),
-        None => plan_done,
-    };
+    let success = !robot_faulted
+        && match context.success_check {
+            Some(check) => check(),
+            None => plan_done,
+        };
     let summary = RunSummary {
         task: context.task,
         instruction: instruction.to_string(),
@@ -410,6 +439,8 @@ enum Stop {
     Fatal(String),
     /// This attempt failed before the robot moved; the next one may work.
     Retry(String),
+    /// The robot did not follow what it was sent (what it executed is recorded).
+    Execution(String),
     /// The record could not be written.
     Record(RecordError),
 }
@@ -697,7 +728,23 @@ fn run_step(
                     serde_json::to_value(report).map_err(RecordError::from)?,
                 )?;
                 lap("record");
-                let execution = robot.execute(trajectory).map_err(fatal("execution"))?;
+                let execution = match robot.execute(trajectory) {
+                    Ok(e) => e,
+                    Err(pa_core::Error::Execution(partial)) => {
+                        lap("execute");
+                        record.write_json(&format!("{folder}/executed.json"), &partial)?;
+                        let fault = partial
+                            .fault
+                            .as_ref()
+                            .map_or_else(|| "failed".to_string(), |f| f.to_string());
+                        record.event(
+                            "act",
+                            serde_json::json!({"attempt": attempt, "events": partial.events, "duration_s": partial.executed.duration_s(), "fault": partial.fault}),
+                        )?;
+                        return Err(Stop::Execution(format!("execution failed: {fault}")));
+                    }
+                    Err(e) => return Err(fatal("execution")(e)),
+                };
                 lap("execute");
                 record.write_json(&format!("{folder}/executed.json"), &execution)?;
                 record.event(
@@ -733,6 +780,7 @@ fn run_step(
             StepOutcome::Judged(Verdict::new(VerdictKind::Retry, reason), false, from_ahead)
         }
         Err(Stop::Fatal(reason)) => StepOutcome::Fatal(reason),
+        Err(Stop::Execution(reason)) => StepOutcome::Faulted(reason),
         Err(Stop::Record(e)) => return Err(e),
     };
     Ok((outcome, ahead_out))

@@ -182,10 +182,7 @@ impl Robot for FakeRobot {
         if s.cancel_after_executions == Some(s.executed) {
             s.cancel.cancel();
         }
-        Ok(ExecutionReport {
-            executed: t.clone(),
-            events: vec![],
-        })
+        Ok(ExecutionReport::completed(t.clone(), vec![]))
     }
 }
 

@@ -8,7 +8,9 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use pa_core::{Cancel, Embodiment, ExecutionReport, Observation, Robot, Trajectory};
+use pa_core::{
+    Cancel, Embodiment, ExecutionFault, ExecutionReport, FaultKind, Observation, Robot, Trajectory,
+};
 use pa_robots::camera::ImageSource;
 use pa_robots::g1::{G1Robot, G1Settings};
 use pa_robots::ros2::{Ros2Robot, Ros2Settings};
@@ -247,10 +249,15 @@ impl RobotChoice {
 pub struct TwinRobot {
     real: Box<dyn Robot>,
     twin: Box<dyn Robot>,
+    embodiment: Embodiment,
     /// Columns taken from the twin (the grippers).
     twin_columns: Vec<usize>,
     observed: bool,
 }
+
+/// Largest distance between the real robot's joints and its twin's after a
+/// motion before the attempt is an execution failure, radians.
+pub const TWIN_TOLERANCE_RAD: f64 = 0.1;
 
 impl TwinRobot {
     /// `real`, mirrored by `twin`, for embodiment `e`.
@@ -261,6 +268,7 @@ impl TwinRobot {
         Self {
             real,
             twin,
+            embodiment: e.clone(),
             twin_columns,
             observed: false,
         }
@@ -309,16 +317,53 @@ impl Robot for TwinRobot {
         Ok(twin)
     }
 
+    /// The real robot first (a fault there ends the attempt before the
+    /// twin moves), then the twin; robot and twin must end within
+    /// [`TWIN_TOLERANCE_RAD`] of each other, or the attempt is an execution
+    /// failure: the twin's scene no longer shows the robot's.
     fn execute(&mut self, t: &Trajectory) -> pa_core::Result<ExecutionReport> {
         let real = self.real.execute(t)?;
-        let mut report = self.twin.execute(t)?;
-        report
-            .events
-            .extend(real.events.into_iter().map(|e| format!("robot: {e}")));
-        if !real.executed.times_s.is_empty() {
-            report.executed = real.executed;
+        let twin = self.twin.execute(t)?;
+        let mut events: Vec<String> = twin.events;
+        events.extend(real.events.iter().map(|e| format!("robot: {e}")));
+        let executed = if real.executed.times_s.is_empty() {
+            twin.executed.clone()
+        } else {
+            real.executed.clone()
+        };
+        let apart = match (
+            real.executed.positions.last(),
+            twin.executed.positions.last(),
+        ) {
+            (Some(r), Some(s)) => (0..r.len().min(s.len()))
+                .filter(|k| !self.twin_columns.contains(k))
+                .map(|k| (k, r[k], s[k]))
+                .max_by(|a, b| (a.1 - a.2).abs().total_cmp(&(b.1 - b.2).abs())),
+            _ => None,
+        };
+        if let Some((k, r, s)) = apart.filter(|(_, r, s)| (r - s).abs() > TWIN_TOLERANCE_RAD) {
+            let e = &self.embodiment;
+            let arm = (0..e.arms.len())
+                .find(|&a| {
+                    (e.arm_offset(a)..=e.arm_offset(a) + e.arms[a].joint_names.len()).contains(&k)
+                })
+                .map_or_else(|| "torso".to_string(), |a| e.arms[a].name.clone());
+            let fault = ExecutionFault {
+                kind: FaultKind::TwinMismatch,
+                arm: Some(arm),
+                source: Some(self.real.name()),
+                joint: Some(t.joint_names[k].clone()),
+                commanded_rad: Some(s),
+                measured_rad: Some(r),
+                at_s: Some(real.executed.duration_s()),
+                message: format!(
+                    "the robot and its simulated twin ended {:.3} rad apart (at most {TWIN_TOLERANCE_RAD} rad); the twin's scene no longer shows the robot's",
+                    (r - s).abs()
+                ),
+            };
+            return Err(ExecutionReport::failed(executed, events, fault));
         }
-        Ok(report)
+        Ok(ExecutionReport::completed(executed, events))
     }
 }
 

@@ -269,6 +269,13 @@ pub fn run(args: RunArgs) -> Result<()> {
             errors.join("\n")
         );
     }
+    // Stopped by the user (Ctrl-C): not a finished run either.
+    if outcomes
+        .iter()
+        .any(|(_, s, _)| s.ending == pa_agent::Ending::Cancelled)
+    {
+        bail!("the run was stopped by the user; what was recorded is in the run folder");
+    }
     Ok(())
 }
 

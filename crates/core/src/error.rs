@@ -16,6 +16,10 @@ pub enum Error {
     /// The robot refused or failed to execute.
     #[error("robot: {0}")]
     Robot(String),
+    /// The robot did not follow what it was sent, or was stopped while
+    /// moving: the fault, and the part of the motion executed before it.
+    #[error("execution: {}", .0.fault.as_ref().map_or_else(|| "failed".to_string(), |f| f.to_string()))]
+    Execution(Box<crate::ExecutionReport>),
     /// Input that does not fit the expected shape (sizes, names, ranges).
     #[error("invalid input: {0}")]
     Invalid(String),

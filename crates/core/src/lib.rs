@@ -9,6 +9,7 @@ pub mod camera;
 pub mod cancel;
 pub mod embodiment;
 pub mod error;
+pub mod execution;
 pub mod image;
 pub mod kinematics;
 pub mod plan;
@@ -19,6 +20,9 @@ pub use camera::PinholeCamera;
 pub use cancel::Cancel;
 pub use embodiment::{ArmDescription, Embodiment, Keypoint, SkeletonEdge};
 pub use error::{Error, Result};
+pub use execution::{
+    ExecutionFault, ExecutionMonitor, FaultKind, JointTolerance, MonitoredJoint, Tolerances,
+};
 pub use image::{Image, Video};
 pub use kinematics::{ChainJoint, DhChain, DhLink, JointChain};
 pub use plan::{Plan, Subtask, Verdict, VerdictKind};

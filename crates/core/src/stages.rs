@@ -6,7 +6,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::{Image, JointState, Plan, Result, Subtask, Trajectory, Verdict, Video};
+use crate::{ExecutionFault, Image, JointState, Plan, Result, Subtask, Trajectory, Verdict, Video};
 
 /// What the robot perceives at one instant.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -193,6 +193,35 @@ pub struct ExecutionReport {
     pub executed: Trajectory,
     /// Notes from the robot (grasps made and lost, contacts), one line each.
     pub events: Vec<String>,
+    /// Why the execution stopped before its end; `executed` is then the
+    /// part that ran.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fault: Option<ExecutionFault>,
+}
+
+impl ExecutionReport {
+    /// A complete execution: what was measured and the robot's notes.
+    pub fn completed(executed: Trajectory, events: Vec<String>) -> Self {
+        Self {
+            executed,
+            events,
+            fault: None,
+        }
+    }
+
+    /// An execution `fault` ended, after `executed` had run: the error a
+    /// robot returns, carrying what was measured up to the fault.
+    pub fn failed(
+        executed: Trajectory,
+        events: Vec<String>,
+        fault: ExecutionFault,
+    ) -> crate::Error {
+        crate::Error::Execution(Box::new(Self {
+            executed,
+            events,
+            fault: Some(fault),
+        }))
+    }
 }
 
 /// A robot that can be observed and commanded with joint trajectories.

@@ -422,6 +422,15 @@ fn step_section(
             .and_then(Value::as_array)
             .map(|a| a.iter().filter_map(Value::as_str).collect())
             .unwrap_or_default();
+        if let Some(fault) = e.get("fault").filter(|f| !f.is_null()) {
+            let text = serde_json::from_value::<pa_core::ExecutionFault>(fault.clone())
+                .map_or_else(|_| fault.to_string(), |f| f.to_string());
+            let _ = write!(
+                b,
+                "<div data-section=\"fault\"><b>Execution stopped</b>: {} <span class=\"muted\">(the joints above are what ran before it)</span></div>",
+                esc(&text)
+            );
+        }
         if !events.is_empty() {
             let _ = write!(b, "<b>Execution events</b><ul>{}</ul>", list(&events));
         }

@@ -160,3 +160,23 @@ impl Default for DdsNetwork {
         Self::domain(0)
     }
 }
+
+/// The system clock now, nanoseconds since the Unix epoch (the clock DDS
+/// stamps arrivals with).
+pub fn now_ns() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as i64)
+}
+
+/// When a sample arrived in this process (not when it was taken from the
+/// reader), nanoseconds since the Unix epoch; now if DDS did not say.
+pub fn arrival_ns(info: &ros2_client::MessageInfo) -> i64 {
+    info.received_timestamp()
+        .map_or_else(now_ns, |t| t.to_nanos())
+}
+
+/// Seconds from `from_ns` to `to_ns`.
+pub fn seconds_between(from_ns: i64, to_ns: i64) -> f64 {
+    (to_ns - from_ns) as f64 * 1e-9
+}

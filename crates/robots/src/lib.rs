@@ -8,11 +8,16 @@
 //! Robots over RTDE with a URScript follower ([`ur`]); the Unitree G1's arms
 //! over its SDK topics on DDS ([`g1`]).
 
+// Faults (pa_core::ExecutionFault) are returned once per execution: their
+// size in the error slot costs nothing worth boxing them for.
+#![allow(clippy::result_large_err)]
+
 pub mod camera;
 pub mod dds;
 pub mod g1;
 pub mod ros2;
 pub mod safety;
+pub mod stream;
 pub mod ur;
 
 /// What can go wrong talking to a robot.
@@ -22,7 +27,7 @@ pub enum RobotError {
     #[error("connection: {0}")]
     Connection(String),
     /// The robot stopped answering within the timeout.
-    #[error("stalled: {0}; the arm was stopped")]
+    #[error("stalled: {0}")]
     Stalled(String),
     /// The robot sent something this driver does not understand.
     #[error("protocol: {0}")]

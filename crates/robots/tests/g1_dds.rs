@@ -466,7 +466,7 @@ fn a_stalled_state_hands_the_arms_back() {
         .unwrap_err()
         .to_string();
     assert!(
-        err.contains("stalled") && err.contains("rt/lowstate"),
+        err.contains("stale state") && err.contains("rt/lowstate") && err.contains("handed back"),
         "{err}"
     );
     assert!(

@@ -131,16 +131,20 @@ fn both_controllers_get_their_joints_trajectory_and_the_state_and_frame_are_read
         let o = e.arm_offset(a);
         for (k, p) in m.points.iter().enumerate() {
             assert_eq!(p.positions, t.positions[k + 1][o..o + 6].to_vec());
-            assert!(p.velocities.is_empty());
+            // The smooth path's velocities and accelerations, so the
+            // controller interpolates it with its quintic spline.
+            assert_eq!((p.velocities.len(), p.accelerations.len()), (6, 6));
+            assert!(p.velocities.iter().all(|v| v.is_finite()));
         }
     }
-    // The arm got there, and the record says so.
+    // The arm got there (within the goal tolerance: the execution ends
+    // once every joint is), and the record says so.
     let end = t.positions.last().unwrap();
     let measured = report.executed.positions.last().unwrap();
     for (k, name) in e.joint_names().iter().enumerate() {
         if !name.ends_with("gripper") {
             assert!(
-                (measured[k] - end[k]).abs() < 1e-6,
+                (measured[k] - end[k]).abs() <= pa_core::Tolerances::default().goal_rad,
                 "{name}: {} vs {}",
                 measured[k],
                 end[k]
@@ -203,6 +207,42 @@ fn assert_holds(fake: &FakeRos2Control) {
 }
 
 #[test]
+fn a_controller_that_does_not_execute_is_caught_by_the_monitor() {
+    // Subscribed, so "connected", but inactive: the arm never moves.
+    let e = ur3();
+    let s = settings(47, &e);
+    let topics = s.controllers.iter().map(|c| c.topic.clone()).collect();
+    let fake = FakeRos2Control::start_with(47, topics, initial(&e), None, true);
+    let mut robot = Ros2Robot::connect(&e, s, None, 0.25, Cancel::new()).unwrap();
+    let q = robot.observe().unwrap().joints.positions;
+    let t = smooth_move(&e, &q, 0.5, 2.0);
+    let started = Instant::now();
+    let err = robot.execute(&t).unwrap_err();
+    let took = started.elapsed();
+    let pa_core::Error::Execution(report) = err else {
+        panic!("not an execution failure: {err}");
+    };
+    let f = report.fault.clone().unwrap();
+    assert_eq!(f.kind, pa_core::FaultKind::PathDeviation);
+    assert_eq!(f.arm.as_deref(), Some("left"));
+    let text = f.to_string();
+    assert!(
+        text.contains("left_shoulder_pan") && text.contains("joint_trajectory_controller"),
+        "{text}"
+    );
+    // The command leaves the 0.1 rad tolerance 0.56 s in; with 0.15 s of lag
+    // the fault is seen about 0.7 s after the trajectory went out.
+    eprintln!(
+        "an unmoving arm was stopped {:.0} ms after the trajectory was sent",
+        took.as_secs_f64() * 1e3
+    );
+    assert!(took < Duration::from_secs_f64(1.2), "{took:?}");
+    // What was measured before it is kept, and both controllers got a hold.
+    assert!(report.executed.times_s.len() > 30);
+    assert_holds(&fake);
+}
+
+#[test]
 fn a_stalled_joint_state_stream_takes_the_stop_path() {
     let (fake, mut robot) = rig(43, Some(0.4), Cancel::new());
     let e = ur3();
@@ -211,7 +251,7 @@ fn a_stalled_joint_state_stream_takes_the_stop_path() {
     let started = Instant::now();
     let err = robot.execute(&t).unwrap_err().to_string();
     assert!(
-        err.contains("stalled") && err.contains("/joint_states"),
+        err.contains("stale state") && err.contains("/joint_states"),
         "{err}"
     );
     assert!(

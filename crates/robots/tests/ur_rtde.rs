@@ -1,34 +1,201 @@
 //! The UR driver against a fake controller on 127.0.0.1 that speaks RTDE
-//! byte for byte (written here independently of the client): setup,
-//! 125 Hz data packages, the script port, and a follower that moves the arm
-//! to the registered targets while the counter advances.
+//! byte for byte (written here from the public RTDE guide, independently of
+//! the client): setup, 125 Hz data packages of the recipe asked for,
+//! `robot_mode`, `safety_mode`, `safety_status` and `runtime_state` as the
+//! controller reports them, the script port, and a program that behaves as
+//! the follower's URScript does on a controller (it starts after a delay,
+//! echoes the counter into `output_int_register_24`, moves the arm to the
+//! registered targets while the counter advances, stops on -1 or when the
+//! counter stalls for 12 cycles). It misbehaves as controllers do: powered
+//! off, a program ended or never started, a protective stop, a stream that
+//! stalls or a connection that drops.
 
 use std::io::{Read, Write};
-use std::net::{TcpListener, TcpStream};
+use std::net::{Shutdown, TcpListener, TcpStream};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
-use pa_core::{Cancel, Robot, Trajectory};
+use pa_core::{Cancel, FaultKind, Robot, Trajectory};
 use pa_robots::camera::ImageSource;
 use pa_robots::ur::{UrConnection, UrRobot};
+
+/// What the controller's program is doing.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+enum Program {
+    /// No program (runtime state 1, stopped).
+    #[default]
+    Idle,
+    /// Sent, not yet running.
+    Starting { cycles_left: u32 },
+    /// Running, waiting for a counter above its session.
+    Waiting { session: i32, waited: u32 },
+    /// Running, following.
+    Following { last: i32, stale: u32 },
+    /// Paused by a protective stop (runtime state 4).
+    Paused,
+}
+
+/// How the fake misbehaves.
+#[derive(Clone, Copy, Debug, Default)]
+struct Faults {
+    /// `robot_mode` reported (7 running when `None`).
+    robot_mode: Option<i32>,
+    /// Cycles between a program's arrival and its start.
+    start_delay_cycles: u32,
+    /// Programs sent are not run (the controller in local control).
+    ignore_programs: bool,
+    /// The controller ends the program after this many following cycles.
+    end_program_after: Option<usize>,
+    /// A protective stop after this many following cycles.
+    protective_stop_after: Option<usize>,
+    /// Stop streaming outputs after this many.
+    stall_after: Option<usize>,
+    /// Close the RTDE connection after this many outputs.
+    drop_after: Option<usize>,
+}
 
 #[derive(Default)]
 struct Controller {
     actual_q: [f64; 6],
     target_q: [f64; 6],
+    /// input_int_register_24.
     counter: i32,
-    follower_running: bool,
-    stale_cycles: u32,
+    /// output_int_register_24.
+    echo: i32,
+    program: Program,
+    safety_mode: i32,
+    following_cycles: usize,
     scripts: Vec<String>,
     /// Every input data package: six targets and the counter.
     inputs: Vec<([f64; 6], i32)>,
     outputs_sent: usize,
-    /// Stop streaming outputs after this many (a stalled controller).
-    stall_after: Option<usize>,
+    faults: Faults,
     watchdog_stops: usize,
     client_stops: usize,
+    /// When the fault was made, and when the client's stop (or silence) followed.
+    fault_at: Option<Instant>,
+    stopped_at: Option<Instant>,
+    /// The output recipe's names.
+    outputs: Vec<String>,
+    /// Targets that arrived while a program was starting (streamed before
+    /// it was known to run).
+    early_targets: usize,
+}
+
+impl Controller {
+    fn runtime_state(&self) -> u32 {
+        match self.program {
+            Program::Waiting { .. } | Program::Following { .. } => 2,
+            Program::Paused => 4,
+            _ => 1,
+        }
+    }
+
+    /// One 8 ms cycle of the controller.
+    fn tick(&mut self) {
+        self.program = match self.program {
+            Program::Idle | Program::Paused => self.program,
+            Program::Starting { cycles_left: 0 } => {
+                self.echo = self.counter;
+                Program::Waiting {
+                    session: self.counter,
+                    waited: 0,
+                }
+            }
+            Program::Starting { cycles_left } => Program::Starting {
+                cycles_left: cycles_left - 1,
+            },
+            Program::Waiting { session, waited } => {
+                if self.counter < 0 {
+                    self.client_stops += 1;
+                    Program::Idle
+                } else if self.counter > session {
+                    Program::Following {
+                        last: self.counter,
+                        stale: 0,
+                    }
+                } else if waited > 250 {
+                    Program::Idle
+                } else {
+                    Program::Waiting {
+                        session,
+                        waited: waited + 1,
+                    }
+                }
+            }
+            Program::Following { last, stale } => {
+                if self.counter < 0 {
+                    self.client_stops += 1;
+                    self.stopped_at.get_or_insert(Instant::now());
+                    Program::Idle
+                } else {
+                    self.echo = self.counter;
+                    let stale = if self.counter == last { stale + 1 } else { 0 };
+                    self.following_cycles += 1;
+                    self.actual_q = self.target_q;
+                    if stale >= 12 {
+                        self.watchdog_stops += 1;
+                        self.stopped_at.get_or_insert(Instant::now());
+                        Program::Idle
+                    } else if self
+                        .faults
+                        .end_program_after
+                        .is_some_and(|n| self.following_cycles >= n)
+                    {
+                        self.fault_at = Some(Instant::now());
+                        self.faults.end_program_after = None;
+                        Program::Idle
+                    } else if self
+                        .faults
+                        .protective_stop_after
+                        .is_some_and(|n| self.following_cycles >= n)
+                    {
+                        self.fault_at = Some(Instant::now());
+                        self.faults.protective_stop_after = None;
+                        self.safety_mode = 3;
+                        Program::Paused
+                    } else {
+                        Program::Following {
+                            last: self.counter,
+                            stale,
+                        }
+                    }
+                }
+            }
+        };
+    }
+
+    /// The data package of the output recipe (id 1).
+    fn outputs_package(&self) -> Vec<u8> {
+        let mut p = vec![1u8];
+        for name in &self.outputs {
+            match name.as_str() {
+                "timestamp" => {
+                    p.extend_from_slice(&(self.outputs_sent as f64 * 0.008).to_be_bytes())
+                }
+                "actual_q" => self
+                    .actual_q
+                    .iter()
+                    .for_each(|v| p.extend_from_slice(&v.to_be_bytes())),
+                "target_q" => self
+                    .target_q
+                    .iter()
+                    .for_each(|v| p.extend_from_slice(&v.to_be_bytes())),
+                "robot_mode" => {
+                    p.extend_from_slice(&self.faults.robot_mode.unwrap_or(7).to_be_bytes())
+                }
+                "safety_mode" | "safety_status" => {
+                    p.extend_from_slice(&self.safety_mode.to_be_bytes())
+                }
+                "runtime_state" => p.extend_from_slice(&self.runtime_state().to_be_bytes()),
+                "output_int_register_24" => p.extend_from_slice(&self.echo.to_be_bytes()),
+                other => panic!("no such output {other}"),
+            }
+        }
+        p
+    }
 }
 
 struct FakeUr {
@@ -54,11 +221,14 @@ fn read_packet(s: &mut TcpStream) -> std::io::Result<(u8, Vec<u8>)> {
 }
 
 impl FakeUr {
-    fn start(initial_q: [f64; 6], stall_after: Option<usize>) -> Self {
+    fn start(initial_q: [f64; 6], faults: Faults) -> Self {
         let state = Arc::new(Mutex::new(Controller {
             actual_q: initial_q,
             target_q: initial_q,
-            stall_after,
+            // What an earlier session left in the echo register.
+            echo: 41,
+            safety_mode: 1,
+            faults,
             ..Default::default()
         }));
         let rtde = TcpListener::bind("127.0.0.1:0").unwrap();
@@ -74,8 +244,13 @@ impl FakeUr {
                 if conn.unwrap().read_to_string(&mut text).is_ok() {
                     let mut s = st.lock().unwrap();
                     s.scripts.push(text);
-                    s.follower_running = true;
-                    s.stale_cycles = 0;
+                    // A powered-off arm or a controller in local control
+                    // does not run what it is sent.
+                    if !s.faults.ignore_programs && s.faults.robot_mode.is_none() {
+                        s.program = Program::Starting {
+                            cycles_left: s.faults.start_delay_cycles,
+                        };
+                    }
                 }
             }
         });
@@ -84,36 +259,27 @@ impl FakeUr {
             let (stream, _) = rtde.accept().unwrap();
             let writer = Arc::new(Mutex::new(stream.try_clone().unwrap()));
             let streaming = Arc::new(AtomicBool::new(false));
-            // The 125 Hz output stream, and the follower program's cycle.
+            // The 125 Hz output stream, and the program's cycle.
             let (w, on, s2) = (writer.clone(), streaming.clone(), st.clone());
             thread::spawn(move || loop {
                 thread::sleep(Duration::from_millis(8));
                 let mut s = s2.lock().unwrap();
-                if s.follower_running {
-                    if s.counter < 0 {
-                        s.follower_running = false;
-                        s.client_stops += 1;
-                    } else if s.counter > 0 {
-                        s.actual_q = s.target_q;
-                        s.stale_cycles += 1;
-                        if s.stale_cycles > 12 {
-                            s.follower_running = false;
-                            s.watchdog_stops += 1;
-                        }
-                    }
+                s.tick();
+                if s.faults.drop_after.is_some_and(|n| s.outputs_sent >= n) {
+                    s.fault_at.get_or_insert(Instant::now());
+                    let _ = w.lock().unwrap().shutdown(Shutdown::Both);
+                    return;
                 }
-                if !on.load(Ordering::SeqCst) || s.stall_after.is_some_and(|n| s.outputs_sent >= n)
+                if !on.load(Ordering::SeqCst)
+                    || s.faults.stall_after.is_some_and(|n| s.outputs_sent >= n)
                 {
+                    if s.faults.stall_after.is_some_and(|n| s.outputs_sent >= n) {
+                        s.fault_at.get_or_insert(Instant::now());
+                    }
                     continue;
                 }
                 s.outputs_sent += 1;
-                let mut p = vec![1u8];
-                p.extend_from_slice(&(s.outputs_sent as f64 * 0.008).to_be_bytes());
-                for v in s.actual_q.iter().chain(&s.target_q) {
-                    p.extend_from_slice(&v.to_be_bytes());
-                }
-                p.extend_from_slice(&7i32.to_be_bytes()); // robot_mode: running
-                p.extend_from_slice(&1i32.to_be_bytes()); // safety_mode: normal
+                let p = s.outputs_package();
                 drop(s);
                 if w.lock().unwrap().write_all(&packet(b'U', &p)).is_err() {
                     return;
@@ -138,10 +304,15 @@ impl FakeUr {
                             .map(|n| match n {
                                 "timestamp" => "DOUBLE",
                                 "actual_q" | "target_q" => "VECTOR6D",
-                                "robot_mode" | "safety_mode" => "INT32",
+                                "robot_mode"
+                                | "safety_mode"
+                                | "safety_status"
+                                | "output_int_register_24" => "INT32",
+                                "runtime_state" => "UINT32",
                                 _ => "NOT_FOUND",
                             })
                             .collect();
+                        st.lock().unwrap().outputs = names.split(',').map(String::from).collect();
                         let mut r = vec![1u8];
                         r.extend_from_slice(types.join(",").as_bytes());
                         Some(r)
@@ -178,23 +349,20 @@ impl FakeUr {
                         let counter = i32::from_be_bytes(payload[49..53].try_into().unwrap());
                         let mut s = st.lock().unwrap();
                         s.inputs.push((q, counter));
-                        if counter != s.counter {
-                            s.stale_cycles = 0;
+                        if counter > 0 && matches!(s.program, Program::Starting { .. }) {
+                            s.early_targets += 1;
+                        }
+                        if counter < 0 {
+                            s.stopped_at.get_or_insert(Instant::now());
                         }
                         s.counter = counter;
-                        if counter >= 0 {
-                            s.target_q = q;
-                        }
+                        s.target_q = q;
                         None
                     }
                     other => panic!("unexpected command {}", other as char),
                 };
                 if let Some(r) = reply {
-                    writer
-                        .lock()
-                        .unwrap()
-                        .write_all(&packet(command, &r))
-                        .unwrap();
+                    let _ = writer.lock().unwrap().write_all(&packet(command, &r));
                 }
             }
         });
@@ -275,8 +443,8 @@ fn ready_arm(e: &pa_core::Embodiment, arm: usize) -> [f64; 6] {
     std::array::from_fn(|k| q[o + k])
 }
 
-/// Two fake controllers for the UR3 pair (the first stops streaming after
-/// `stall_first` packages, if given) and the driver connected to them.
+/// Two fake controllers for the UR3 pair (the first misbehaving as
+/// `faults` say) and the driver connected to them.
 struct Rig {
     e: pa_core::Embodiment,
     fakes: [FakeUr; 2],
@@ -284,11 +452,15 @@ struct Rig {
     _camera_dir: tempfile::TempDir,
 }
 
-fn rig(stall_first: Option<usize>, cancel: Cancel) -> Rig {
+fn rig(faults: Faults, cancel: Cancel) -> Rig {
     let e = ur3();
+    let normal = Faults {
+        start_delay_cycles: 10,
+        ..Default::default()
+    };
     let fakes = [
-        FakeUr::start(ready_arm(&e, 0), stall_first),
-        FakeUr::start(ready_arm(&e, 1), None),
+        FakeUr::start(ready_arm(&e, 0), faults),
+        FakeUr::start(ready_arm(&e, 1), normal),
     ];
     let (dir, cam) = camera();
     let connections = fakes.iter().map(FakeUr::connection).collect();
@@ -308,13 +480,21 @@ fn both_arms_follow_a_trajectory_streamed_at_the_controllers_rate() {
         fakes,
         mut robot,
         _camera_dir,
-    } = rig(None, Cancel::new());
+    } = rig(
+        Faults {
+            // A program takes 0.5 s to start: nothing is streamed before.
+            start_delay_cycles: 62,
+            ..Default::default()
+        },
+        Cancel::new(),
+    );
     let now = robot.observe().unwrap();
     assert_eq!(now.joints.positions, e.ready_joints());
     assert_eq!((now.image.width, now.image.height), (8, 6));
     // 0.05 rad in 0.5 s: within a quarter of the UR3's limits.
     let t = smooth_move(&now.joints.positions, e.joint_names(), 0.05, 0.5);
     let report = robot.execute(&t).unwrap();
+    assert_eq!(report.fault, None);
     let last = report.executed.positions.last().unwrap();
     fakes.iter().for_each(wait_for_stop);
     thread::sleep(Duration::from_millis(50));
@@ -327,21 +507,30 @@ fn both_arms_follow_a_trajectory_streamed_at_the_controllers_rate() {
         let s = fake.state.lock().unwrap();
         let script = &s.scripts[0];
         assert!(script.starts_with("def physical_agent_follow():\n") && script.ends_with("end\n"));
+        // The stop decelerates at the arm's acceleration limit times the
+        // speed scale (8 rad/s^2 x 0.25).
         assert!(script.contains("servoj(q, 0, 0, 0.008, 0.1, 300)") && script.contains("stopj(2)"));
-        // First the present position with counter 0, then targets counting
-        // up by one per cycle, then the stop.
-        assert_eq!(s.inputs[0].1, 0);
+        assert!(script.contains("write_output_integer_register(24, counter)"));
+        // First the present position with a session counter above what the
+        // controller echoed before (41), then targets counting up by one per
+        // cycle, then the stop holding the last target.
+        assert_eq!(s.inputs[0].1, 42);
         assert_eq!(s.inputs[0].0, ready_arm(&e, a));
         let counters: Vec<i32> = s.inputs.iter().map(|i| i.1).collect();
         let n = counters.len();
         assert_eq!(counters[n - 1], -1);
         assert!(
-            counters[1..n - 1].windows(2).all(|w| w[1] == w[0] + 1),
+            counters[..n - 1].windows(2).all(|w| w[1] == w[0] + 1),
             "{counters:?}"
         );
-        // The arm ended where the trajectory ends.
+        // The arm ended where the trajectory ends, and the stop kept it there.
         let o = e.arm_offset(a);
         let end = &t.positions.last().unwrap()[o..o + 6];
+        assert_eq!(
+            s.inputs[n - 1].0,
+            s.inputs[n - 2].0,
+            "the stop holds the last target"
+        );
         for k in 0..6 {
             assert!((s.target_q[k] - end[k]).abs() < 1e-12);
             assert!(
@@ -354,6 +543,8 @@ fn both_arms_follow_a_trajectory_streamed_at_the_controllers_rate() {
         assert_eq!(s.client_stops, 1);
         assert_eq!(s.watchdog_stops, 0);
     }
+    // Nothing was streamed to the slow arm before its program ran.
+    assert_eq!(fakes[0].state.lock().unwrap().early_targets, 0);
     assert!(report
         .events
         .iter()
@@ -367,7 +558,7 @@ fn an_over_limit_trajectory_never_reaches_the_wire() {
         fakes,
         mut robot,
         _camera_dir,
-    } = rig(None, Cancel::new());
+    } = rig(Faults::default(), Cancel::new());
     let now = robot.observe().unwrap().joints.positions;
     // 0.5 rad in 0.5 s peaks at 1.5 rad/s: above a quarter of pi rad/s.
     let fast = smooth_move(&now, e.joint_names(), 0.5, 0.5);
@@ -397,31 +588,161 @@ fn an_over_limit_trajectory_never_reaches_the_wire() {
     }
 }
 
-#[test]
-fn a_stalled_controller_takes_the_stop_path() {
-    // The first controller stops streaming about 30 cycles into the motion.
-    let Rig {
-        e,
-        fakes,
-        mut robot,
-        _camera_dir,
-    } = rig(Some(32), Cancel::new());
-    let now = robot.observe().unwrap().joints.positions;
-    let t = smooth_move(&now, e.joint_names(), 0.05, 1.0);
-    let err = robot.execute(&t).unwrap_err().to_string();
-    assert!(err.contains("stalled"), "{err}");
-    for fake in &fakes {
+/// Runs a 2 s motion on a rig whose first controller misbehaves as
+/// `faults` say; returns the fault, the fake's record of the fault's time
+/// and of the stop, and the rig.
+fn faulted(faults: Faults) -> (pa_core::ExecutionReport, Duration, Rig) {
+    let mut r = rig(faults, Cancel::new());
+    let now = r.robot.observe().unwrap().joints.positions;
+    let t = smooth_move(&now, r.e.joint_names(), 0.1, 2.0);
+    let started = Instant::now();
+    let err = r.robot.execute(&t).unwrap_err();
+    let returned = Instant::now();
+    let pa_core::Error::Execution(report) = err else {
+        panic!("not an execution failure: {err}");
+    };
+    for fake in &r.fakes[1..] {
         wait_for_stop(fake);
-        thread::sleep(Duration::from_millis(50));
         let s = fake.state.lock().unwrap();
-        // Both followers ended: the stop was sent to each controller, and
-        // neither arm is following targets any more.
         assert_eq!(
             s.inputs.last().unwrap().1,
             -1,
-            "the stop reached the controller"
+            "the other arm was stopped too"
         );
-        assert!(!s.follower_running);
+    }
+    // From the fault the fake made (or from the motion's start where the
+    // fault is a state the arm was already in) to the driver's return,
+    // every arm stopped.
+    let fault_at = r.fakes[0].state.lock().unwrap().fault_at;
+    let to_stop = returned.saturating_duration_since(fault_at.unwrap_or(started));
+    eprintln!(
+        "{:?}: stopped {:.0} ms after the {}",
+        report.fault.as_ref().unwrap().kind,
+        to_stop.as_secs_f64() * 1e3,
+        if fault_at.is_some() {
+            "fault"
+        } else {
+            "motion's start"
+        }
+    );
+    if fault_at.is_some() {
+        assert!(to_stop < Duration::from_secs(1), "{to_stop:?}");
+    }
+    (*report, to_stop, r)
+}
+
+fn fault_text(report: &pa_core::ExecutionReport) -> String {
+    report.fault.as_ref().unwrap().to_string()
+}
+
+#[test]
+fn a_powered_off_arm_is_named_and_nothing_is_sent() {
+    let (report, _, r) = faulted(Faults {
+        robot_mode: Some(3),
+        ..Default::default()
+    });
+    let f = report.fault.as_ref().unwrap();
+    assert_eq!(f.kind, FaultKind::ControllerNotRunning);
+    assert_eq!(f.arm.as_deref(), Some("left"));
+    let text = fault_text(&report);
+    assert!(
+        text.contains("power off") && text.contains("127.0.0.1"),
+        "{text}"
+    );
+    let s = r.fakes[0].state.lock().unwrap();
+    assert!(
+        s.scripts.is_empty(),
+        "a program was sent to a powered-off arm"
+    );
+    assert!(s.inputs.iter().all(|i| i.1 <= 0), "a target was streamed");
+}
+
+#[test]
+fn a_program_the_controller_ended_stops_the_run() {
+    let (report, _, r) = faulted(Faults {
+        end_program_after: Some(40),
+        ..Default::default()
+    });
+    let f = report.fault.as_ref().unwrap();
+    assert_eq!(f.kind, FaultKind::ControllerNotRunning);
+    assert_eq!(f.arm.as_deref(), Some("left"));
+    assert!(
+        fault_text(&report).contains("not running"),
+        "{}",
+        fault_text(&report)
+    );
+    // What ran before the fault is kept.
+    assert!(
+        report.executed.times_s.len() >= 35,
+        "{}",
+        report.executed.times_s.len()
+    );
+    assert!(r.fakes[0].state.lock().unwrap().inputs.len() < 120);
+}
+
+#[test]
+fn a_program_that_never_starts_is_found_before_anything_moves() {
+    let (report, waited, r) = faulted(Faults {
+        ignore_programs: true,
+        ..Default::default()
+    });
+    let text = fault_text(&report);
+    assert!(
+        text.contains("did not start within 1.0 s") && text.contains("left"),
+        "{text}"
+    );
+    assert!(waited < Duration::from_millis(1300));
+    // Only the session counter went out, then the stop.
+    let s = r.fakes[0].state.lock().unwrap();
+    assert!(
+        s.inputs.iter().all(|i| i.1 == 42 || i.1 == -1),
+        "{:?}",
+        s.inputs
+    );
+}
+
+#[test]
+fn a_protective_stop_stops_both_arms() {
+    let (report, _, _r) = faulted(Faults {
+        protective_stop_after: Some(30),
+        ..Default::default()
+    });
+    assert_eq!(report.fault.as_ref().unwrap().kind, FaultKind::SafetyStop);
+    assert!(fault_text(&report).contains("protective stop"));
+}
+
+#[test]
+fn a_dropped_connection_stops_both_arms() {
+    let (report, _, _r) = faulted(Faults {
+        drop_after: Some(80),
+        ..Default::default()
+    });
+    let f = report.fault.as_ref().unwrap();
+    assert_eq!(f.kind, FaultKind::ConnectionLost);
+    assert!(
+        fault_text(&report).contains("127.0.0.1"),
+        "{}",
+        fault_text(&report)
+    );
+}
+
+#[test]
+fn a_stalled_controller_takes_the_stop_path() {
+    // The first controller stops streaming about 30 cycles into the motion.
+    let (report, _, r) = faulted(Faults {
+        stall_after: Some(40),
+        ..Default::default()
+    });
+    assert_eq!(report.fault.as_ref().unwrap().kind, FaultKind::StaleState);
+    assert!(fault_text(&report).contains("stopped answering"));
+    for fake in &r.fakes {
+        wait_for_stop(fake);
+        thread::sleep(Duration::from_millis(120));
+        let s = fake.state.lock().unwrap();
+        // Both followers ended: the stop was sent to each controller (or
+        // the watchdog stopped the stalled one).
+        assert_eq!(s.inputs.last().unwrap().1, -1);
+        assert!(matches!(s.program, Program::Idle), "{:?}", s.program);
         assert!(s.inputs.len() < 120, "streaming went on after the stall");
     }
 }
@@ -434,7 +755,7 @@ fn a_cancelled_run_stops_both_arms() {
         fakes,
         mut robot,
         _camera_dir,
-    } = rig(None, cancel.clone());
+    } = rig(Faults::default(), cancel.clone());
     let now = robot.observe().unwrap().joints.positions;
     let t = smooth_move(&now, e.joint_names(), 0.05, 2.0);
     let c = cancel.clone();
@@ -497,7 +818,7 @@ fn an_observation_is_the_present_state_not_a_buffered_one() {
         fakes,
         mut robot,
         _camera_dir,
-    } = rig(None, Cancel::new());
+    } = rig(Faults::default(), Cancel::new());
     assert_eq!(robot.observe().unwrap().joints.positions, e.ready_joints());
     // Someone moves the arm with the teach pendant while the loop thinks.
     let moved = [0.1, -1.9, 1.8, -1.4, -1.5, 1.6];

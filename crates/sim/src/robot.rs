@@ -123,5 +123,5 @@ pub fn play(w: &mut SimWorld, trajectory: &Trajectory) -> Result<ExecutionReport
                 .map(|e| format!("t={t:.2}s {e}")),
         );
     }
-    Ok(ExecutionReport { executed, events })
+    Ok(ExecutionReport::completed(executed, events))
 }

@@ -105,6 +105,9 @@ struct Controllers {
     /// Stop publishing the joint state this long after a trajectory arrives.
     stall_after_s: Option<f64>,
     stalled: bool,
+    /// Take trajectories in and do nothing with them (a controller that is
+    /// loaded but inactive, as ros2_control leaves one that failed to start).
+    inactive: bool,
 }
 
 impl Controllers {
@@ -165,9 +168,23 @@ impl FakeRos2Control {
         q: BTreeMap<String, f64>,
         stall_after_s: Option<f64>,
     ) -> Self {
+        Self::start_with(domain, topics, q, stall_after_s, false)
+    }
+
+    /// [`FakeRos2Control::start`], with controllers that subscribe to their
+    /// topics but never move (`inactive`): what a loaded, inactive
+    /// controller does with a trajectory on its topic.
+    pub fn start_with(
+        domain: u16,
+        topics: Vec<String>,
+        q: BTreeMap<String, f64>,
+        stall_after_s: Option<f64>,
+        inactive: bool,
+    ) -> Self {
         let state = Arc::new(Mutex::new(Controllers {
             q,
             stall_after_s,
+            inactive,
             ..Default::default()
         }));
         let stop = Arc::new(Mutex::new(false));
@@ -207,7 +224,9 @@ impl FakeRos2Control {
                     while let Ok(Some((m, _))) = sub.take() {
                         let from = s.q.clone();
                         s.received.push((name.clone(), m.clone()));
-                        s.active.insert(name.clone(), (Instant::now(), from, m));
+                        if !s.inactive {
+                            s.active.insert(name.clone(), (Instant::now(), from, m));
+                        }
                     }
                 }
                 s.advance();

@@ -11,21 +11,25 @@ pub mod command;
 pub mod state;
 
 use std::collections::VecDeque;
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use ros2_client::{Publisher, Subscription};
 use serde::{Deserialize, Serialize};
 
-use pa_core::{Cancel, Embodiment, ExecutionReport, JointState, Observation, Robot, Trajectory};
+use pa_core::{
+    Cancel, Embodiment, ExecutionFault, ExecutionMonitor, ExecutionReport, FaultKind, JointState,
+    MonitoredJoint, Observation, Robot, Tolerances, Trajectory,
+};
 
 pub use command::*;
 use state::LowState;
 
 use crate::camera::ImageSource;
-use crate::dds::{DdsNetwork, DdsNode};
+use crate::dds::{arrival_ns, now_ns, seconds_between, DdsNetwork, DdsNode};
 use crate::safety::{refusal_of_columns, FIRST_USE_SPEED_SCALE};
+use crate::stream;
 use crate::RobotError;
 
 /// The G1 driver's settings (a TOML file, `--robot-config`).
@@ -44,9 +48,13 @@ pub struct G1Settings {
     /// How long the blend weight takes to go from 0 to 1 or back, seconds.
     #[serde(default = "default_ramp")]
     pub ramp_s: f64,
-    /// Longest gap in `rt/lowstate` before the stop path, seconds.
+    /// Longest gap in `rt/lowstate` before the stop path, seconds (the
+    /// robot publishes at 500 Hz), between motions too.
     #[serde(default = "default_timeout")]
     pub timeout_s: f64,
+    /// How closely the arms must follow (the `[tolerances]` table).
+    #[serde(default)]
+    pub tolerances: Tolerances,
     /// Longest wait for the robot's state and its `rt/arm_sdk` reader, seconds.
     #[serde(default = "default_connect_timeout")]
     pub connect_timeout_s: f64,
@@ -69,7 +77,7 @@ fn default_ramp() -> f64 {
     1.0
 }
 fn default_timeout() -> f64 {
-    0.5
+    0.1
 }
 fn default_connect_timeout() -> f64 {
     10.0
@@ -86,6 +94,7 @@ impl Default for G1Settings {
             kd: default_kd(),
             ramp_s: default_ramp(),
             timeout_s: default_timeout(),
+            tolerances: Tolerances::default(),
             connect_timeout_s: default_connect_timeout(),
             check_state_crc: true,
             release_after_each_motion: false,
@@ -98,39 +107,108 @@ impl G1Settings {
     pub fn load(path: &std::path::Path) -> Result<Self, RobotError> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| RobotError::Config(format!("{}: {e}", path.display())))?;
-        toml::from_str(&text).map_err(|e| RobotError::Config(format!("{}: {e}", path.display())))
+        let s: Self = toml::from_str(&text)
+            .map_err(|e| RobotError::Config(format!("{}: {e}", path.display())))?;
+        if let Some(why) = s.tolerances.problem() {
+            return Err(RobotError::Config(format!("{}: {why}", path.display())));
+        }
+        Ok(s)
     }
 }
 
 /// One period's command: the arm SDK targets (vendor order) and the weight.
 type Command = ([f64; ARM_SDK_JOINTS], f64);
 
-/// What the sender thread publishes: queued commands one per period, then
-/// the last one again while its weight is above zero.
-struct Outbox {
+/// What the sender thread and the driver share: the commands to publish
+/// (queued ones one per period, then the last one again while its weight
+/// is above zero) and the states it read (valid CRC), with their arrival.
+struct Shared {
     queue: VecDeque<Command>,
     last: Command,
     mode_machine: u8,
     gains: Gains,
     quit: bool,
-    error: Option<String>,
+    /// Why the sender took the stop path or could not publish; sticks
+    /// until the driver reads it.
+    fault: Option<String>,
+    /// Valid states read since the driver last took them: arrival (ns since
+    /// the Unix epoch), mode_machine, arm SDK joints (vendor order).
+    states: Vec<(i64, u8, [f64; ARM_SDK_JOINTS])>,
+    /// Arrival of the newest valid state.
+    newest_state_ns: Option<i64>,
+    crc_rejects: usize,
+    /// Commands published since the start.
+    published: usize,
+}
+
+/// Locks the shared state; a panic elsewhere never takes the stop path
+/// down with it (the data is plain values, valid at every point).
+fn lock(shared: &Mutex<Shared>) -> MutexGuard<'_, Shared> {
+    shared.lock().unwrap_or_else(PoisonError::into_inner)
 }
 
 /// The DDS side: the SDK's topics are ROS-style names (`rt/` prefix, type
 /// `unitree_hg::msg::dds_::LowCmd_`), so a ROS 2 node carries them.
 struct Link {
     node: DdsNode,
-    states: Subscription<LowState>,
-    outbox: Arc<Mutex<Outbox>>,
+    shared: Arc<Mutex<Shared>>,
     sender: Option<JoinHandle<()>>,
 }
 
-/// Publishes the outbox every period until told to quit with the arms released.
-fn sender(commands: Publisher<LowCmdWire>, outbox: Arc<Mutex<Outbox>>) {
+/// Every period: takes the states that arrived (dropping those whose CRC is
+/// wrong), and, while the arms are taken over, checks that the newest is no
+/// older than `timeout_s`, else ramps the weight down over `ramp_s` from
+/// where it is and records the fault; then publishes the next command.
+/// Ends when told to quit with the arms released.
+fn sender(
+    commands: Publisher<LowCmdWire>,
+    states: Subscription<LowState>,
+    shared: Arc<Mutex<Shared>>,
+    check_crc: bool,
+    timeout_s: f64,
+    ramp_s: f64,
+) {
     let start = Instant::now();
     for k in 0.. {
         pace(start, k);
-        let mut o = outbox.lock().expect("outbox");
+        let mut taken = Vec::new();
+        let mut rejected = 0;
+        while let Ok(Some((st, info))) = states.take() {
+            if check_crc && st.crc != st.checksum() {
+                rejected += 1;
+                continue;
+            }
+            let q: [f64; ARM_SDK_JOINTS] =
+                std::array::from_fn(|slot| st.motor(FIRST_ARM_SDK_JOINT + slot).q as f64);
+            taken.push((arrival_ns(&info), st.mode_machine, q));
+        }
+        let mut o = lock(&shared);
+        o.crc_rejects += rejected;
+        if let Some(newest) = taken.iter().map(|t| t.0).max() {
+            o.newest_state_ns = Some(o.newest_state_ns.map_or(newest, |n| n.max(newest)));
+        }
+        o.states.extend(taken);
+        let holding = o.last.1 > 0.0 || o.queue.front().is_some_and(|c| c.1 > 0.0);
+        let age_s = o
+            .newest_state_ns
+            .map_or(f64::INFINITY, |t| seconds_between(t, now_ns()));
+        if holding && age_s > timeout_s && o.fault.is_none() {
+            let crc = if o.crc_rejects > 0 {
+                format!(", {} states dropped for a wrong CRC", o.crc_rejects)
+            } else {
+                String::new()
+            };
+            o.fault = Some(format!(
+                "no valid message on rt/lowstate for {age_s:.2} s{crc}; the arms were handed back"
+            ));
+            o.queue.clear();
+            let (hold, from) = o.last;
+            let ramp: Vec<Command> = weight_ramp(from, 0.0, ramp_s * from)
+                .into_iter()
+                .map(|w| (hold, w))
+                .collect();
+            o.queue.extend(ramp);
+        }
         if let Some(next) = o.queue.pop_front() {
             o.last = next;
         } else if o.last.1 <= 0.0 {
@@ -140,8 +218,9 @@ fn sender(commands: Publisher<LowCmdWire>, outbox: Arc<Mutex<Outbox>>) {
             continue;
         }
         let cmd = arm_sdk_command(&o.last.0, o.last.1, o.gains, o.mode_machine);
+        o.published += 1;
         if let Err(e) = commands.publish(LowCmdWire::from(&cmd)) {
-            o.error = Some(format!("rt/arm_sdk: {e:?}"));
+            o.fault.get_or_insert(format!("rt/arm_sdk: {e:?}"));
         }
     }
 }
@@ -160,9 +239,6 @@ pub struct G1Robot {
     joints: Vec<f64>,
     /// The arm SDK joints as last measured, vendor order.
     measured: [f64; ARM_SDK_JOINTS],
-    mode_machine: u8,
-    last_state_at: Option<Instant>,
-    crc_rejects: usize,
     /// The blend weight and targets of the last command planned.
     last: Command,
 }
@@ -177,11 +253,14 @@ impl G1Robot {
         speed_scale: f64,
         cancel: Cancel,
     ) -> Result<Self, RobotError> {
+        if let Some(why) = settings.tolerances.problem() {
+            return Err(RobotError::Config(why));
+        }
         let mut robot = Self::new(e, settings, camera, speed_scale, cancel)?;
         let mut node = robot.settings.network.node("physical_agent_g1")?;
         let commands = node.publisher("/arm_sdk", "unitree_hg", "LowCmd")?;
         let states = node.subscription("/lowstate", "unitree_hg", "LowState")?;
-        let outbox = Arc::new(Mutex::new(Outbox {
+        let shared = Arc::new(Mutex::new(Shared {
             queue: VecDeque::new(),
             last: (robot.measured, 0.0),
             mode_machine: 0,
@@ -190,16 +269,24 @@ impl G1Robot {
                 kd: robot.settings.kd,
             },
             quit: false,
-            error: None,
+            fault: None,
+            states: Vec::new(),
+            newest_state_ns: None,
+            crc_rejects: 0,
+            published: 0,
         }));
-        let o = outbox.clone();
+        let (o, check, timeout, ramp) = (
+            shared.clone(),
+            robot.settings.check_state_crc,
+            robot.settings.timeout_s,
+            robot.settings.ramp_s,
+        );
         let sender = std::thread::Builder::new()
             .name("g1-arm-sdk".into())
-            .spawn(move || sender(commands, o))?;
+            .spawn(move || sender(commands, states, o, check, timeout, ramp))?;
         robot.link = Some(Link {
             node,
-            states,
-            outbox,
+            shared,
             sender: Some(sender),
         });
         let wait = robot.settings.connect_timeout_s;
@@ -256,9 +343,6 @@ impl G1Robot {
             columns,
             joints,
             measured,
-            mode_machine: 0,
-            last_state_at: None,
-            crc_rejects: 0,
             last: (measured, 0.0),
         })
     }
@@ -268,38 +352,45 @@ impl G1Robot {
         FIRST_USE_SPEED_SCALE
     }
 
-    /// Takes every state that arrived; whether a valid one did.
-    fn drain(&mut self) -> Result<bool, RobotError> {
+    /// Takes the states the sender read: each one's arrival and the joint
+    /// vector after it; the newest becomes the measured state.
+    fn drain(&mut self) -> Vec<(i64, Vec<f64>)> {
         let Some(link) = &self.link else {
-            return Ok(false);
+            return Vec::new();
         };
-        let mut newest = None;
-        loop {
-            match link.states.take() {
-                Ok(Some((s, _))) => {
-                    if self.settings.check_state_crc && s.crc != s.checksum() {
-                        self.crc_rejects += 1;
-                    } else {
-                        newest = Some(s);
+        let states = std::mem::take(&mut lock(&link.shared).states);
+        states
+            .into_iter()
+            .map(|(at, mode_machine, q)| {
+                self.measured = q;
+                for (slot, col) in self.columns.iter().enumerate() {
+                    if let Some(k) = col {
+                        self.joints[*k] = q[slot];
                     }
                 }
-                Ok(None) => break,
-                Err(e) => return Err(RobotError::Protocol(format!("rt/lowstate: {e:?}"))),
-            }
-        }
-        let Some(s) = newest else {
-            return Ok(false);
-        };
-        self.mode_machine = s.mode_machine;
-        for (slot, col) in self.columns.iter().enumerate() {
-            let q = s.motor(FIRST_ARM_SDK_JOINT + slot).q as f64;
-            self.measured[slot] = q;
-            if let Some(k) = col {
-                self.joints[*k] = q;
-            }
-        }
-        self.last_state_at = Some(Instant::now());
-        Ok(true)
+                lock(&link.shared).mode_machine = mode_machine;
+                (at, self.joints.clone())
+            })
+            .collect()
+    }
+
+    /// Seconds since the newest valid state arrived, and the CRC rejects so far.
+    fn state_age_s(&self) -> (f64, usize) {
+        self.link.as_ref().map_or((0.0, 0), |l| {
+            let o = lock(&l.shared);
+            (
+                o.newest_state_ns
+                    .map_or(f64::INFINITY, |t| seconds_between(t, now_ns()).max(0.0)),
+                o.crc_rejects,
+            )
+        })
+    }
+
+    /// The sender's fault (a stop path it took), taken once.
+    fn sender_fault(&self) -> Option<String> {
+        self.link
+            .as_ref()
+            .and_then(|l| lock(&l.shared).fault.take())
     }
 
     /// Waits up to `wait_s` for a state newer than the timeout.
@@ -307,18 +398,20 @@ impl G1Robot {
         if self.link.is_none() {
             return Ok(self.joints.clone());
         }
+        if let Some(why) = self.sender_fault() {
+            self.last.1 = 0.0;
+            return Err(RobotError::Stalled(why));
+        }
         let start = Instant::now();
         loop {
-            self.drain()?;
-            if self
-                .last_state_at
-                .is_some_and(|t| t.elapsed().as_secs_f64() <= self.settings.timeout_s)
-            {
+            self.drain();
+            let (age, crc_rejects) = self.state_age_s();
+            if age <= self.settings.timeout_s {
                 return Ok(self.joints.clone());
             }
             if start.elapsed().as_secs_f64() > wait_s {
-                let crc = if self.crc_rejects > 0 {
-                    format!(" ({} states dropped for a wrong CRC)", self.crc_rejects)
+                let crc = if crc_rejects > 0 {
+                    format!(" ({crc_rejects} states dropped for a wrong CRC)")
                 } else {
                     String::new()
                 };
@@ -336,18 +429,15 @@ impl G1Robot {
             self.last = *last;
         }
         if let Some(link) = &self.link {
-            let mut o = link.outbox.lock().expect("outbox");
-            o.mode_machine = self.mode_machine;
-            o.queue.extend(commands.iter().copied());
+            lock(&link.shared).queue.extend(commands.iter().copied());
         }
     }
 
-    /// Commands queued and not yet sent, and the sender's error if any.
-    fn pending(&self) -> (usize, Option<String>) {
-        self.link.as_ref().map_or((0, None), |l| {
-            let o = l.outbox.lock().expect("outbox");
-            (o.queue.len(), o.error.clone())
-        })
+    /// Commands queued and not yet sent.
+    fn pending(&self) -> usize {
+        self.link
+            .as_ref()
+            .map_or(0, |l| lock(&l.shared).queue.len())
     }
 
     /// Hands the arms back: whatever is queued is dropped and the weight
@@ -359,48 +449,50 @@ impl G1Robot {
             return;
         };
         let ramp = {
-            let mut o = link.outbox.lock().expect("outbox");
-            o.queue.clear();
+            let mut o = lock(&link.shared);
             let (hold, from) = o.last;
-            if from <= 0.0 {
+            if from <= 0.0 && o.queue.iter().all(|c| c.1 <= 0.0) {
                 return;
             }
-            let ramp: Vec<Command> = weight_ramp(from, 0.0, self.settings.ramp_s * from)
-                .into_iter()
-                .map(|w| (hold, w))
-                .collect();
-            o.queue.extend(ramp.iter().copied());
-            ramp
+            // Ramping down already (the sender's stop path): let it finish.
+            let down = o.queue.back().is_some_and(|c| c.1 <= 0.0);
+            if !down {
+                o.queue.clear();
+                let ramp: Vec<Command> = weight_ramp(from, 0.0, self.settings.ramp_s * from)
+                    .into_iter()
+                    .map(|w| (hold, w))
+                    .collect();
+                o.queue.extend(ramp.iter().copied());
+            }
+            o.queue.len()
         };
-        let deadline = Instant::now() + Duration::from_secs_f64(ramp.len() as f64 * PERIOD_S + 1.0);
-        while self.pending().0 > 0 && Instant::now() < deadline {
+        let deadline = Instant::now() + Duration::from_secs_f64(ramp as f64 * PERIOD_S + 1.0);
+        while self.pending() > 0 && Instant::now() < deadline {
             std::thread::sleep(Duration::from_millis(5));
         }
         std::thread::sleep(Duration::from_secs_f64(crate::dds::LINGER_S));
     }
 
     /// The per-period commands of a motion: the weight up holding the start
-    /// (unless the arms are held already), the trajectory, and, if so set,
-    /// the weight down holding its end.
-    fn commands(&self, t: &Trajectory) -> Vec<([f64; ARM_SDK_JOINTS], f64)> {
+    /// (unless the arms are held already), the smooth stream's samples, and,
+    /// if so set, the weight down holding its end.
+    fn commands(&self, samples: &[Vec<f64>], cols: &[usize]) -> Vec<Command> {
         let at = |row: &[f64]| -> [f64; ARM_SDK_JOINTS] {
-            std::array::from_fn(|s| self.columns[s].map_or(self.measured[s], |k| row[k]))
+            std::array::from_fn(|s| {
+                self.columns[s].map_or(self.measured[s], |k| {
+                    row[cols.iter().position(|c| *c == k).expect("a driven column")]
+                })
+            })
         };
         let start = self.measured;
-        let end = at(&t.sample(t.duration_s()));
+        let end = samples.last().map_or(start, |r| at(r));
         let from = self.last.1;
         let up = if from < 1.0 {
             weight_ramp(from, 1.0, self.settings.ramp_s * (1.0 - from))
         } else {
             Vec::new()
         };
-        let n = (t.duration_s() / PERIOD_S).ceil() as usize;
-        let motion = (1..=n).map(|k| {
-            (
-                at(&t.sample((k as f64 * PERIOD_S).min(t.duration_s()))),
-                1.0,
-            )
-        });
+        let motion = samples.iter().skip(1).map(|r| (at(r), 1.0));
         let down = if self.settings.release_after_each_motion {
             weight_ramp(1.0, 0.0, self.settings.ramp_s)
         } else {
@@ -411,6 +503,48 @@ impl G1Robot {
             .chain(motion)
             .chain(down.into_iter().map(|w| (end, w)))
             .collect()
+    }
+
+    /// The monitor of the driven joints over `plan` (one command a period).
+    fn monitor(&self, plan: &[Command]) -> ExecutionMonitor {
+        let names = self.embodiment.joint_names();
+        let e = &self.embodiment;
+        let commanded = Trajectory {
+            joint_names: names.clone(),
+            times_s: (0..plan.len()).map(|k| k as f64 * PERIOD_S).collect(),
+            positions: plan
+                .iter()
+                .map(|(q, _)| {
+                    let mut row = self.joints.clone();
+                    for (slot, col) in self.columns.iter().enumerate() {
+                        if let Some(k) = col {
+                            row[*k] = q[slot];
+                        }
+                    }
+                    row
+                })
+                .collect(),
+        };
+        let arm_of = |k: usize| {
+            (0..e.arms.len())
+                .find(|&a| {
+                    (e.arm_offset(a)..=e.arm_offset(a) + e.arms[a].joint_names.len()).contains(&k)
+                })
+                .map_or_else(|| "waist".to_string(), |a| e.arms[a].name.clone())
+        };
+        let joints = self
+            .columns
+            .iter()
+            .flatten()
+            .map(|&k| MonitoredJoint {
+                column: k,
+                name: names[k].clone(),
+                arm: arm_of(k),
+                source: "rt/lowstate".into(),
+                tolerance: self.settings.tolerances.of(&names[k]),
+            })
+            .collect();
+        ExecutionMonitor::new(&commanded, joints, &self.settings.tolerances)
     }
 }
 
@@ -459,6 +593,9 @@ impl Robot for G1Robot {
                 "refused, nothing sent: {why}"
             )));
         }
+        let col_limits: Vec<_> = cols.iter().map(|&k| limits[k]).collect();
+        let planned = stream::plan(t, &cols, &col_limits, self.speed_scale, PERIOD_S)
+            .map_err(|why| pa_core::Error::Robot(format!("refused, nothing sent: {why}")))?;
         let undriven: Vec<&str> = t
             .joint_names
             .iter()
@@ -473,7 +610,14 @@ impl Robot for G1Robot {
                 undriven.join(", ")
             ));
         }
-        let plan = self.commands(t);
+        if planned.slowed_by > 1.0 {
+            events.push(format!(
+                "slowed to {:.2} times the planned duration so that every 20 ms command keeps within {:.0}% of the limits",
+                planned.slowed_by,
+                self.speed_scale * 100.0
+            ));
+        }
+        let plan = self.commands(&planned.samples, &cols);
         if self.link.is_none() {
             tracing::info!(
                 "dry run: would send {} rt/arm_sdk commands at {:.0} Hz (kp {}, kd {}): the weight up over {} s, the motion, the weight down; ending at {:?}",
@@ -492,65 +636,87 @@ impl Robot for G1Robot {
                 }
                 self.measured = self.columns.map(|c| c.map_or(0.0, |k| self.joints[k]));
             }
-            return Ok(ExecutionReport {
-                executed: t.clone(),
-                events,
-            });
+            return Ok(ExecutionReport::completed(t.clone(), events));
         }
+        // With the arms handed back after each motion the last commands
+        // ramp the weight down, and the arms go where the robot's own
+        // controller holds them: only the motion is monitored.
+        let released = if self.settings.release_after_each_motion {
+            weight_ramp(1.0, 0.0, self.settings.ramp_s).len()
+        } else {
+            0
+        };
+        let monitor = self.monitor(&plan[..plan.len() - released.min(plan.len())]);
+        self.drain();
+        let start_ns = now_ns();
         self.queue(&plan);
-        let start = Instant::now();
-        let mut times = Vec::new();
-        let mut rows = Vec::new();
-        let mut last_state = Instant::now();
-        let timeout = Duration::from_secs_f64(self.settings.timeout_s);
-        loop {
+        let mut executed = Trajectory {
+            joint_names: self.embodiment.joint_names(),
+            ..Default::default()
+        };
+        let fault = loop {
             std::thread::sleep(Duration::from_millis(2));
-            let (left, sender_error) = self.pending();
-            let failure = if self.cancel.is_cancelled() {
-                Some(RobotError::Stopped(
-                    "stopped by the user; the arms were handed back".into(),
-                ))
-            } else if let Some(e) = sender_error {
-                Some(RobotError::Connection(e))
-            } else {
-                match self.drain() {
-                    Ok(true) => {
-                        last_state = Instant::now();
-                        times.push(start.elapsed().as_secs_f64());
-                        rows.push(self.joints.clone());
-                        None
-                    }
-                    Ok(false) if last_state.elapsed() > timeout => {
-                        Some(RobotError::Stalled(format!(
-                            "no valid message on rt/lowstate for {:.2} s during the motion",
-                            last_state.elapsed().as_secs_f64()
-                        )))
-                    }
-                    Ok(false) => None,
-                    Err(e) => Some(e),
-                }
-            };
-            if let Some(e) = failure {
-                self.release();
-                return Err(e.into());
+            let now_s = seconds_between(start_ns, now_ns());
+            if self.cancel.is_cancelled() {
+                break Some(
+                    ExecutionFault::new(FaultKind::Cancelled, "stopped by the user").at(now_s),
+                );
             }
-            if left == 0 {
-                break;
+            if let Some(why) = self.sender_fault() {
+                break Some(
+                    ExecutionFault::new(FaultKind::StaleState, why)
+                        .seen_on("rt/lowstate")
+                        .at(now_s),
+                );
+            }
+            let mut end = Ok(false);
+            for (at, q) in self.drain() {
+                let t_s = seconds_between(start_ns, at).max(0.0);
+                if executed.times_s.last().is_none_or(|l| t_s > *l) {
+                    executed.times_s.push(t_s);
+                    executed.positions.push(q.clone());
+                }
+                end = monitor.check(t_s, &q);
+                if !matches!(end, Ok(false)) {
+                    break;
+                }
+            }
+            match end {
+                Ok(true) => {
+                    // The ramp down, if any, is sent before the next motion.
+                    let until =
+                        Instant::now() + Duration::from_secs_f64(self.settings.ramp_s + 1.0);
+                    while self.pending() > 0 && Instant::now() < until {
+                        std::thread::sleep(Duration::from_millis(5));
+                    }
+                    break None;
+                }
+                Err(f) => break Some(f),
+                Ok(false) => {}
+            }
+            let (age, _) = self.state_age_s();
+            if let Err(f) = monitor.check_fresh(now_s, age, self.settings.timeout_s, "rt/lowstate")
+            {
+                break Some(f);
+            }
+        };
+        match fault {
+            None => {
+                events.push(format!(
+                    "{} rt/arm_sdk commands, {} states recorded; every driven joint reached its goal",
+                    plan.len(),
+                    executed.times_s.len()
+                ));
+                Ok(ExecutionReport::completed(executed, events))
+            }
+            Some(mut fault) => {
+                self.release();
+                if !fault.message.contains("handed back") {
+                    fault.message.push_str("; the arms were handed back");
+                }
+                Err(ExecutionReport::failed(executed, events, fault))
             }
         }
-        events.push(format!(
-            "{} rt/arm_sdk commands, {} states recorded",
-            plan.len(),
-            times.len()
-        ));
-        Ok(ExecutionReport {
-            executed: Trajectory {
-                joint_names: self.embodiment.joint_names(),
-                times_s: times,
-                positions: rows,
-            },
-            events,
-        })
     }
 }
 
@@ -559,7 +725,7 @@ impl Drop for G1Robot {
     fn drop(&mut self) {
         self.release();
         if let Some(link) = self.link.as_mut() {
-            link.outbox.lock().expect("outbox").quit = true;
+            lock(&link.shared).quit = true;
             if let Some(h) = link.sender.take() {
                 let _ = h.join();
             }

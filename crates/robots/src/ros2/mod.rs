@@ -13,15 +13,23 @@ use std::time::{Duration, Instant};
 use ros2_client::{Publisher, Subscription};
 use serde::{Deserialize, Serialize};
 
-use pa_core::{Cancel, Embodiment, ExecutionReport, JointState, Observation, Robot, Trajectory};
+use pa_core::{
+    Cancel, Embodiment, ExecutionFault, ExecutionMonitor, ExecutionReport, FaultKind, JointState,
+    MonitoredJoint, Observation, Robot, Tolerances, Trajectory,
+};
 
 use crate::camera::ImageSource;
-use crate::dds::{DdsNetwork, DdsNode};
+use crate::dds::{arrival_ns, now_ns, seconds_between, DdsNetwork, DdsNode};
 use crate::safety::{refusal_of_columns, FIRST_USE_SPEED_SCALE};
+use crate::stream::{self, SmoothPath};
 use crate::RobotError;
 
 /// How long the stop's hold trajectory takes to reach the held position, seconds.
 pub const STOP_DURATION_S: f64 = 0.2;
+
+/// The control period at which the smooth path sent to a controller is
+/// checked against the limits (ros2_control's usual 100 Hz), seconds.
+pub const CHECK_PERIOD_S: f64 = 0.01;
 
 /// One `joint_trajectory_controller`: its command topic and the embodiment
 /// joints it drives.
@@ -61,26 +69,23 @@ pub struct Ros2Settings {
     /// Longest gap in the joint state stream before the stop path, seconds.
     #[serde(default = "default_timeout")]
     pub timeout_s: f64,
+    /// How closely the joints must follow (the `[tolerances]` table).
+    #[serde(default)]
+    pub tolerances: Tolerances,
     /// Longest wait for discovery: the joint state and every controller's
     /// subscription, seconds.
     #[serde(default = "default_connect_timeout")]
     pub connect_timeout_s: f64,
-    /// How long after the trajectory's end the state is still recorded, seconds.
-    #[serde(default = "default_settle")]
-    pub settle_s: f64,
 }
 
 fn default_joint_states() -> String {
     "/joint_states".into()
 }
 fn default_timeout() -> f64 {
-    0.5
+    0.25
 }
 fn default_connect_timeout() -> f64 {
     10.0
-}
-fn default_settle() -> f64 {
-    0.3
 }
 
 impl Ros2Settings {
@@ -93,8 +98,8 @@ impl Ros2Settings {
             controllers: default_controllers(e),
             ros_names: BTreeMap::new(),
             timeout_s: default_timeout(),
+            tolerances: Tolerances::default(),
             connect_timeout_s: default_connect_timeout(),
-            settle_s: default_settle(),
         }
     }
 
@@ -106,6 +111,9 @@ impl Ros2Settings {
             .map_err(|err| RobotError::Config(format!("{}: {err}", path.display())))?;
         if s.controllers.is_empty() {
             s.controllers = default_controllers(e);
+        }
+        if let Some(why) = s.tolerances.problem() {
+            return Err(RobotError::Config(format!("{}: {why}", path.display())));
         }
         Ok(s)
     }
@@ -152,7 +160,8 @@ pub struct Ros2Robot {
     joints: Vec<f64>,
     /// Which columns the joint state has reported.
     reported: Vec<bool>,
-    last_state_at: Option<Instant>,
+    /// When the newest joint state arrived, ns since the Unix epoch.
+    last_state_ns: Option<i64>,
     last_frame: Option<pa_core::Image>,
     /// Every message published, in order (for records and tests).
     sent: Vec<(String, msgs::JointTrajectory)>,
@@ -258,7 +267,7 @@ impl Ros2Robot {
             speed_scale,
             cancel,
             reported: vec![false; names.len()],
-            last_state_at: None,
+            last_state_ns: None,
             last_frame: None,
             sent: Vec::new(),
         })
@@ -274,16 +283,17 @@ impl Ros2Robot {
         &self.sent
     }
 
-    /// Takes every joint state that arrived; whether one did.
-    fn drain_joint_states(&mut self) -> Result<bool, RobotError> {
+    /// Takes every joint state that arrived: each one's arrival time (ns
+    /// since the Unix epoch) and the joint vector after it.
+    fn drain_joint_states(&mut self) -> Result<Vec<(i64, Vec<f64>)>, RobotError> {
         let Some(link) = &self.link else {
-            return Ok(false);
+            return Ok(Vec::new());
         };
         let names = self.embodiment.joint_names();
-        let mut got = false;
+        let mut got = Vec::new();
         loop {
             match link.joint_states.take() {
-                Ok(Some((m, _))) => {
+                Ok(Some((m, info))) => {
                     for (k, name) in names.iter().enumerate() {
                         let ros = self.settings.ros_name(name);
                         if let Some(i) = m.name.iter().position(|n| n == ros) {
@@ -293,7 +303,9 @@ impl Ros2Robot {
                             }
                         }
                     }
-                    got = true;
+                    let at = arrival_ns(&info);
+                    self.last_state_ns = Some(self.last_state_ns.map_or(at, |t| t.max(at)));
+                    got.push((at, self.joints.clone()));
                 }
                 Ok(None) => break,
                 Err(e) => {
@@ -304,10 +316,13 @@ impl Ros2Robot {
                 }
             }
         }
-        if got {
-            self.last_state_at = Some(Instant::now());
-        }
         Ok(got)
+    }
+
+    /// Seconds since the newest joint state arrived.
+    fn state_age_s(&self) -> f64 {
+        self.last_state_ns
+            .map_or(f64::INFINITY, |t| seconds_between(t, now_ns()).max(0.0))
     }
 
     /// The joint vector from a state no older than the timeout, waiting up
@@ -317,10 +332,9 @@ impl Ros2Robot {
             return Ok(self.joints.clone());
         }
         let start = Instant::now();
-        let timeout = Duration::from_secs_f64(self.settings.timeout_s);
         loop {
             self.drain_joint_states()?;
-            if self.last_state_at.is_some_and(|t| t.elapsed() <= timeout) {
+            if self.state_age_s() <= self.settings.timeout_s {
                 break;
             }
             if start.elapsed().as_secs_f64() > wait_s {
@@ -385,23 +399,32 @@ impl Ros2Robot {
             .frame()
     }
 
-    /// The message for controller `c`: every point of `t` after its start
-    /// (the controller moves from where it is to the first), stamp zero.
-    fn message(&self, c: usize, t: &Trajectory) -> msgs::JointTrajectory {
-        let cols = &self.columns[c];
-        let t0 = t.times_s.first().copied().unwrap_or(0.0);
+    /// The message for controller `c`: every knot of `path` (over the
+    /// columns `driven`) after its start, with the spline's velocities and
+    /// accelerations, so that the controller's quintic interpolation
+    /// follows the same smooth path; stamp zero (start now).
+    fn message(&self, c: usize, path: &SmoothPath, driven: &[usize]) -> msgs::JointTrajectory {
+        let at: Vec<usize> = self.columns[c]
+            .iter()
+            .map(|k| driven.iter().position(|d| d == k).expect("a driven column"))
+            .collect();
+        let pick = |v: &[f64]| -> Vec<f64> { at.iter().map(|&i| v[i]).collect() };
         msgs::JointTrajectory {
             header: msgs::Header::default(),
             joint_names: self.ros_joint_names(c),
-            points: t
-                .times_s
+            points: path
+                .knot_times_s()
                 .iter()
-                .zip(&t.positions)
-                .filter(|(time, _)| **time > t0)
-                .map(|(time, row)| msgs::JointTrajectoryPoint {
-                    positions: cols.iter().map(|&k| row[k]).collect(),
-                    time_from_start: msgs::Duration::from_seconds(time - t0),
-                    ..Default::default()
+                .filter(|time| **time > 0.0)
+                .map(|&time| {
+                    let p = path.at(time);
+                    msgs::JointTrajectoryPoint {
+                        positions: pick(&p.position),
+                        velocities: pick(&p.velocity),
+                        accelerations: pick(&p.acceleration),
+                        time_from_start: msgs::Duration::from_seconds(time),
+                        ..Default::default()
+                    }
                 })
                 .collect(),
         }
@@ -453,40 +476,86 @@ impl Ros2Robot {
         refusal_of_columns(t, &cols, &limits, self.speed_scale, measured)
     }
 
-    /// Records the joint state until the end plus the settle time; the
-    /// stop path on a stall or a cancel.
-    fn follow(&mut self, duration_s: f64) -> Result<Trajectory, RobotError> {
-        let start = Instant::now();
-        let timeout = Duration::from_secs_f64(self.settings.timeout_s);
-        let mut times = Vec::new();
-        let mut rows = Vec::new();
-        let mut last = Instant::now();
-        while start.elapsed().as_secs_f64() < duration_s + self.settings.settle_s {
-            if self.cancel.is_cancelled() {
-                self.stop();
-                return Err(RobotError::Stopped(
-                    "stopped by the user; the arms hold".into(),
-                ));
-            }
-            if self.drain_joint_states()? {
-                last = Instant::now();
-                times.push(start.elapsed().as_secs_f64());
-                rows.push(self.joints.clone());
-            } else if last.elapsed() > timeout {
-                self.stop();
-                return Err(RobotError::Stalled(format!(
-                    "no message on {} for {:.2} s during the motion",
-                    self.settings.joint_states_topic,
-                    last.elapsed().as_secs_f64()
-                )));
-            }
-            std::thread::sleep(Duration::from_millis(2));
-        }
-        Ok(Trajectory {
+    /// The monitor of the driven joints following `commanded` (over all
+    /// columns).
+    fn monitor(&self, commanded: &Trajectory) -> ExecutionMonitor {
+        let names = self.embodiment.joint_names();
+        let joints = self
+            .columns
+            .iter()
+            .enumerate()
+            .flat_map(|(c, cols)| cols.iter().map(move |&k| (c, k)))
+            .map(|(c, k)| MonitoredJoint {
+                column: k,
+                name: names[k].clone(),
+                arm: self.arm_of(k),
+                source: self.settings.controllers[c].topic.clone(),
+                tolerance: self.settings.tolerances.of(&names[k]),
+            })
+            .collect();
+        ExecutionMonitor::new(commanded, joints, &self.settings.tolerances)
+    }
+
+    /// The arm (or torso) of embodiment column `k`.
+    fn arm_of(&self, k: usize) -> String {
+        let e = &self.embodiment;
+        (0..e.arms.len())
+            .find(|&a| {
+                (e.arm_offset(a)..e.arm_offset(a) + e.arms[a].joint_names.len() + 1).contains(&k)
+            })
+            .map_or_else(|| "torso".to_string(), |a| e.arms[a].name.clone())
+    }
+
+    /// Records the joint state along the motion, each state checked by the
+    /// monitor at its arrival time and the stream's freshness at every
+    /// period, until every joint is at its goal. On a fault, a stall or a
+    /// cancel every controller is sent a hold.
+    fn follow(
+        &mut self,
+        monitor: &ExecutionMonitor,
+        start_ns: i64,
+    ) -> (Trajectory, Option<ExecutionFault>) {
+        let mut executed = Trajectory {
             joint_names: self.embodiment.joint_names(),
-            times_s: times,
-            positions: rows,
-        })
+            ..Default::default()
+        };
+        let topic = self.settings.joint_states_topic.clone();
+        let result = (|| -> Result<(), ExecutionFault> {
+            loop {
+                let now_s = seconds_between(start_ns, now_ns());
+                if self.cancel.is_cancelled() {
+                    return Err(
+                        ExecutionFault::new(FaultKind::Cancelled, "stopped by the user").at(now_s),
+                    );
+                }
+                let states = self.drain_joint_states().map_err(|e| {
+                    ExecutionFault::new(FaultKind::ConnectionLost, e.to_string()).seen_on(&topic)
+                })?;
+                for (at_ns, q) in states {
+                    let t = seconds_between(start_ns, at_ns).max(0.0);
+                    // Samples of one take may share a time: keep time increasing.
+                    if executed.times_s.last().is_none_or(|last| t > *last) {
+                        executed.times_s.push(t);
+                        executed.positions.push(q.clone());
+                    }
+                    if monitor.check(t, &q)? {
+                        return Ok(());
+                    }
+                }
+                monitor.check_fresh(now_s, self.state_age_s(), self.settings.timeout_s, &topic)?;
+                if now_s > monitor.deadline_s() + self.settings.timeout_s {
+                    // No state after the deadline to judge the goal by.
+                    let q = executed.positions.last().cloned().unwrap_or_default();
+                    monitor.check_goal(f64::INFINITY, &q)?;
+                    return Ok(());
+                }
+                std::thread::sleep(Duration::from_millis(2));
+            }
+        })();
+        if result.is_err() {
+            self.stop();
+        }
+        (executed, result.err())
     }
 }
 
@@ -522,19 +591,31 @@ impl Robot for Ros2Robot {
                 "refused, nothing sent: {why}"
             )));
         }
+        let driven: Vec<usize> = self.columns.iter().flatten().copied().collect();
+        let limits = self.embodiment.joint_limits();
+        let driven_limits: Vec<_> = driven.iter().map(|&k| limits[k]).collect();
+        // The controller interpolates between the points; the spline is
+        // checked as a 100 Hz controller would sample it.
+        let planned = stream::plan(t, &driven, &driven_limits, self.speed_scale, CHECK_PERIOD_S)
+            .map_err(|why| pa_core::Error::Robot(format!("refused, nothing sent: {why}")))?;
         let messages: Vec<_> = (0..self.columns.len())
-            .map(|c| self.message(c, t))
+            .map(|c| self.message(c, &planned.path, &driven))
             .collect();
         let mut events = Vec::new();
-        let undriven: Vec<&str> = {
-            let driven: Vec<usize> = self.columns.iter().flatten().copied().collect();
-            t.joint_names
-                .iter()
-                .enumerate()
-                .filter(|(k, _)| !driven.contains(k))
-                .map(|(_, n)| n.as_str())
-                .collect()
-        };
+        if planned.slowed_by > 1.0 {
+            events.push(format!(
+                "slowed to {:.2} times the planned duration to keep the smooth path within {:.0}% of the limits",
+                planned.slowed_by,
+                self.speed_scale * 100.0
+            ));
+        }
+        let undriven: Vec<&str> = t
+            .joint_names
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| !driven.contains(k))
+            .map(|(_, n)| n.as_str())
+            .collect();
         if !undriven.is_empty() {
             events.push(format!(
                 "no controller drives {}; their targets were dropped",
@@ -556,39 +637,56 @@ impl Robot for Ros2Robot {
             if let Some(end) = t.positions.last() {
                 self.joints = end.clone();
             }
-            return Ok(ExecutionReport {
-                executed: t.clone(),
-                events,
-            });
+            return Ok(ExecutionReport::completed(t.clone(), events));
         }
+        // The commanded motion over every column: the spline on the driven
+        // ones, the others where the trajectory has them.
+        let commanded = {
+            let mut c = planned.as_trajectory(Vec::new());
+            c.joint_names = t.joint_names.clone();
+            c.positions = c
+                .times_s
+                .iter()
+                .zip(&planned.samples)
+                .map(|(time, row)| {
+                    let mut full = t.sample(t.times_s[0] + time / planned.slowed_by);
+                    for (i, &k) in driven.iter().enumerate() {
+                        full[k] = row[i];
+                    }
+                    full
+                })
+                .collect();
+            c
+        };
+        let monitor = self.monitor(&commanded);
+        let start_ns = now_ns();
         for (c, m) in messages.into_iter().enumerate() {
             if let Err(e) = self.publish(c, m) {
                 self.stop();
-                return Err(e.into());
+                let topic = self.settings.controllers[c].topic.clone();
+                let fault = ExecutionFault::new(FaultKind::ConnectionLost, e.to_string())
+                    .seen_on(topic)
+                    .on_arm(self.arm_of(self.columns[c][0]));
+                return Err(ExecutionReport::failed(
+                    Trajectory::default(),
+                    events,
+                    fault,
+                ));
             }
         }
-        let executed = self.follow(t.duration_s())?;
-        // Columns nobody reports (grippers without a controller) end where
-        // they were asked to be.
-        if let Some(end) = t.positions.last() {
-            let driven: Vec<usize> = self.columns.iter().flatten().copied().collect();
-            let reported = executed.positions.last().cloned().unwrap_or_default();
-            let worst = driven
-                .iter()
-                .map(|&k| {
-                    (
-                        (end[k] - reported.get(k).copied().unwrap_or(end[k])).abs(),
-                        k,
-                    )
-                })
-                .fold((0.0, 0), |a, b| if b.0 > a.0 { b } else { a });
-            events.push(format!(
-                "{} joint states recorded; largest distance from the last target {:.3} rad ({})",
-                executed.times_s.len(),
-                worst.0,
-                t.joint_names[worst.1]
-            ));
+        let (executed, fault) = self.follow(&monitor, start_ns);
+        match fault {
+            None => {
+                events.push(format!(
+                    "{} joint states recorded; every driven joint reached its goal",
+                    executed.times_s.len()
+                ));
+                Ok(ExecutionReport::completed(executed, events))
+            }
+            Some(mut fault) => {
+                fault.message.push_str("; every controller was sent a hold");
+                Err(ExecutionReport::failed(executed, events, fault))
+            }
         }
-        Ok(ExecutionReport { executed, events })
     }
 }

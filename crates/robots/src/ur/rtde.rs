@@ -236,6 +236,8 @@ impl Recipe {
 /// A client connection to a controller's RTDE interface.
 pub struct RtdeClient {
     stream: TcpStream,
+    /// `host:port`, named in every error.
+    peer: String,
 }
 
 impl RtdeClient {
@@ -250,18 +252,29 @@ impl RtdeClient {
         stream.set_read_timeout(Some(timeout))?;
         stream.set_write_timeout(Some(timeout))?;
         stream.set_nodelay(true)?;
-        Ok(Self { stream })
+        Ok(Self {
+            stream,
+            peer: format!("{host}:{port}"),
+        })
+    }
+
+    /// How long a read may wait before the controller counts as stalled.
+    pub fn set_read_timeout(&mut self, timeout: Duration) -> Result<(), RobotError> {
+        self.stream.set_read_timeout(Some(timeout))?;
+        Ok(())
     }
 
     fn send(&mut self, command: u8, payload: Vec<u8>) -> Result<(), RobotError> {
         let bytes = Packet { command, payload }.encode();
-        self.stream.write_all(&bytes).map_err(lost)
+        let peer = &self.peer;
+        self.stream.write_all(&bytes).map_err(|e| lost(peer, e))
     }
 
     /// The next packet that is not a text message (those are logged).
     fn receive(&mut self) -> Result<Packet, RobotError> {
         loop {
-            let p = Packet::read(&mut self.stream).map_err(lost)?;
+            let peer = &self.peer;
+            let p = Packet::read(&mut self.stream).map_err(|e| lost(peer, e))?;
             if p.command == command::TEXT_MESSAGE {
                 tracing::info!("UR controller says: {}", text_message(&p.payload));
                 continue;
@@ -344,9 +357,17 @@ impl RtdeClient {
         }
     }
 
-    /// Pauses the output stream (data packages already sent may still come).
+    /// Pauses the output stream and waits for the controller's reply
+    /// (data packages sent before it are skipped).
     pub fn pause(&mut self) -> Result<(), RobotError> {
-        self.send(command::PAUSE, Vec::new())
+        self.send(command::PAUSE, Vec::new())?;
+        match self.expect(command::PAUSE)?.first() {
+            Some(1) => Ok(()),
+            _ => Err(RobotError::Protocol(format!(
+                "{}: the controller refused to pause RTDE",
+                self.peer
+            ))),
+        }
     }
 
     /// Sends one data package of an input recipe.
@@ -368,12 +389,15 @@ impl RtdeClient {
 }
 
 /// A read or write that failed: a timeout is a stalled controller.
-fn lost(e: std::io::Error) -> RobotError {
+fn lost(peer: &str, e: std::io::Error) -> RobotError {
     match e.kind() {
         std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut => {
-            RobotError::Stalled("the controller stopped answering".into())
+            RobotError::Stalled(format!("the controller at {peer} stopped answering"))
         }
-        _ => RobotError::Connection(format!("RTDE connection lost: {e}")),
+        std::io::ErrorKind::UnexpectedEof => RobotError::Connection(format!(
+            "the controller at {peer} closed the RTDE connection"
+        )),
+        _ => RobotError::Connection(format!("RTDE connection to {peer} lost: {e}")),
     }
 }
 

@@ -10,8 +10,11 @@ pub const PERIOD_S: f64 = 0.008;
 pub struct FollowerSettings {
     /// First of the six double registers (targets) and the int register (counter).
     pub register_base: usize,
-    /// Cycles without a new counter value after which the arm stops.
+    /// Cycles without a new counter value after which the arm stops
+    /// (12 at 125 Hz: 96 ms).
     pub watchdog_cycles: u32,
+    /// Cycles the program waits for its first target before it ends.
+    pub start_wait_cycles: u32,
     /// Deceleration of the stop, rad/s^2.
     pub stop_deceleration_rad_s2: f64,
     /// servoj look-ahead time, seconds (0.03 to 0.2).
@@ -25,6 +28,7 @@ impl Default for FollowerSettings {
         Self {
             register_base: 24,
             watchdog_cycles: 12,
+            start_wait_cycles: 250,
             stop_deceleration_rad_s2: 2.0,
             lookahead_s: 0.1,
             gain: 300,
@@ -34,13 +38,16 @@ impl Default for FollowerSettings {
 
 /// The program text, to send on the secondary interface (port 30002).
 ///
-/// Protocol with the client: the client writes the present joint positions
-/// and counter 0 before sending the program; the program waits for a
-/// positive counter, then each cycle reads the six targets and servoes to
-/// them; the client increments the counter with every new target. A counter
-/// that does not change for `watchdog_cycles` cycles (a stalled client, a
-/// lost connection), or a negative counter (the client's stop), stops the
-/// arm with `stopj` and ends the program.
+/// Protocol with the client: before sending the program the client writes
+/// the present joint positions and a session counter N larger than any
+/// counter the controller has echoed. The program echoes the counter it
+/// reads into the output int register of the same number every cycle, so
+/// the client sees N come back once the program runs; it waits (at most
+/// `start_wait_cycles`) for a counter above N (or the client's stop), then each cycle reads the six
+/// targets and servoes to them, and the client increments the counter with
+/// every new target. A counter that does not change for `watchdog_cycles`
+/// cycles (a stalled client, a lost connection), or a negative counter (the
+/// client's stop), stops the arm with `stopj` and ends the program.
 pub fn follower(s: &FollowerSettings) -> String {
     let b = s.register_base;
     let q: Vec<String> = (0..6)
@@ -48,9 +55,19 @@ pub fn follower(s: &FollowerSettings) -> String {
         .collect();
     format!(
         "def physical_agent_follow():\n\
+         \x20 session = read_input_integer_register({b})\n\
+         \x20 write_output_integer_register({b}, session)\n\
          \x20 textmsg(\"physical-agent: waiting for targets\")\n\
-         \x20 while read_input_integer_register({b}) <= 0:\n\
+         \x20 waited = 0\n\
+         \x20 counter = read_input_integer_register({b})\n\
+         \x20 while counter >= 0 and counter <= session:\n\
+         \x20   waited = waited + 1\n\
+         \x20   if waited > {start_wait}:\n\
+         \x20     textmsg(\"physical-agent: no targets came\")\n\
+         \x20     halt\n\
+         \x20   end\n\
          \x20   sync()\n\
+         \x20   counter = read_input_integer_register({b})\n\
          \x20 end\n\
          \x20 last = read_input_integer_register({b})\n\
          \x20 stale = 0\n\
@@ -60,13 +77,14 @@ pub fn follower(s: &FollowerSettings) -> String {
          \x20     textmsg(\"physical-agent: stop requested\")\n\
          \x20     break\n\
          \x20   end\n\
+         \x20   write_output_integer_register({b}, counter)\n\
          \x20   if counter == last:\n\
          \x20     stale = stale + 1\n\
          \x20   else:\n\
          \x20     stale = 0\n\
          \x20     last = counter\n\
          \x20   end\n\
-         \x20   if stale > {watchdog}:\n\
+         \x20   if stale >= {watchdog}:\n\
          \x20     textmsg(\"physical-agent: targets stopped arriving\")\n\
          \x20     break\n\
          \x20   end\n\
@@ -75,6 +93,7 @@ pub fn follower(s: &FollowerSettings) -> String {
          \x20 end\n\
          \x20 stopj({decel})\n\
          end\n",
+        start_wait = s.start_wait_cycles,
         watchdog = s.watchdog_cycles,
         q = q.join(", "),
         period = PERIOD_S,
