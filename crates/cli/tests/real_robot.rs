@@ -62,15 +62,21 @@ fn run(dir: &Path, config: &Path, extra: &[&str]) -> std::process::Output {
         .unwrap()
 }
 
-fn config_json(dir: &Path) -> serde_json::Value {
-    let runs = dir.join("runs");
-    let run = std::fs::read_dir(&runs)
+fn run_folder(dir: &Path) -> std::path::PathBuf {
+    std::fs::read_dir(dir.join("runs"))
         .unwrap()
         .next()
         .unwrap()
         .unwrap()
-        .path();
-    serde_json::from_str(&std::fs::read_to_string(run.join("config.json")).unwrap()).unwrap()
+        .path()
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+fn config_json(dir: &Path) -> serde_json::Value {
+    json(&run_folder(dir).join("config.json"))
 }
 
 #[test]
@@ -109,6 +115,27 @@ fn the_loop_drives_a_ros2_robot_with_the_simulated_world_as_its_twin() {
 }
 
 #[test]
+fn a_controller_that_does_not_execute_ends_the_run_with_exit_1_not_success() {
+    // Subscribed but inactive: the twin would have moved and been judged.
+    let e = ur3();
+    let dir = tempfile::tempdir().unwrap();
+    let _fake = FakeRos2Control::start_with(64, topics(&e), ready(&e), None, true);
+    let config = settings_file(dir.path(), 64);
+    let out = run(dir.path(), &config, &["--speed-scale", "1"]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stdout}\n{err}");
+    assert!(
+        err.contains("path deviation on the left arm")
+            || err.contains("path deviation on the right arm"),
+        "{err}"
+    );
+    assert!(!stdout.contains(": success after"), "{stdout}");
+    let summary = json(&run_folder(dir.path()).join("summary.json"));
+    assert_eq!(summary["success"], false);
+}
+
+#[test]
 fn a_robot_that_stops_answering_ends_the_run_with_the_arms_held() {
     let e = ur3();
     let dir = tempfile::tempdir().unwrap();
@@ -118,8 +145,29 @@ fn a_robot_that_stops_answering_ends_the_run_with_the_arms_held() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
-        err.contains("stalled") && err.contains("/joint_states"),
+        err.contains("stale state") && err.contains("/joint_states"),
         "{err}"
+    );
+    // The run is a failure, with the motion that ran before the fault.
+    let run = run_folder(dir.path());
+    let summary = json(&run.join("summary.json"));
+    assert_eq!(summary["success"], false);
+    assert_eq!(summary["executions"], 1);
+    let step = &summary["history"][0];
+    assert_eq!(step["executed"], true);
+    let executed = json(
+        &run.join(step["folder"].as_str().unwrap())
+            .join("executed.json"),
+    );
+    assert_eq!(executed["fault"]["kind"], "stale_state");
+    assert!(!executed["executed"]["times_s"]
+        .as_array()
+        .unwrap()
+        .is_empty());
+    let page = std::fs::read_to_string(run.join("report.html")).unwrap();
+    assert!(
+        page.contains("Execution stopped"),
+        "the report shows the fault"
     );
     // The motion, then the hold, per arm.
     let got = fake.received_n(4);

@@ -163,6 +163,10 @@ struct Robot1 {
     bad_crc: usize,
     stall_after_commands: Option<usize>,
     corrupt_state_crc: bool,
+    /// No state is published while set (an outage of rt/lowstate).
+    outage: bool,
+    /// When the last state before an outage went out.
+    last_state_at: Option<Instant>,
 }
 
 struct FakeG1 {
@@ -186,6 +190,8 @@ impl FakeG1 {
             corrupt_state_crc,
             commands: Vec::new(),
             bad_crc: 0,
+            outage: false,
+            last_state_at: None,
         }));
         let stop = Arc::new(Mutex::new(false));
         let ready = Arc::new(Mutex::new(false));
@@ -234,11 +240,13 @@ impl FakeG1 {
                     }
                     s.commands.push(c);
                 }
-                if s.stall_after_commands
-                    .is_some_and(|n| s.commands.len() >= n)
+                if s.outage
+                    || s.stall_after_commands
+                        .is_some_and(|n| s.commands.len() >= n)
                 {
                     continue;
                 }
+                s.last_state_at = Some(Instant::now());
                 let mut out = State {
                     mode_machine: MODE_MACHINE,
                     tick,
@@ -526,4 +534,103 @@ fn a_dry_run_checks_without_a_network_and_a_robot_without_g1_joints_is_refused()
         .unwrap()
         .to_string();
     assert!(err.contains("none of the G1's arm SDK joints"), "{err}");
+}
+
+/// The weights of the commands sent after the first `from`.
+fn weights_after(fake: &FakeG1, from: usize) -> Vec<f32> {
+    fake.commands()[from..]
+        .iter()
+        .map(|c| c.motor(29).q)
+        .collect()
+}
+
+#[test]
+fn an_outage_between_motions_hands_the_arms_back_within_the_timeout() {
+    let e = g1();
+    let dir = tempfile::tempdir().unwrap();
+    let fake = FakeG1::start(55, ready_vendor(&e), None, false);
+    let mut robot = G1Robot::connect(&e, settings(55), camera(&dir), 0.25, Cancel::new()).unwrap();
+    let q = robot.observe().unwrap().joints.positions;
+    robot
+        .execute(&move_left_shoulder(&e, &q, 0.1, 0.6))
+        .unwrap();
+    // The loop thinks; the arms are held at weight 1; the state stops.
+    let n = fake.commands().len();
+    fake.state.lock().unwrap().outage = true;
+    let started = Instant::now();
+    let mut released = None;
+    while started.elapsed() < Duration::from_secs(3) {
+        if weights_after(&fake, n).last() == Some(&0.0) {
+            released = Some(started.elapsed());
+            break;
+        }
+        thread::sleep(Duration::from_millis(5));
+    }
+    let took = released.expect("the arms were never handed back");
+    let w = weights_after(&fake, n);
+    let down = w.iter().position(|v| *v < 1.0).unwrap();
+    assert!(
+        w[down..].windows(2).all(|p| p[1] < p[0]),
+        "down without a jump: {w:?}"
+    );
+    // The timeout (0.1 s) and the ramp (0.2 s at weight 1).
+    eprintln!(
+        "outage between motions: weight at 0 after {:.0} ms",
+        took.as_secs_f64() * 1e3
+    );
+    assert!(took < Duration::from_secs(1), "{took:?}");
+    // The next step hears of it, and nothing moves before the state returns.
+    fake.state.lock().unwrap().outage = false;
+    let err = robot.observe().unwrap_err().to_string();
+    assert!(
+        err.contains("rt/lowstate") && err.contains("handed back"),
+        "{err}"
+    );
+}
+
+#[test]
+fn an_outage_mid_motion_and_a_wrong_crc_mid_motion_stop_within_a_second() {
+    let e = g1();
+    let dir = tempfile::tempdir().unwrap();
+    for (domain, corrupt) in [(56u16, false), (57, true)] {
+        let fake = FakeG1::start(domain, ready_vendor(&e), None, false);
+        let mut robot =
+            G1Robot::connect(&e, settings(domain), camera(&dir), 0.25, Cancel::new()).unwrap();
+        let q = robot.observe().unwrap().joints.positions;
+        let f = fake.state.clone();
+        let fault = thread::spawn(move || {
+            thread::sleep(Duration::from_millis(600));
+            let mut s = f.lock().unwrap();
+            if corrupt {
+                s.corrupt_state_crc = true;
+            } else {
+                s.outage = true;
+            }
+            Instant::now()
+        });
+        let err = robot
+            .execute(&move_left_shoulder(&e, &q, 0.2, 3.0))
+            .unwrap_err();
+        let stopped = Instant::now();
+        let at = fault.join().unwrap();
+        let took = stopped.duration_since(at);
+        let pa_core::Error::Execution(report) = err else {
+            panic!("not an execution failure: {err}");
+        };
+        let f = report.fault.as_ref().unwrap();
+        assert_eq!(f.kind, pa_core::FaultKind::StaleState);
+        assert!(!report.executed.times_s.is_empty(), "what ran is kept");
+        eprintln!(
+            "{} mid-motion: stopped (weight at 0) {:.0} ms after the fault",
+            if corrupt { "wrong CRC" } else { "outage" },
+            took.as_secs_f64() * 1e3
+        );
+        assert!(took < Duration::from_secs(1), "{took:?}");
+        let w: Vec<f32> = fake
+            .commands_settled()
+            .iter()
+            .map(|c| c.motor(29).q)
+            .collect();
+        assert_eq!(*w.last().unwrap(), 0.0);
+    }
 }

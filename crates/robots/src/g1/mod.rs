@@ -732,3 +732,35 @@ impl Drop for G1Robot {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_lock_poisoned_by_a_panic_still_serves_the_stop_path() {
+        let shared = Arc::new(Mutex::new(Shared {
+            queue: VecDeque::new(),
+            last: ([0.0; ARM_SDK_JOINTS], 1.0),
+            mode_machine: 0,
+            gains: Gains::default(),
+            quit: false,
+            fault: None,
+            states: Vec::new(),
+            newest_state_ns: None,
+            crc_rejects: 0,
+            published: 0,
+        }));
+        let s = shared.clone();
+        let _ = std::thread::spawn(move || {
+            let _held = s.lock().unwrap();
+            panic!("a panic while holding the lock");
+        })
+        .join();
+        assert!(shared.is_poisoned());
+        // The ramp down can still be queued and read.
+        lock(&shared).queue.push_back(([0.0; ARM_SDK_JOINTS], 0.0));
+        assert_eq!(lock(&shared).queue.len(), 1);
+        assert_eq!(lock(&shared).last.1, 1.0);
+    }
+}
