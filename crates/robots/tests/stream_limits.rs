@@ -122,8 +122,8 @@ fn every_streamed_sample_keeps_within_the_scaled_limits() {
             }
             // The stream ends where the trajectory ends.
             let end = t.positions.last().unwrap();
-            for j in 0..joints {
-                assert!((q.last().unwrap()[j] - end[j]).abs() < 1e-9);
+            for (a, b) in q.last().unwrap().iter().zip(end) {
+                assert!((a - b).abs() < 1e-9);
             }
             checked += 1;
         }
