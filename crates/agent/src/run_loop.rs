@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::ahead::Ahead;
 use crate::conditioning::{condition, ConditioningSettings, JointModel};
+use crate::operator::{peak_speed_fractions, Decision, Operator, PendingExecution};
 use crate::record::{slug, RecordError, RunRecord};
 
 /// The stages the loop drives, as trait objects.
@@ -29,6 +30,9 @@ pub struct Stages<'a> {
     /// Ranks candidate videos when there are several (optional; the
     /// verifier's reading decides otherwise).
     pub candidate_judge: Option<&'a mut dyn CandidateJudge>,
+    /// A person who confirms each execution (optional: none executes
+    /// whatever the verifier accepts).
+    pub operator: Option<&'a mut dyn Operator>,
 }
 
 /// Settings of one run.
@@ -183,7 +187,10 @@ pub fn run_task(
         verifier,
         robot,
         mut candidate_judge,
+        mut operator,
     } = stages;
+    // A prompt the operator wrote, for the next attempt at its subtask.
+    let mut edited_prompt: Option<(String, String)> = None;
     let model = JointModel::of(context.embodiment);
     let skeleton = context.embodiment.skeleton_edges();
     record.event(
@@ -279,6 +286,10 @@ pub fn run_task(
                 previous: ahead.take(),
                 next_subtask,
                 dropped: &mut ahead_dropped,
+            },
+            Confirmation {
+                operator: operator.as_deref_mut(),
+                edited_prompt: &mut edited_prompt,
             },
         )?;
         let mut calls = reasoner.drain_calls();
@@ -441,6 +452,8 @@ enum Stop {
     Retry(String),
     /// The robot did not follow what it was sent (what it executed is recorded).
     Execution(String),
+    /// The operator ended the run before the robot moved.
+    Abort,
     /// The record could not be written.
     Record(RecordError),
 }
@@ -453,6 +466,13 @@ impl From<RecordError> for Stop {
 
 fn fatal(what: &'static str) -> impl Fn(pa_core::Error) -> Stop {
     move |e| Stop::Fatal(format!("{what} failed: {e}"))
+}
+
+/// The person in the loop, and the prompt they wrote for a subtask.
+struct Confirmation<'a, 'o> {
+    operator: Option<&'a mut (dyn Operator + 'o)>,
+    /// (subtask, prompt): used instead of the reasoner's at its next attempt.
+    edited_prompt: &'a mut Option<(String, String)>,
 }
 
 /// What a step knows of generating ahead: the videos generated for it
@@ -531,7 +551,12 @@ fn run_step(
     stage_times_s: &mut Vec<(String, f64)>,
     mut candidate_judge: Option<&mut (dyn CandidateJudge + '_)>,
     lookahead: Lookahead<'_>,
+    confirmation: Confirmation<'_, '_>,
 ) -> Result<(StepOutcome, Option<Ahead>), RecordError> {
+    let Confirmation {
+        mut operator,
+        edited_prompt,
+    } = confirmation;
     let mut clock = std::time::Instant::now();
     let mut lap = |name: &str| {
         stage_times_s.push((name.to_string(), clock.elapsed().as_secs_f64()));
@@ -568,6 +593,11 @@ fn run_step(
             None => None,
         };
         let k = settings.candidates.max(1);
+        // The operator's prompt replaces the reasoner's (and any made ahead).
+        let edited = edited_prompt
+            .take_if(|(name, _)| *name == subtask.name)
+            .map(|(_, p)| p);
+        let usable = if edited.is_some() { None } else { usable };
         let (prompt, requests, videos) = match usable {
             Some(a) => {
                 from_ahead = true;
@@ -578,9 +608,12 @@ fn run_step(
                 (a.prompt, a.requests, a.videos)
             }
             None => {
-                let prompt = reasoner
-                    .video_prompt(instruction, subtask, &before)
-                    .map_err(fatal("writing the video prompt"))?;
+                let prompt = match edited {
+                    Some(p) => p,
+                    None => reasoner
+                        .video_prompt(instruction, subtask, &before)
+                        .map_err(fatal("writing the video prompt"))?,
+                };
                 lap("prompt");
                 let requests =
                     candidate_requests(settings, attempt, subtask, &prompt, &before.image, None);
@@ -728,6 +761,52 @@ fn run_step(
                     serde_json::to_value(report).map_err(RecordError::from)?,
                 )?;
                 lap("record");
+                if let Some(op) = operator.as_deref_mut() {
+                    let pending = PendingExecution {
+                        attempt,
+                        subtask: subtask.name.clone(),
+                        prompt: prompt.clone(),
+                        folder: std::path::absolute(record.dir().join(folder))
+                            .unwrap_or_else(|_| record.dir().join(folder)),
+                        duration_s: trajectory.duration_s(),
+                        // Grippers open and close in one step: not a speed.
+                        peak_speed_fraction: peak_speed_fractions(trajectory, &model.limits)
+                            .into_iter()
+                            .enumerate()
+                            .filter(|(j, _)| !model.is_gripper(*j))
+                            .map(|(_, f)| f)
+                            .collect(),
+                        findings: report.findings.clone(),
+                    };
+                    let decision = op.decide(&pending).unwrap_or(Decision::Abort);
+                    lap("confirm");
+                    record.event(
+                        "confirm",
+                        serde_json::json!({"attempt": attempt, "subtask": subtask.name, "decision": decision}),
+                    )?;
+                    match decision {
+                        Decision::Execute => {}
+                        Decision::Reject(reason) => {
+                            reasoner
+                                .lock()
+                                .map_err(|_| Stop::Fatal("the reasoner panicked".into()))?
+                                .feedback(
+                                    subtask,
+                                    &format!("a person rejected the last video before execution: {reason}"),
+                                );
+                            return Err(Stop::Retry(format!(
+                                "rejected by the operator before execution: {reason}"
+                            )));
+                        }
+                        Decision::EditPrompt(p) => {
+                            *edited_prompt = Some((subtask.name.clone(), p));
+                            return Err(Stop::Retry(
+                                "the operator wrote a new video prompt; not executed".into(),
+                            ));
+                        }
+                        Decision::Abort => return Err(Stop::Abort),
+                    }
+                }
                 let execution = match robot.execute(trajectory) {
                     Ok(e) => e,
                     Err(pa_core::Error::Execution(partial)) => {
@@ -781,6 +860,14 @@ fn run_step(
         }
         Err(Stop::Fatal(reason)) => StepOutcome::Fatal(reason),
         Err(Stop::Execution(reason)) => StepOutcome::Faulted(reason),
+        Err(Stop::Abort) => StepOutcome::Judged(
+            Verdict::new(
+                VerdictKind::Abort,
+                "aborted by the operator before execution",
+            ),
+            false,
+            from_ahead,
+        ),
         Err(Stop::Record(e)) => return Err(e),
     };
     Ok((outcome, ahead_out))

@@ -4,6 +4,7 @@
 use std::collections::VecDeque;
 use std::sync::{Arc, Mutex};
 
+use pa_agent::operator::{Decision, Operator, PendingExecution};
 use pa_agent::*;
 use pa_core::embodiment::GripperDescription;
 use pa_core::*;
@@ -286,7 +287,7 @@ fn run_judged(
     candidates: usize,
     judge: Option<&mut dyn CandidateJudge>,
 ) -> Outcome {
-    run_with(script, wild, max_attempts, candidates, judge, false)
+    run_with(script, wild, max_attempts, candidates, judge, false, None)
 }
 
 fn run_with(
@@ -296,6 +297,7 @@ fn run_with(
     candidates: usize,
     judge: Option<&mut dyn CandidateJudge>,
     generate_ahead: bool,
+    operator: Option<&mut dyn Operator>,
 ) -> Outcome {
     let cancel = script.cancel.clone();
     let script: Shared = Arc::new(Mutex::new(script));
@@ -317,6 +319,7 @@ fn run_with(
             verifier: &verifier,
             robot: &mut robot,
             candidate_judge: judge.map(|j| j as &mut dyn CandidateJudge),
+            operator: operator.map(|o| o as &mut dyn Operator),
         },
         &LoopSettings {
             max_attempts,
@@ -611,6 +614,7 @@ fn run_ahead(verdicts: &[VerdictKind], track_executions: bool) -> Outcome {
         1,
         None,
         true,
+        None,
     )
 }
 
@@ -670,4 +674,81 @@ fn videos_generated_ahead_are_dropped_when_the_robot_is_elsewhere() {
     assert!(!script.requests[2].1);
     let journal = std::fs::read_to_string(o.dir.join("journal.jsonl")).unwrap();
     assert!(journal.contains("from where it was predicted"), "{journal}");
+}
+
+/// Decides as scripted, and keeps what it was shown.
+struct ScriptedOperator {
+    decisions: VecDeque<Decision>,
+    shown: Vec<PendingExecution>,
+}
+
+impl Operator for ScriptedOperator {
+    fn decide(&mut self, pending: &PendingExecution) -> std::io::Result<Decision> {
+        self.shown.push(pending.clone());
+        Ok(self.decisions.pop_front().unwrap_or(Decision::Execute))
+    }
+}
+
+fn operated(decisions: Vec<Decision>) -> (Outcome, ScriptedOperator) {
+    let mut op = ScriptedOperator {
+        decisions: decisions.into(),
+        shown: Vec::new(),
+    };
+    let o = run_with(Script::default(), false, 10, 1, None, false, Some(&mut op));
+    (o, op)
+}
+
+#[test]
+fn the_operator_sees_each_step_before_it_runs_and_a_rejection_reaches_the_reasoner() {
+    let (o, op) = operated(vec![
+        Decision::Reject("too close to the table".into()),
+        Decision::Execute,
+        Decision::Execute,
+    ]);
+    assert!(o.summary.success);
+    // Rejected: not executed, an attempt spent, the reason told to the reasoner.
+    assert!(!o.summary.history[0].executed);
+    assert!(o.summary.history[0]
+        .reason
+        .contains("too close to the table"));
+    assert_eq!(o.summary.attempts, 2);
+    assert_eq!(o.summary.executions, 2);
+    let s = o.script.lock().unwrap();
+    assert!(
+        s.feedback
+            .iter()
+            .any(|f| f.contains("a person rejected") && f.contains("too close")),
+        "{:?}",
+        s.feedback
+    );
+    // What was shown: the step, its files, the motion's numbers.
+    assert_eq!(op.shown.len(), 3);
+    let p = &op.shown[0];
+    assert_eq!((p.attempt, p.subtask.as_str()), (1, "reach"));
+    assert!(p.folder.is_absolute() && p.folder.join("video.mp4").exists());
+    assert!(p.folder.join("overlay.mp4").exists() && p.folder.join("verifier.json").exists());
+    assert!(
+        p.duration_s > 0.0 && p.fastest().is_some_and(|f| f.1 > 0.0 && f.1 <= 1.0),
+        "{p:?}"
+    );
+    let journal = std::fs::read_to_string(o.dir.join("journal.jsonl")).unwrap();
+    assert_eq!(journal.matches("\"event\":\"confirm\"").count(), 3);
+}
+
+#[test]
+fn an_edited_prompt_is_imagined_at_the_next_attempt_and_abort_ends_the_run() {
+    let (o, op) = operated(vec![
+        Decision::EditPrompt("the arm reaches slowly from above".into()),
+        Decision::Abort,
+    ]);
+    assert_eq!(op.shown.len(), 2);
+    assert_eq!(op.shown[1].prompt, "the arm reaches slowly from above");
+    assert_eq!(op.shown[1].attempt, 2);
+    let prompt =
+        std::fs::read_to_string(o.dir.join(&o.summary.history[1].folder).join("prompt.txt"))
+            .unwrap();
+    assert_eq!(prompt, "the arm reaches slowly from above");
+    assert_eq!(o.summary.ending, Ending::Aborted);
+    assert_eq!(o.summary.executions, 0, "nothing moved");
+    assert!(!o.summary.success);
 }

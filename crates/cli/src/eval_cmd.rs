@@ -349,6 +349,7 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
                 latency,
                 robot: Default::default(),
                 keypoints: keypoints.clone(),
+                confirm: false,
             };
             let runs = args.out.join("runs").join(method).join(name).join(view);
             let (s, dir) = run_episode(&episode, e, (**model).clone(), &runs)?;

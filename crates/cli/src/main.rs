@@ -2,6 +2,7 @@
 //! and train the adapter, list tasks.
 
 mod adapter_cmd;
+mod confirm;
 mod eval_cmd;
 mod models_args;
 mod registry;

@@ -2,6 +2,8 @@
 
 use std::path::{Path, PathBuf};
 
+use std::io::IsTerminal;
+
 use anyhow::{bail, Result};
 use clap::Args;
 use pa_adapter::AdapterModel;
@@ -78,6 +80,15 @@ pub struct RunArgs {
     /// Which robot executes.
     #[command(flatten)]
     robot: RobotArgs,
+    /// Stop before each execution, show what is about to happen and ask:
+    /// execute, reject with a reason, write a new video prompt, or abort.
+    /// The default on a real robot (not in a dry run).
+    #[arg(long, conflicts_with = "no_confirm")]
+    confirm: bool,
+    /// Execute whatever the verifier accepts, without asking (on a real
+    /// robot, where asking is the default).
+    #[arg(long)]
+    no_confirm: bool,
     /// A YOLO-Pose model in ONNX (an Ultralytics export) that finds the
     /// keypoints in the videos, in place of the simulator's markers (needs
     /// `--features onnx`).
@@ -176,6 +187,12 @@ pub fn run(args: RunArgs) -> Result<()> {
     }
     let e = registry::embodiment(&args.embodiment)?;
     robot.preflight(&e)?;
+    let confirm = args.confirm || (robot.is_real() && !robot.dry_run && !args.no_confirm);
+    if confirm && !args.confirm && !std::io::stdin().is_terminal() {
+        bail!(
+            "a real robot's run asks before each execution, and standard input is not a terminal: run it in a terminal, give --confirm to answer on standard input, or --no-confirm to execute whatever the verifier accepts"
+        );
+    }
     // A pose model that does not load, or does not fit, is found before any
     // adapter is trained.
     if let Some(path) = &args.pose_model {
@@ -216,6 +233,7 @@ pub fn run(args: RunArgs) -> Result<()> {
             latency,
             robot: robot.clone(),
             keypoints: keypoints.clone(),
+            confirm,
         };
         eprintln!(
             "running \"{}\" (seed {}) ...",
@@ -341,6 +359,8 @@ pub struct Episode {
     pub robot: RobotChoice,
     /// Where the adapter's keypoints come from (markers drawn or not).
     pub keypoints: KeypointSource,
+    /// Ask at the terminal before each execution.
+    pub confirm: bool,
 }
 
 /// The flags that make the stand-ins as slow as real models and robots,
@@ -545,6 +565,12 @@ pub fn run_episode(
     // scene (alone, or as a real robot's twin); a real robot seen only
     // through its camera has only the reasoner's word.
     let sim_tracks = !episode.robot.is_real() || embedded_world_model;
+    let mut operator = episode.confirm.then(|| {
+        crate::confirm::TerminalOperator::new(
+            std::io::BufReader::new(std::io::stdin()),
+            std::io::stderr(),
+        )
+    });
     let summary = run_task(
         Stages {
             reasoner: reasoner.as_mut(),
@@ -555,6 +581,7 @@ pub fn run_episode(
             candidate_judge: rehearsal
                 .as_mut()
                 .map(|r| r as &mut dyn pa_core::CandidateJudge),
+            operator: operator.as_mut().map(|o| o as &mut dyn pa_agent::Operator),
         },
         &settings,
         RunContext {

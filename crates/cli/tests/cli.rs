@@ -417,3 +417,61 @@ fn rerun_without_the_feature_says_how_to_get_it() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--features rerun"));
 }
+
+#[test]
+fn confirm_asks_before_each_execution_on_standard_input() {
+    // Reject the first video, write a new prompt for the second, execute
+    // the third, then abort at the next step.
+    let dir = tempfile::tempdir().unwrap();
+    let mut child = bin()
+        .args(["run", "--task", "pick the cube", "--confirm"])
+        .args(["--adapter-samples", "400", "--data"])
+        .arg(dir.path().join("data"))
+        .arg("--out")
+        .arg(dir.path().join("runs"))
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    use std::io::Write;
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(b"r the gripper would hit the table\np the right arm reaches the cube from above, slowly\ne\na\n")
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert_eq!(err.matches("--- about to execute").count(), 4, "{err}");
+    let run = std::fs::read_dir(dir.path().join("runs"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
+    let h = summary["history"].as_array().unwrap();
+    assert!(h[0]["reason"]
+        .as_str()
+        .unwrap()
+        .contains("the gripper would hit the table"));
+    assert_eq!(h[0]["executed"], false);
+    assert_eq!(h[1]["executed"], false);
+    let prompt = std::fs::read_to_string(
+        run.join(h[2]["folder"].as_str().unwrap())
+            .join("prompt.txt"),
+    )
+    .unwrap();
+    assert_eq!(prompt, "the right arm reaches the cube from above, slowly");
+    assert_eq!(h[2]["executed"], true);
+    assert_eq!(summary["executions"], 1);
+    assert_eq!(summary["ending"], "aborted");
+    let journal = std::fs::read_to_string(run.join("journal.jsonl")).unwrap();
+    assert!(
+        journal.contains("\"decision\":\"reject\"")
+            && journal.contains("\"decision\":\"edit_prompt\"")
+    );
+}

@@ -57,6 +57,11 @@ fn run(dir: &Path, config: &Path, extra: &[&str]) -> std::process::Output {
         .arg(dir.join("runs"))
         .args(["--robot", "ros2", "--robot-config"])
         .arg(config)
+        .args(if extra.contains(&"--confirm") {
+            &[][..]
+        } else {
+            &["--no-confirm"][..]
+        })
         .args(extra)
         .output()
         .unwrap()
@@ -133,6 +138,64 @@ fn a_controller_that_does_not_execute_ends_the_run_with_exit_1_not_success() {
     assert!(!stdout.contains(": success after"), "{stdout}");
     let summary = json(&run_folder(dir.path()).join("summary.json"));
     assert_eq!(summary["success"], false);
+}
+
+#[test]
+fn a_real_robot_run_without_a_terminal_asks_for_confirmation_or_refuses() {
+    let e = ur3();
+    let dir = tempfile::tempdir().unwrap();
+    let config = settings_file(dir.path(), 65);
+    // No terminal on standard input, no --no-confirm: refused before any work.
+    let out = bin()
+        .args([
+            "run",
+            "--task",
+            "lift_ball",
+            "--robot",
+            "ros2",
+            "--robot-config",
+        ])
+        .arg(&config)
+        .arg("--data")
+        .arg(dir.path().join("data"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("standard input is not a terminal") && err.contains("--no-confirm"),
+        "{err}"
+    );
+    assert!(!dir.path().join("data").exists(), "no adapter was trained");
+    // --confirm answers on standard input: each execution is asked first,
+    // and an abort moves nothing.
+    let fake = FakeRos2Control::start(65, topics(&e), ready(&e), None);
+    let mut child = bin()
+        .args(["run", "--task", "lift_ball", "--max-attempts", "3"])
+        .args(["--adapter-samples", "400", "--data"])
+        .arg(dir.path().join("data"))
+        .arg("--out")
+        .arg(dir.path().join("runs"))
+        .args(["--robot", "ros2", "--robot-config"])
+        .arg(&config)
+        .arg("--confirm")
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    use std::io::Write;
+    child.stdin.take().unwrap().write_all(b"a\n").unwrap();
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--- about to execute: attempt 1"), "{err}");
+    assert!(
+        fake.received().is_empty(),
+        "something was sent after an abort"
+    );
+    let summary = json(&run_folder(dir.path()).join("summary.json"));
+    assert_eq!(summary["ending"], "aborted");
+    assert_eq!(summary["executions"], 0);
 }
 
 #[test]

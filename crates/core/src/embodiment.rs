@@ -290,6 +290,14 @@ impl Embodiment {
         &q[o..o + self.arms[arm].joint_names.len()]
     }
 
+    /// The name of the part that column `k` of the joint vector moves: its
+    /// arm's name (the gripper included), or "torso".
+    pub fn part_of_column(&self, k: usize) -> String {
+        (0..self.arms.len())
+            .find(|&a| (self.arm_offset(a)..=self.gripper_index(a)).contains(&k))
+            .map_or_else(|| "torso".to_string(), |a| self.arms[a].name.clone())
+    }
+
     /// Index of the gripper joint of `arm` in the joint vector.
     pub fn gripper_index(&self, arm: usize) -> usize {
         self.arm_offset(arm) + self.arms[arm].joint_names.len()

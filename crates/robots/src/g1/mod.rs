@@ -137,8 +137,23 @@ struct Shared {
     /// Arrival of the newest valid state.
     newest_state_ns: Option<i64>,
     crc_rejects: usize,
-    /// Commands published since the start.
-    published: usize,
+}
+
+impl Shared {
+    /// Nothing queued, `last` repeated while its weight is above zero.
+    fn new(last: Command, gains: Gains) -> Self {
+        Self {
+            queue: VecDeque::new(),
+            last,
+            mode_machine: 0,
+            gains,
+            quit: false,
+            fault: None,
+            states: Vec::new(),
+            newest_state_ns: None,
+            crc_rejects: 0,
+        }
+    }
 }
 
 /// Locks the shared state; a panic elsewhere never takes the stop path
@@ -218,7 +233,6 @@ fn sender(
             continue;
         }
         let cmd = arm_sdk_command(&o.last.0, o.last.1, o.gains, o.mode_machine);
-        o.published += 1;
         if let Err(e) = commands.publish(LowCmdWire::from(&cmd)) {
             o.fault.get_or_insert(format!("rt/arm_sdk: {e:?}"));
         }
@@ -260,21 +274,11 @@ impl G1Robot {
         let mut node = robot.settings.network.node("physical_agent_g1")?;
         let commands = node.publisher("/arm_sdk", "unitree_hg", "LowCmd")?;
         let states = node.subscription("/lowstate", "unitree_hg", "LowState")?;
-        let shared = Arc::new(Mutex::new(Shared {
-            queue: VecDeque::new(),
-            last: (robot.measured, 0.0),
-            mode_machine: 0,
-            gains: Gains {
-                kp: robot.settings.kp,
-                kd: robot.settings.kd,
-            },
-            quit: false,
-            fault: None,
-            states: Vec::new(),
-            newest_state_ns: None,
-            crc_rejects: 0,
-            published: 0,
-        }));
+        let gains = Gains {
+            kp: robot.settings.kp,
+            kd: robot.settings.kd,
+        };
+        let shared = Arc::new(Mutex::new(Shared::new((robot.measured, 0.0), gains)));
         let (o, check, timeout, ramp) = (
             shared.clone(),
             robot.settings.check_state_crc,
@@ -525,13 +529,6 @@ impl G1Robot {
                 })
                 .collect(),
         };
-        let arm_of = |k: usize| {
-            (0..e.arms.len())
-                .find(|&a| {
-                    (e.arm_offset(a)..=e.arm_offset(a) + e.arms[a].joint_names.len()).contains(&k)
-                })
-                .map_or_else(|| "waist".to_string(), |a| e.arms[a].name.clone())
-        };
         let joints = self
             .columns
             .iter()
@@ -539,7 +536,7 @@ impl G1Robot {
             .map(|&k| MonitoredJoint {
                 column: k,
                 name: names[k].clone(),
-                arm: arm_of(k),
+                arm: e.part_of_column(k),
                 source: "rt/lowstate".into(),
                 tolerance: self.settings.tolerances.of(&names[k]),
             })
@@ -739,18 +736,10 @@ mod tests {
 
     #[test]
     fn a_lock_poisoned_by_a_panic_still_serves_the_stop_path() {
-        let shared = Arc::new(Mutex::new(Shared {
-            queue: VecDeque::new(),
-            last: ([0.0; ARM_SDK_JOINTS], 1.0),
-            mode_machine: 0,
-            gains: Gains::default(),
-            quit: false,
-            fault: None,
-            states: Vec::new(),
-            newest_state_ns: None,
-            crc_rejects: 0,
-            published: 0,
-        }));
+        let shared = Arc::new(Mutex::new(Shared::new(
+            ([0.0; ARM_SDK_JOINTS], 1.0),
+            Gains::default(),
+        )));
         let s = shared.clone();
         let _ = std::thread::spawn(move || {
             let _held = s.lock().unwrap();

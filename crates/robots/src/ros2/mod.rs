@@ -498,12 +498,7 @@ impl Ros2Robot {
 
     /// The arm (or torso) of embodiment column `k`.
     fn arm_of(&self, k: usize) -> String {
-        let e = &self.embodiment;
-        (0..e.arms.len())
-            .find(|&a| {
-                (e.arm_offset(a)..e.arm_offset(a) + e.arms[a].joint_names.len() + 1).contains(&k)
-            })
-            .map_or_else(|| "torso".to_string(), |a| e.arms[a].name.clone())
+        self.embodiment.part_of_column(k)
     }
 
     /// Records the joint state along the motion, each state checked by the
