@@ -213,9 +213,11 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     // A single run reports each verdict as it comes; experiments run many
     // episodes at once and show a progress bar instead.
+    // DDS discovery warns for every peer it cannot reach yet (hundreds of
+    // lines while a Cyclone DDS peer announces itself): errors only.
     let default_filter = match cli.command {
-        Command::Run(_) => "warn,pa_agent=info,pa_robots=info",
-        _ => "warn",
+        Command::Run(_) => "warn,pa_agent=info,pa_robots=info,rustdds=error,ros2_client=error",
+        _ => "warn,rustdds=error,ros2_client=error",
     };
     tracing_subscriber::fmt()
         .with_env_filter(

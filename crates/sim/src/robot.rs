@@ -87,7 +87,60 @@ impl Robot for SimRobot {
             return Err(Error::Robot("a joint target is not a finite number".into()));
         }
         let mut w = lock(&self.world)?;
-        play(&mut w, trajectory)
+        let report = play(&mut w, trajectory)?;
+        follow_check(w.embodiment(), trajectory, report)
+    }
+}
+
+/// The execution monitor over what the simulated arms did: the same check a
+/// real robot's driver makes (the arm joints followed within the path
+/// tolerance and reached the goal), so a command the simulator could not
+/// follow (one beyond its velocity limits) is an execution fault here too.
+/// Grippers close on objects and the torso is not simulated as moving:
+/// neither is monitored.
+fn follow_check(
+    e: &pa_core::Embodiment,
+    commanded: &Trajectory,
+    report: ExecutionReport,
+) -> Result<ExecutionReport> {
+    let names = e.joint_names();
+    let tolerances = pa_core::Tolerances::default();
+    let joints = (0..e.arms.len())
+        .flat_map(|a| {
+            let o = e.arm_offset(a);
+            (o..o + e.arms[a].joint_names.len()).map(move |k| (a, k))
+        })
+        .map(|(a, k)| pa_core::MonitoredJoint {
+            column: k,
+            name: names[k].clone(),
+            arm: e.arms[a].name.clone(),
+            source: "the simulator".into(),
+            tolerance: tolerances.of(&names[k]),
+        })
+        .collect();
+    let monitor = pa_core::ExecutionMonitor::new(commanded, joints, &tolerances);
+    let fault = report
+        .executed
+        .times_s
+        .iter()
+        .zip(&report.executed.positions)
+        .find_map(|(t, q)| monitor.check_path(*t, q).err().map(|f| (*t, f)));
+    let fault = fault.or_else(|| {
+        let last = report.executed.positions.last()?;
+        monitor
+            .check_goal(f64::INFINITY, last)
+            .err()
+            .map(|f| (report.executed.duration_s(), f))
+    });
+    match fault {
+        None => Ok(report),
+        Some((at, f)) => {
+            let keep = report.executed.times_s.partition_point(|t| *t <= at);
+            let mut executed = report.executed;
+            executed.times_s.truncate(keep);
+            executed.positions.truncate(keep);
+            Err(ExecutionReport::failed(executed, report.events, f))
+        }
     }
 }
 

@@ -122,15 +122,35 @@ fn the_simulated_robot_refuses_malformed_trajectories() {
         positions: vec![vec![0.0]],
     };
     assert!(robot.execute(&wrong_names).is_err());
-    // A target far outside the limits is clamped: the arm never passes them.
+    // A target far outside the limits is clamped: the arm never passes them,
+    // and, as it cannot follow, the execution monitor says so, naming the arm.
     let mut far = good.clone();
     far[2] = 100.0;
     let t = Trajectory {
+        joint_names: names.clone(),
+        times_s: vec![0.0, 2.0],
+        positions: vec![good.clone(), far],
+    };
+    let pa_core::Error::Execution(report) = robot.execute(&t).unwrap_err() else {
+        panic!("not an execution failure");
+    };
+    let fault = report.fault.clone().unwrap();
+    assert_eq!(fault.kind, pa_core::FaultKind::PathDeviation);
+    assert_eq!(fault.arm.as_deref(), Some("left"));
+    assert_eq!(fault.joint.as_deref(), Some(names[2].as_str()));
+    // A motion within the limits is followed and completes.
+    let now = pa_core::Robot::observe(&mut robot)
+        .unwrap()
+        .joints
+        .positions;
+    let mut near = now.clone();
+    near[0] += 0.2;
+    let fine = Trajectory {
         joint_names: names,
         times_s: vec![0.0, 2.0],
-        positions: vec![good, far],
+        positions: vec![now, near],
     };
-    let report = robot.execute(&t).unwrap();
+    assert_eq!(robot.execute(&fine).unwrap().fault, None);
     let limit = e.joint_limits()[2].upper;
     assert!(report
         .executed
