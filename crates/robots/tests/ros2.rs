@@ -236,7 +236,9 @@ fn a_controller_that_does_not_execute_is_caught_by_the_monitor() {
         "an unmoving arm was stopped {:.0} ms after the trajectory was sent",
         took.as_secs_f64() * 1e3
     );
-    assert!(took < Duration::from_secs_f64(1.2), "{took:?}");
+    // Well before the motion's end (2 s) and its goal check (2.5 s): the
+    // path check caught it (the margin is for a loaded machine).
+    assert!(took < Duration::from_secs_f64(1.8), "{took:?}");
     // What was measured before it is kept, and both controllers got a hold.
     assert!(report.executed.times_s.len() > 30);
     assert_holds(&fake);

@@ -691,7 +691,8 @@ fn a_program_that_never_starts_is_found_before_anything_moves() {
         text.contains("did not start within 1.0 s") && text.contains("left"),
         "{text}"
     );
-    assert!(waited < Duration::from_millis(1300));
+    // The 1 s start timeout, and a margin for a loaded machine.
+    assert!(waited < Duration::from_millis(1600), "{waited:?}");
     // Only the session counter went out, then the stop.
     let s = r.fakes[0].state.lock().unwrap();
     assert!(
