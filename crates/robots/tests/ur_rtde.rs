@@ -601,7 +601,12 @@ fn faulted(faults: Faults) -> (pa_core::ExecutionReport, Duration, Rig) {
     let pa_core::Error::Execution(report) = err else {
         panic!("not an execution failure: {err}");
     };
+    // The other arm was stopped too, if anything had been sent to it.
+    thread::sleep(Duration::from_millis(50));
     for fake in &r.fakes[1..] {
+        if fake.state.lock().unwrap().inputs.is_empty() {
+            continue;
+        }
         wait_for_stop(fake);
         let s = fake.state.lock().unwrap();
         assert_eq!(

@@ -285,14 +285,16 @@ impl UrArm {
     /// stream. Best effort, as the connection may be what failed: the
     /// follower's watchdog stops the arm anyway when targets stop arriving.
     pub fn stop(&mut self) {
-        let hold = self.last_target.clone().unwrap_or_else(|| vec![0.0; 6]);
-        let sent = self.rtde_write_stop(&hold);
-        if let Err(e) = sent {
-            tracing::warn!(
-                "could not send the stop to {}: {e}; the follower's watchdog stops the arm",
-                self.connection.host
-            );
-            return;
+        // Nothing written yet (refused before the program was sent): no
+        // follower to stop, and no made-up target to leave in the registers.
+        if let Some(hold) = self.last_target.clone() {
+            if let Err(e) = self.rtde_write_stop(&hold) {
+                tracing::warn!(
+                    "could not send the stop to {}: {e}; the follower's watchdog stops the arm",
+                    self.connection.host
+                );
+                return;
+            }
         }
         if let Err(e) = self.rtde.pause() {
             tracing::warn!("{}: the stream did not pause: {e}", self.connection.host);
