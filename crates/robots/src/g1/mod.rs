@@ -362,17 +362,23 @@ impl G1Robot {
         let Some(link) = &self.link else {
             return Vec::new();
         };
-        let states = std::mem::take(&mut lock(&link.shared).states);
+        let states = {
+            let mut o = lock(&link.shared);
+            let states = std::mem::take(&mut o.states);
+            if let Some((_, mode_machine, _)) = states.last() {
+                o.mode_machine = *mode_machine;
+            }
+            states
+        };
         states
             .into_iter()
-            .map(|(at, mode_machine, q)| {
+            .map(|(at, _, q)| {
                 self.measured = q;
                 for (slot, col) in self.columns.iter().enumerate() {
                     if let Some(k) = col {
                         self.joints[*k] = q[slot];
                     }
                 }
-                lock(&link.shared).mode_machine = mode_machine;
                 (at, self.joints.clone())
             })
             .collect()

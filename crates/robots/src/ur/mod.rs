@@ -288,7 +288,7 @@ impl UrArm {
         // Nothing written yet (refused before the program was sent): no
         // follower to stop, and no made-up target to leave in the registers.
         if let Some(hold) = self.last_target.clone() {
-            if let Err(e) = self.rtde_write_stop(&hold) {
+            if let Err(e) = self.write(&hold, -1) {
                 tracing::warn!(
                     "could not send the stop to {}: {e}; the follower's watchdog stops the arm",
                     self.connection.host
@@ -299,12 +299,6 @@ impl UrArm {
         if let Err(e) = self.rtde.pause() {
             tracing::warn!("{}: the stream did not pause: {e}", self.connection.host);
         }
-    }
-
-    fn rtde_write_stop(&mut self, hold: &[f64]) -> Result<(), RobotError> {
-        let mut values: Vec<Vec<f64>> = hold.iter().map(|v| vec![*v]).collect();
-        values.push(vec![-1.0]);
-        self.rtde.send_inputs(&self.inputs, &values)
     }
 
     /// Writes the hold target with a new session counter and sends the
