@@ -7,12 +7,14 @@
 //! echoes the counter into `output_int_register_24`, moves the arm to the
 //! registered targets while the counter advances, stops on -1 or when the
 //! counter stalls for 12 cycles). It misbehaves as controllers do: powered
-//! off, a program ended or never started, a protective stop, a stream that
-//! stalls or a connection that drops.
+//! off, a program ended, never started or hung, a protective stop, a stream
+//! that stalls or a connection that drops; and it delivers a burst of
+//! buffered cycles, as a client sees them after it was descheduled. Like a
+//! controller it runs one loop: each 8 ms cycle takes in what arrived, runs
+//! the program and sends the outputs.
 
 use std::io::{Read, Write};
 use std::net::{Shutdown, TcpListener, TcpStream};
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread;
 use std::time::{Duration, Instant};
@@ -54,6 +56,12 @@ struct Faults {
     stall_after: Option<usize>,
     /// Close the RTDE connection after this many outputs.
     drop_after: Option<usize>,
+    /// The program hangs after this many following cycles: still playing,
+    /// it no longer reads its registers or echoes (a blocked script thread).
+    freeze_after: Option<usize>,
+    /// At this output, eight cycles arrive back to back with one state, as
+    /// a client sees them after its process was descheduled for 64 ms.
+    burst_at: Option<usize>,
 }
 
 #[derive(Default)]
@@ -125,6 +133,15 @@ impl Controller {
                     }
                 }
             }
+            Program::Following { .. }
+                if self
+                    .faults
+                    .freeze_after
+                    .is_some_and(|n| self.following_cycles >= n) =>
+            {
+                self.fault_at.get_or_insert(Instant::now());
+                self.program
+            }
             Program::Following { last, stale } => {
                 if self.counter < 0 {
                     self.client_stops += 1;
@@ -165,6 +182,86 @@ impl Controller {
                 }
             }
         };
+    }
+
+    /// One packet from the client; the reply, if the command has one.
+    fn handle(&mut self, command: u8, payload: Vec<u8>, streaming: &mut bool) -> Option<Vec<u8>> {
+        match command {
+            b'V' => Some(vec![
+                (u16::from_be_bytes([payload[0], payload[1]]) == 2) as u8,
+            ]),
+            b'v' => Some(
+                [5u32, 11, 0, 0]
+                    .iter()
+                    .flat_map(|v| v.to_be_bytes())
+                    .collect(),
+            ),
+            b'O' => {
+                let names = String::from_utf8(payload[8..].to_vec()).unwrap();
+                let types: Vec<&str> = names
+                    .split(',')
+                    .map(|n| match n {
+                        "timestamp" => "DOUBLE",
+                        "actual_q" | "target_q" => "VECTOR6D",
+                        "robot_mode"
+                        | "safety_mode"
+                        | "safety_status"
+                        | "output_int_register_24" => "INT32",
+                        "runtime_state" => "UINT32",
+                        _ => "NOT_FOUND",
+                    })
+                    .collect();
+                self.outputs = names.split(',').map(String::from).collect();
+                let mut r = vec![1u8];
+                r.extend_from_slice(types.join(",").as_bytes());
+                Some(r)
+            }
+            b'I' => {
+                let names = String::from_utf8(payload).unwrap();
+                let types: Vec<&str> = names
+                    .split(',')
+                    .map(|n| {
+                        if n.starts_with("input_double_register_") {
+                            "DOUBLE"
+                        } else {
+                            "INT32"
+                        }
+                    })
+                    .collect();
+                let mut r = vec![2u8];
+                r.extend_from_slice(types.join(",").as_bytes());
+                Some(r)
+            }
+            b'S' => {
+                *streaming = true;
+                Some(vec![1])
+            }
+            b'P' => {
+                *streaming = false;
+                Some(vec![1])
+            }
+            b'U' => {
+                assert_eq!(payload[0], 2, "inputs use the input recipe");
+                let q: [f64; 6] = std::array::from_fn(|k| {
+                    f64::from_be_bytes(payload[1 + 8 * k..9 + 8 * k].try_into().unwrap())
+                });
+                let counter = i32::from_be_bytes(payload[49..53].try_into().unwrap());
+                self.inputs.push((q, counter));
+                // The session counter may arrive while the program starts;
+                // a counter beyond it may not.
+                let starting = matches!(self.program, Program::Starting { .. });
+                if starting && self.counter > 0 && counter > self.counter {
+                    self.early_targets += 1;
+                }
+                if counter < 0 {
+                    self.stopped_at.get_or_insert(Instant::now());
+                }
+                self.counter = counter;
+                self.target_q = q;
+                None
+            }
+            other => panic!("unexpected command {}", other as char),
+        }
     }
 
     /// The data package of the output recipe (id 1).
@@ -211,13 +308,29 @@ fn packet(command: u8, payload: &[u8]) -> Vec<u8> {
     out
 }
 
-fn read_packet(s: &mut TcpStream) -> std::io::Result<(u8, Vec<u8>)> {
-    let mut h = [0u8; 3];
-    s.read_exact(&mut h)?;
-    let size = u16::from_be_bytes([h[0], h[1]]) as usize;
-    let mut p = vec![0u8; size - 3];
-    s.read_exact(&mut p)?;
-    Ok((h[2], p))
+/// The first whole packet in `buf`, taken out of it.
+fn take_packet(buf: &mut Vec<u8>) -> Option<(u8, Vec<u8>)> {
+    let size = u16::from_be_bytes([*buf.first()?, *buf.get(1)?]) as usize;
+    if buf.len() < size {
+        return None;
+    }
+    let p: Vec<u8> = buf.drain(..size).collect();
+    Some((p[2], p[3..].to_vec()))
+}
+
+/// Writes all of `bytes` to a non-blocking stream.
+fn write_blocking(s: &mut TcpStream, mut bytes: &[u8]) -> std::io::Result<()> {
+    while !bytes.is_empty() {
+        match s.write(bytes) {
+            Ok(0) => return Err(std::io::ErrorKind::WriteZero.into()),
+            Ok(n) => bytes = &bytes[n..],
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                thread::sleep(Duration::from_millis(1))
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(())
 }
 
 impl FakeUr {
@@ -255,114 +368,62 @@ impl FakeUr {
             }
         });
         let st = state.clone();
+        // One controller loop, as a controller runs it: every 8 ms it takes
+        // in what arrived, runs the program's cycle, and sends the outputs.
+        // (Taking inputs on a thread of their own lets a loaded test machine
+        // starve that thread alone, which no controller does.)
         thread::spawn(move || {
-            let (stream, _) = rtde.accept().unwrap();
-            let writer = Arc::new(Mutex::new(stream.try_clone().unwrap()));
-            let streaming = Arc::new(AtomicBool::new(false));
-            // The 125 Hz output stream, and the program's cycle.
-            let (w, on, s2) = (writer.clone(), streaming.clone(), st.clone());
-            thread::spawn(move || loop {
-                thread::sleep(Duration::from_millis(8));
-                let mut s = s2.lock().unwrap();
+            let (mut stream, _) = rtde.accept().unwrap();
+            stream.set_nodelay(true).unwrap();
+            stream.set_nonblocking(true).unwrap();
+            let mut streaming = false;
+            let mut pending = Vec::new();
+            let mut next = Instant::now();
+            loop {
+                next += Duration::from_millis(8);
+                thread::sleep(next.saturating_duration_since(Instant::now()));
+                let mut chunk = [0u8; 4096];
+                loop {
+                    match stream.read(&mut chunk) {
+                        Ok(0) => return,
+                        Ok(n) => pending.extend_from_slice(&chunk[..n]),
+                        Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => break,
+                        Err(_) => return,
+                    }
+                }
+                let mut s = st.lock().unwrap();
+                while let Some((command, payload)) = take_packet(&mut pending) {
+                    if let Some(r) = s.handle(command, payload, &mut streaming) {
+                        if write_blocking(&mut stream, &packet(command, &r)).is_err() {
+                            return;
+                        }
+                    }
+                }
                 s.tick();
                 if s.faults.drop_after.is_some_and(|n| s.outputs_sent >= n) {
                     s.fault_at.get_or_insert(Instant::now());
-                    let _ = w.lock().unwrap().shutdown(Shutdown::Both);
+                    let _ = stream.shutdown(Shutdown::Both);
                     return;
                 }
-                if !on.load(Ordering::SeqCst)
-                    || s.faults.stall_after.is_some_and(|n| s.outputs_sent >= n)
-                {
-                    if s.faults.stall_after.is_some_and(|n| s.outputs_sent >= n) {
-                        s.fault_at.get_or_insert(Instant::now());
-                    }
+                let stalled = s.faults.stall_after.is_some_and(|n| s.outputs_sent >= n);
+                if stalled {
+                    s.fault_at.get_or_insert(Instant::now());
+                }
+                if !streaming || stalled {
                     continue;
                 }
                 s.outputs_sent += 1;
                 let p = s.outputs_package();
-                drop(s);
-                if w.lock().unwrap().write_all(&packet(b'U', &p)).is_err() {
-                    return;
-                }
-            });
-            let mut reader = stream;
-            while let Ok((command, payload)) = read_packet(&mut reader) {
-                let reply = match command {
-                    b'V' => Some(vec![
-                        (u16::from_be_bytes([payload[0], payload[1]]) == 2) as u8,
-                    ]),
-                    b'v' => Some(
-                        [5u32, 11, 0, 0]
-                            .iter()
-                            .flat_map(|v| v.to_be_bytes())
-                            .collect(),
-                    ),
-                    b'O' => {
-                        let names = String::from_utf8(payload[8..].to_vec()).unwrap();
-                        let types: Vec<&str> = names
-                            .split(',')
-                            .map(|n| match n {
-                                "timestamp" => "DOUBLE",
-                                "actual_q" | "target_q" => "VECTOR6D",
-                                "robot_mode"
-                                | "safety_mode"
-                                | "safety_status"
-                                | "output_int_register_24" => "INT32",
-                                "runtime_state" => "UINT32",
-                                _ => "NOT_FOUND",
-                            })
-                            .collect();
-                        st.lock().unwrap().outputs = names.split(',').map(String::from).collect();
-                        let mut r = vec![1u8];
-                        r.extend_from_slice(types.join(",").as_bytes());
-                        Some(r)
-                    }
-                    b'I' => {
-                        let names = String::from_utf8(payload).unwrap();
-                        let types: Vec<&str> = names
-                            .split(',')
-                            .map(|n| {
-                                if n.starts_with("input_double_register_") {
-                                    "DOUBLE"
-                                } else {
-                                    "INT32"
-                                }
-                            })
-                            .collect();
-                        let mut r = vec![2u8];
-                        r.extend_from_slice(types.join(",").as_bytes());
-                        Some(r)
-                    }
-                    b'S' => {
-                        streaming.store(true, Ordering::SeqCst);
-                        Some(vec![1])
-                    }
-                    b'P' => {
-                        streaming.store(false, Ordering::SeqCst);
-                        Some(vec![1])
-                    }
-                    b'U' => {
-                        assert_eq!(payload[0], 2, "inputs use the input recipe");
-                        let q: [f64; 6] = std::array::from_fn(|k| {
-                            f64::from_be_bytes(payload[1 + 8 * k..9 + 8 * k].try_into().unwrap())
-                        });
-                        let counter = i32::from_be_bytes(payload[49..53].try_into().unwrap());
-                        let mut s = st.lock().unwrap();
-                        s.inputs.push((q, counter));
-                        if counter > 0 && matches!(s.program, Program::Starting { .. }) {
-                            s.early_targets += 1;
-                        }
-                        if counter < 0 {
-                            s.stopped_at.get_or_insert(Instant::now());
-                        }
-                        s.counter = counter;
-                        s.target_q = q;
-                        None
-                    }
-                    other => panic!("unexpected command {}", other as char),
+                let copies = if s.faults.burst_at == Some(s.outputs_sent) {
+                    8
+                } else {
+                    1
                 };
-                if let Some(r) = reply {
-                    let _ = writer.lock().unwrap().write_all(&packet(command, &r));
+                drop(s);
+                for _ in 0..copies {
+                    if write_blocking(&mut stream, &packet(b'U', &p)).is_err() {
+                        return;
+                    }
                 }
             }
         });
@@ -378,12 +439,19 @@ impl FakeUr {
         c.rtde_port = self.rtde_port;
         c.script_port = self.script_port;
         c.timeout = Duration::from_millis(300);
+        // Three times the defaults: the fake's threads are not real-time,
+        // and on a loaded test machine one may sleep past 0.1 s.
+        c.stall_timeout = WATCH_TIMEOUT;
+        c.echo_timeout = WATCH_TIMEOUT;
         c
     }
 }
 
+/// The stall and echo timeouts the tests run with.
+const WATCH_TIMEOUT: Duration = Duration::from_millis(300);
+
 /// Waits (up to 5 s) until the fake has taken in the client's stop: the
-/// fake reads on its own thread, so the last packets may still be in flight.
+/// fake reads once a cycle, so the last packets may still be in flight.
 fn wait_for_stop(fake: &FakeUr) {
     for _ in 0..500 {
         if fake
@@ -751,6 +819,55 @@ fn a_stalled_controller_takes_the_stop_path() {
         assert!(matches!(s.program, Program::Idle), "{:?}", s.program);
         assert!(s.inputs.len() < 120, "streaming went on after the stall");
     }
+}
+
+#[test]
+fn a_hung_follower_program_takes_the_stop_path() {
+    // Still "playing", the program stops echoing 30 cycles into the motion.
+    let (report, to_stop, r) = faulted(Faults {
+        freeze_after: Some(30),
+        ..Default::default()
+    });
+    let f = report.fault.as_ref().unwrap();
+    assert_eq!(f.kind, FaultKind::ControllerNotRunning);
+    assert!(fault_text(&report).contains("stopped following"));
+    // The stop path ran after the echo timeout (from the last counter sent
+    // before the hang, up to a cycle before it), not at once and not after
+    // the whole motion (2 s).
+    assert!(
+        to_stop >= WATCH_TIMEOUT - Duration::from_millis(20),
+        "{to_stop:?}"
+    );
+    assert!(to_stop < Duration::from_millis(1000), "{to_stop:?}");
+    let s = r.fakes[0].state.lock().unwrap();
+    assert_eq!(s.inputs.last().unwrap().1, -1);
+}
+
+#[test]
+fn a_late_client_reading_buffered_cycles_is_not_a_fault() {
+    // Eight cycles arrive at once mid-motion; their echoes predate the
+    // client's newest writes, and the follower is fine.
+    let Rig {
+        e,
+        fakes,
+        mut robot,
+        _camera_dir,
+    } = rig(
+        Faults {
+            burst_at: Some(40),
+            ..Default::default()
+        },
+        Cancel::new(),
+    );
+    let now = robot.observe().unwrap().joints.positions;
+    let t = smooth_move(&now, e.joint_names(), 0.05, 0.5);
+    let report = robot.execute(&t).unwrap();
+    assert_eq!(report.fault, None);
+    fakes.iter().for_each(wait_for_stop);
+    thread::sleep(Duration::from_millis(50));
+    let s = fakes[0].state.lock().unwrap();
+    assert!(s.outputs_sent >= 40, "the burst came during the motion");
+    assert_eq!((s.client_stops, s.watchdog_stops), (1, 0));
 }
 
 #[test]

@@ -7,6 +7,7 @@
 pub mod rtde;
 pub mod script;
 
+use std::collections::VecDeque;
 use std::io::Write;
 use std::net::TcpStream;
 use std::time::{Duration, Instant};
@@ -60,8 +61,11 @@ pub struct UrConnection {
     pub stall_timeout: Duration,
     /// Longest wait for the follower program to run after it was sent.
     pub program_start_timeout: Duration,
-    /// Most cycles the follower's echo may trail the counter sent.
-    pub echo_lag_cycles: i32,
+    /// Longest a counter sent may go unechoed by the follower before the
+    /// stop path. Judged by the time since it was sent, not by how many
+    /// cycles were read since: a client that was late reads a burst of
+    /// buffered cycles whose echoes all predate its newest writes.
+    pub echo_timeout: Duration,
     /// The follower program's settings.
     pub follower: FollowerSettings,
     /// How closely the arm must follow.
@@ -78,7 +82,7 @@ impl UrConnection {
             timeout: Duration::from_millis(500),
             stall_timeout: Duration::from_millis(100),
             program_start_timeout: Duration::from_secs(1),
-            echo_lag_cycles: 5,
+            echo_timeout: Duration::from_millis(100),
             follower: FollowerSettings::default(),
             tolerances: Tolerances::default(),
         }
@@ -98,6 +102,8 @@ pub struct UrArm {
     counter: i32,
     /// The last target written.
     last_target: Option<Vec<f64>>,
+    /// Counters written during a motion and not yet echoed, with when.
+    unechoed: VecDeque<(i32, Instant)>,
 }
 
 /// One cycle's state of an arm.
@@ -238,6 +244,7 @@ impl UrArm {
             has_safety_status,
             counter: 0,
             last_target: None,
+            unechoed: VecDeque::new(),
         };
         let now = arm.fresh_state()?;
         arm.counter = now.echo.max(0);
@@ -422,6 +429,9 @@ pub fn follow(arms: &mut [&mut UrArm], motions: &[ArmMotion], cancel: &Cancel) -
                 }
             }
         }
+        for arm in arms.iter_mut() {
+            arm.unechoed.clear();
+        }
         let cycles = motions.iter().map(|m| m.samples.len()).max().unwrap_or(0);
         let deadline = motions
             .iter()
@@ -444,16 +454,23 @@ pub fn follow(arms: &mut [&mut UrArm], motions: &[ArmMotion], cancel: &Cancel) -
                         )
                         .at(t));
                 }
-                if k > 0 && arm.counter - s.echo > arm.connection.echo_lag_cycles {
-                    return Err(arm
-                        .fault(
-                            FaultKind::ControllerNotRunning,
-                            format!(
-                                "the follower stopped following: it echoes counter {}, {} was sent",
-                                s.echo, arm.counter
-                            ),
-                        )
-                        .at(t));
+                while arm.unechoed.front().is_some_and(|&(c, _)| c <= s.echo) {
+                    arm.unechoed.pop_front();
+                }
+                if let Some(&(oldest, sent)) = arm.unechoed.front() {
+                    if sent.elapsed() > arm.connection.echo_timeout {
+                        return Err(arm
+                            .fault(
+                                FaultKind::ControllerNotRunning,
+                                format!(
+                                    "the follower stopped following: it echoes counter {}; {oldest} was sent {:.0} ms ago, {} since",
+                                    s.echo,
+                                    sent.elapsed().as_secs_f64() * 1e3,
+                                    arm.counter
+                                ),
+                            )
+                            .at(t));
+                    }
                 }
                 out.measured[a].push(s.actual_q.clone());
                 done &= m.monitor.check(t, &s.actual_q)?;
@@ -461,6 +478,7 @@ pub fn follow(arms: &mut [&mut UrArm], motions: &[ArmMotion], cancel: &Cancel) -
                 arm.counter += 1;
                 let counter = arm.counter;
                 arm.write(target, counter).map_err(|e| arm.lost(e))?;
+                arm.unechoed.push_back((counter, Instant::now()));
             }
             out.times_s.push(t);
             if done && k + 1 >= cycles {
