@@ -41,7 +41,7 @@ fn settings_file(dir: &Path, domain: u16) -> std::path::PathBuf {
     std::fs::write(
         &path,
         format!(
-            "domain_id = {domain}\ninterface = \"127.0.0.1\"\nimage_topic = \"{IMAGE_TOPIC}\"\n"
+            "domain_id = {domain}\ninterface = \"127.0.0.1\"\ncontrol = \"topic\"\nimage_topic = \"{IMAGE_TOPIC}\"\n"
         ),
     )
     .unwrap();

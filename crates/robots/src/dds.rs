@@ -73,7 +73,7 @@ pub const LINGER_S: f64 = 0.2;
 pub struct DdsNode {
     /// The node.
     pub node: Node,
-    _context: Context,
+    context: Context,
 }
 
 impl DdsNetwork {
@@ -87,10 +87,7 @@ impl DdsNetwork {
                 NodeOptions::new(),
             )
             .map_err(|e| RobotError::Connection(format!("DDS node {name}: {e:?}")))?;
-        Ok(DdsNode {
-            node,
-            _context: context,
-        })
+        Ok(DdsNode { node, context })
     }
 }
 
@@ -142,16 +139,31 @@ impl DdsNode {
     /// Waits until something subscribes to `topic`, up to `wait_s`; the
     /// error says what to check (`hint`).
     pub fn wait_for_reader(&self, topic: &str, wait_s: f64, hint: &str) -> Result<(), RobotError> {
+        let dds = format!("rt/{}", topic.trim_start_matches('/'));
+        if self.wait_for_dds_reader(&dds, wait_s) {
+            return Ok(());
+        }
+        Err(RobotError::Connection(format!(
+            "nothing subscribes to {topic} after {wait_s} s: {hint}"
+        )))
+    }
+
+    /// Waits until a reader of DDS topic `dds_topic` (such as a service's
+    /// `rq/...Request`) is discovered, up to `wait_s`; whether one was.
+    pub fn wait_for_dds_reader(&self, dds_topic: &str, wait_s: f64) -> bool {
         let deadline = Instant::now() + Duration::from_secs_f64(wait_s);
-        while self.node.subscription_count(topic) == 0 {
+        let participant = self.context.domain_participant();
+        while !participant
+            .discovered_readers()
+            .iter()
+            .any(|r| r.subscription_topic_data.topic_name() == dds_topic)
+        {
             if Instant::now() > deadline {
-                return Err(RobotError::Connection(format!(
-                    "nothing subscribes to {topic} after {wait_s} s: {hint}"
-                )));
+                return false;
             }
             std::thread::sleep(Duration::from_millis(10));
         }
-        Ok(())
+        true
     }
 }
 

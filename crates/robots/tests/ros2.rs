@@ -8,11 +8,14 @@ use std::collections::BTreeMap;
 use std::thread;
 use std::time::{Duration, Instant};
 
-use pa_core::{Cancel, Robot, Trajectory};
+use pa_core::{Cancel, Robot};
 use pa_robots::camera::ImageSource;
 use pa_robots::dds::DdsNetwork;
-use pa_robots::ros2::{Ros2Robot, Ros2Settings};
+use pa_robots::ros2::{ControlInterface, Ros2Robot, Ros2Settings};
 use pa_testkit::ros2_control::{FakeRos2Control, IMAGE_TOPIC};
+
+mod common;
+use common::smooth_move;
 
 fn ur3() -> pa_core::Embodiment {
     pa_embodiment::shipped("ur3-bimanual").unwrap()
@@ -22,6 +25,8 @@ fn ur3() -> pa_core::Embodiment {
 fn settings(domain: u16, e: &pa_core::Embodiment) -> Ros2Settings {
     let mut s = Ros2Settings::for_embodiment(e);
     s.network = DdsNetwork::loopback(domain);
+    // The topic interface (the action one is tested in ros2_action.rs).
+    s.control = ControlInterface::Topic;
     s.image_topic = Some(IMAGE_TOPIC.into());
     s.connect_timeout_s = 10.0;
     for a in &e.arms {
@@ -52,42 +57,6 @@ fn rig(domain: u16, stall_after_s: Option<f64>, cancel: Cancel) -> (FakeRos2Cont
     let fake = FakeRos2Control::start(domain, topics, initial(&e), stall_after_s);
     let robot = Ros2Robot::connect(&e, s, None, 0.25, cancel).unwrap();
     (fake, robot)
-}
-
-/// A smooth move of every arm joint (not the grippers) by `delta_rad`.
-fn smooth_move(
-    e: &pa_core::Embodiment,
-    start: &[f64],
-    delta_rad: f64,
-    duration_s: f64,
-) -> Trajectory {
-    let n = 31;
-    let grippers: Vec<usize> = (0..e.arms.len())
-        .map(|a| e.arm_offset(a) + e.arms[a].joint_names.len())
-        .collect();
-    Trajectory {
-        joint_names: e.joint_names(),
-        times_s: (0..n)
-            .map(|i| duration_s * i as f64 / (n - 1) as f64)
-            .collect(),
-        positions: (0..n)
-            .map(|i| {
-                let u = i as f64 / (n - 1) as f64;
-                let s = 3.0 * u * u - 2.0 * u * u * u;
-                start
-                    .iter()
-                    .enumerate()
-                    .map(|(k, q)| {
-                        if grippers.contains(&k) {
-                            *q
-                        } else {
-                            q + delta_rad * s
-                        }
-                    })
-                    .collect()
-            })
-            .collect(),
-    }
 }
 
 #[test]

@@ -1,10 +1,13 @@
 //! Any robot under ros2_control, over DDS with a pure-Rust ROS 2 client
 //! (no ROS installation needed): trajectories go to each
-//! `joint_trajectory_controller`'s `~/joint_trajectory` topic, the joint state
-//! comes from `/joint_states`, camera frames from a `sensor_msgs/Image` topic
-//! (or an image file). The stop path sends every controller a trajectory that
-//! holds the last measured position.
+//! `joint_trajectory_controller` as `FollowJointTrajectory` goals (or, as an
+//! option, on its `~/joint_trajectory` topic), the joint state comes from
+//! `/joint_states`, camera frames from a `sensor_msgs/Image` topic (or an
+//! image file). The stop path cancels every goal (the controller holds), or
+//! on the topic interface sends every controller a trajectory that holds the
+//! last measured position.
 
+pub mod action;
 pub mod msgs;
 
 use std::collections::BTreeMap;
@@ -17,6 +20,9 @@ use pa_core::{
     Cancel, Embodiment, ExecutionFault, ExecutionMonitor, ExecutionReport, FaultKind, JointState,
     MonitoredJoint, Observation, Robot, Tolerances, Trajectory,
 };
+
+use action::{ActiveGoal, TrajectoryAction};
+pub use action::{ControlInterface, Rmw};
 
 use crate::camera::ImageSource;
 use crate::dds::{arrival_ns, now_ns, seconds_between, DdsNetwork, DdsNode};
@@ -38,9 +44,25 @@ pub const CHECK_PERIOD_S: f64 = 0.01;
 pub struct ControllerTopic {
     /// The controller's trajectory topic, e.g. `/left_joint_trajectory_controller/joint_trajectory`.
     pub topic: String,
+    /// Its `FollowJointTrajectory` action; by default the topic's, with
+    /// `follow_joint_trajectory` for `joint_trajectory`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub action: Option<String>,
     /// The embodiment's names of the joints it drives (a gripper column may
     /// be one, in the units the controller expects).
     pub joints: Vec<String>,
+}
+
+impl ControllerTopic {
+    /// The controller's action name.
+    pub fn action_name(&self) -> String {
+        self.action
+            .clone()
+            .unwrap_or_else(|| match self.topic.strip_suffix("/joint_trajectory") {
+                Some(controller) => format!("{controller}/follow_joint_trajectory"),
+                None => format!("{}/follow_joint_trajectory", self.topic),
+            })
+    }
 }
 
 /// The ROS 2 driver's settings (a TOML file, `--robot-config`).
@@ -50,6 +72,13 @@ pub struct Ros2Settings {
     /// DDS domain and interface.
     #[serde(default, flatten)]
     pub network: DdsNetwork,
+    /// Goals on each controller's action (the default) or its topic.
+    #[serde(default)]
+    pub control: ControlInterface,
+    /// The middleware the robot's nodes run (`fastrtps` or `cyclonedds`):
+    /// how the action's service replies are paired with requests.
+    #[serde(default)]
+    pub rmw: Rmw,
     /// The joint state topic.
     #[serde(default = "default_joint_states")]
     pub joint_states_topic: String,
@@ -93,6 +122,8 @@ impl Ros2Settings {
     pub fn for_embodiment(e: &Embodiment) -> Self {
         Self {
             network: DdsNetwork::default(),
+            control: ControlInterface::default(),
+            rmw: Rmw::default(),
             joint_states_topic: default_joint_states(),
             image_topic: None,
             controllers: default_controllers(e),
@@ -128,11 +159,13 @@ fn default_controllers(e: &Embodiment) -> Vec<ControllerTopic> {
     let torso = e.torso.iter().map(|t| ControllerTopic {
         topic: "/torso_joint_trajectory_controller/joint_trajectory".into(),
         joints: t.joint_names.clone(),
+        action: None,
     });
     torso
         .chain(e.arms.iter().map(|a| ControllerTopic {
             topic: format!("/{}_joint_trajectory_controller/joint_trajectory", a.name),
             joints: a.joint_names.clone(),
+            action: None,
         }))
         .collect()
 }
@@ -140,7 +173,10 @@ fn default_controllers(e: &Embodiment) -> Vec<ControllerTopic> {
 /// The live DDS side of the driver.
 struct Link {
     node: DdsNode,
+    /// Per controller, on the topic interface.
     publishers: Vec<Publisher<msgs::JointTrajectory>>,
+    /// Per controller, on the action interface.
+    actions: Vec<TrajectoryAction>,
     joint_states: Subscription<msgs::JointState>,
     image: Option<Subscription<msgs::Image>>,
 }
@@ -165,6 +201,8 @@ pub struct Ros2Robot {
     last_frame: Option<pa_core::Image>,
     /// Every message published, in order (for records and tests).
     sent: Vec<(String, msgs::JointTrajectory)>,
+    /// The goals of the motion under way (action interface).
+    goals: Vec<ActiveGoal>,
 }
 
 impl Ros2Robot {
@@ -181,8 +219,18 @@ impl Ros2Robot {
         let s = &robot.settings;
         let mut node = s.network.node("physical_agent")?;
         let mut publishers = Vec::new();
+        let mut actions = Vec::new();
         for c in &s.controllers {
-            publishers.push(node.publisher(&c.topic, "trajectory_msgs", "JointTrajectory")?);
+            match s.control {
+                ControlInterface::Topic => publishers.push(node.publisher(
+                    &c.topic,
+                    "trajectory_msgs",
+                    "JointTrajectory",
+                )?),
+                ControlInterface::Action => {
+                    actions.push(TrajectoryAction::new(&mut node, &c.action_name(), s.rmw)?)
+                }
+            }
         }
         let joint_states = node.subscription(&s.joint_states_topic, "sensor_msgs", "JointState")?;
         let image = match &s.image_topic {
@@ -192,6 +240,7 @@ impl Ros2Robot {
         robot.link = Some(Link {
             node,
             publishers,
+            actions,
             joint_states,
             image,
         });
@@ -199,8 +248,23 @@ impl Ros2Robot {
         robot.fresh_joints(wait)?;
         let link = robot.link.as_ref().expect("connected");
         for c in &robot.settings.controllers {
-            link.node
-                .wait_for_reader(&c.topic, wait, "is the controller running?")?;
+            match robot.settings.control {
+                ControlInterface::Topic => {
+                    link.node
+                        .wait_for_reader(&c.topic, wait, "is the controller running?")?
+                }
+                ControlInterface::Action => {
+                    let name = c.action_name();
+                    for service in ["send_goal", "get_result", "cancel_goal"] {
+                        let topic = action::request_topic(&name, service);
+                        if !link.node.wait_for_dds_reader(&topic, wait) {
+                            return Err(RobotError::Connection(format!(
+                                "no action server {name} after {wait} s (nothing reads {topic}): is the controller loaded? (`control = \"topic\"` in the robot config uses its topic instead)"
+                            )));
+                        }
+                    }
+                }
+            }
         }
         Ok(robot)
     }
@@ -270,6 +334,7 @@ impl Ros2Robot {
             last_state_ns: None,
             last_frame: None,
             sent: Vec::new(),
+            goals: Vec::new(),
         })
     }
 
@@ -326,7 +391,8 @@ impl Ros2Robot {
     }
 
     /// The joint vector from a state no older than the timeout, waiting up
-    /// to `wait_s` for one; checks that every driven joint is reported.
+    /// to `wait_s` for one and for every driven joint to be reported (a
+    /// robot may publish its joints in several messages).
     fn fresh_joints(&mut self, wait_s: f64) -> Result<Vec<f64>, RobotError> {
         if self.link.is_none() {
             return Ok(self.joints.clone());
@@ -334,10 +400,14 @@ impl Ros2Robot {
         let start = Instant::now();
         loop {
             self.drain_joint_states()?;
-            if self.state_age_s() <= self.settings.timeout_s {
+            let fresh = self.state_age_s() <= self.settings.timeout_s;
+            if fresh && self.check_reported().is_ok() {
                 break;
             }
             if start.elapsed().as_secs_f64() > wait_s {
+                if fresh {
+                    break;
+                }
                 return Err(RobotError::Stalled(format!(
                     "no message on {} for {wait_s} s",
                     self.settings.joint_states_topic
@@ -438,6 +508,23 @@ impl Ros2Robot {
             .collect()
     }
 
+    /// Sends controller `c` its motion: a goal it must accept, or a message
+    /// on its topic.
+    fn send(&mut self, c: usize, m: msgs::JointTrajectory) -> Result<(), ExecutionFault> {
+        if self.settings.control == ControlInterface::Topic {
+            return self.publish(c, m).map_err(|e| {
+                ExecutionFault::new(FaultKind::ConnectionLost, e.to_string())
+                    .seen_on(self.settings.controllers[c].topic.clone())
+            });
+        }
+        let link = self.link.as_ref().expect("connected");
+        let goal = self.goal(c, m.clone());
+        let accepted = link.actions[c].send(c, goal)?;
+        self.sent.push((link.actions[c].name.clone(), m));
+        self.goals.push(accepted);
+        Ok(())
+    }
+
     fn publish(&mut self, c: usize, m: msgs::JointTrajectory) -> Result<(), RobotError> {
         let topic = self.settings.controllers[c].topic.clone();
         let link = self.link.as_ref().expect("connected");
@@ -448,9 +535,20 @@ impl Ros2Robot {
         Ok(())
     }
 
-    /// The stop path: every controller is sent a trajectory that holds the
-    /// last measured position; best effort, as the link may be what failed.
+    /// The stop path: every goal still running is cancelled (the controller
+    /// holds where its joints are), or on the topic interface every
+    /// controller is sent a trajectory that holds the last measured
+    /// position; best effort, as the link may be what failed.
     pub fn stop(&mut self) {
+        if self.settings.control == ControlInterface::Action {
+            let goals = std::mem::take(&mut self.goals);
+            if let Some(link) = &self.link {
+                for g in goals.iter().filter(|g| g.result.is_none()) {
+                    link.actions[g.controller].cancel(g);
+                }
+            }
+            return;
+        }
         for c in 0..self.columns.len() {
             let m = msgs::JointTrajectory {
                 header: msgs::Header::default(),
@@ -467,6 +565,46 @@ impl Ros2Robot {
             }
         }
         std::thread::sleep(std::time::Duration::from_secs_f64(crate::dds::LINGER_S));
+    }
+
+    /// Controller `c`'s goal: trajectory `m` with the monitor's tolerances,
+    /// so the controller aborts on what the monitor would stop for.
+    fn goal(&self, c: usize, m: msgs::JointTrajectory) -> msgs::FollowJointTrajectoryGoal {
+        let names = self.embodiment.joint_names();
+        let tolerance = |k: usize, goal: bool| {
+            let t = self.settings.tolerances.of(&names[k]);
+            msgs::JointTolerance {
+                name: self.settings.ros_name(&names[k]).to_string(),
+                position: if goal { t.goal_rad } else { t.path_rad },
+                ..Default::default()
+            }
+        };
+        let cols = &self.columns[c];
+        msgs::FollowJointTrajectoryGoal {
+            trajectory: m,
+            path_tolerance: cols.iter().map(|&k| tolerance(k, false)).collect(),
+            goal_tolerance: cols.iter().map(|&k| tolerance(k, true)).collect(),
+            goal_time_tolerance: msgs::Duration::from_seconds(self.settings.tolerances.settle_s),
+            ..Default::default()
+        }
+    }
+
+    /// Takes every goal's feedback and result: whether all have ended, or
+    /// the fault of one that did not succeed. Always done on the topic
+    /// interface (nothing answers).
+    fn poll_goals(&mut self) -> Result<bool, ExecutionFault> {
+        let Some(link) = &self.link else {
+            return Ok(true);
+        };
+        for g in &mut self.goals {
+            link.actions[g.controller].poll(g).map_err(|f| {
+                f.on_arm(
+                    self.embodiment
+                        .part_of_column(self.columns[g.controller][0]),
+                )
+            })?;
+        }
+        Ok(self.goals.iter().all(|g| g.result.is_some()))
     }
 
     /// Checks the driven columns of `t` against the limits; the reason it is refused.
@@ -509,14 +647,31 @@ impl Ros2Robot {
         &mut self,
         monitor: &ExecutionMonitor,
         start_ns: i64,
+        events: &mut Vec<String>,
     ) -> (Trajectory, Option<ExecutionFault>) {
         let mut executed = Trajectory {
             joint_names: self.embodiment.joint_names(),
             ..Default::default()
         };
         let topic = self.settings.joint_states_topic.clone();
+        let mut reached_at: Option<Instant> = None;
         let result = (|| -> Result<(), ExecutionFault> {
             loop {
+                let ended = self.poll_goals()?;
+                if let Some(at) = reached_at {
+                    if ended {
+                        return Ok(());
+                    }
+                    if at.elapsed().as_secs_f64() > action::RESULT_WAIT_S {
+                        events.push(format!(
+                            "the joints reached their goal but no controller result came within {} s",
+                            action::RESULT_WAIT_S
+                        ));
+                        return Ok(());
+                    }
+                    std::thread::sleep(Duration::from_millis(2));
+                    continue;
+                }
                 let now_s = seconds_between(start_ns, now_ns());
                 if self.cancel.is_cancelled() {
                     return Err(
@@ -534,15 +689,20 @@ impl Ros2Robot {
                         executed.positions.push(q.clone());
                     }
                     if monitor.check(t, &q)? {
-                        return Ok(());
+                        reached_at = Some(Instant::now());
+                        break;
                     }
+                }
+                if reached_at.is_some() {
+                    continue;
                 }
                 monitor.check_fresh(now_s, self.state_age_s(), self.settings.timeout_s, &topic)?;
                 if now_s > monitor.deadline_s() + self.settings.timeout_s {
                     // No state after the deadline to judge the goal by.
                     let q = executed.positions.last().cloned().unwrap_or_default();
                     monitor.check_goal(f64::INFINITY, &q)?;
-                    return Ok(());
+                    reached_at = Some(Instant::now());
+                    continue;
                 }
                 std::thread::sleep(Duration::from_millis(2));
             }
@@ -655,13 +815,11 @@ impl Robot for Ros2Robot {
         };
         let monitor = self.monitor(&commanded);
         let start_ns = now_ns();
+        self.goals.clear();
         for (c, m) in messages.into_iter().enumerate() {
-            if let Err(e) = self.publish(c, m) {
+            if let Err(fault) = self.send(c, m) {
                 self.stop();
-                let topic = self.settings.controllers[c].topic.clone();
-                let fault = ExecutionFault::new(FaultKind::ConnectionLost, e.to_string())
-                    .seen_on(topic)
-                    .on_arm(self.arm_of(self.columns[c][0]));
+                let fault = fault.on_arm(self.arm_of(self.columns[c][0]));
                 return Err(ExecutionReport::failed(
                     Trajectory::default(),
                     events,
@@ -669,7 +827,17 @@ impl Robot for Ros2Robot {
                 ));
             }
         }
-        let (executed, fault) = self.follow(&monitor, start_ns);
+        let (executed, fault) = self.follow(&monitor, start_ns, &mut events);
+        if let Some(link) = &self.link {
+            for g in self.goals.drain(..) {
+                if g.feedback > 0 {
+                    events.push(format!(
+                        "{} feedback messages from {}",
+                        g.feedback, link.actions[g.controller].name
+                    ));
+                }
+            }
+        }
         match fault {
             None => {
                 events.push(format!(

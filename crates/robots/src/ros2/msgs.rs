@@ -155,6 +155,171 @@ impl Image {
     }
 }
 
+/// `geometry_msgs/Vector3`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Vector3 {
+    /// Metres (or metres per second, radians per second in a twist).
+    pub x: f64,
+    /// As `x`.
+    pub y: f64,
+    /// As `x`.
+    pub z: f64,
+}
+
+/// `geometry_msgs/Quaternion`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Quaternion {
+    /// Vector part.
+    pub x: f64,
+    /// Vector part.
+    pub y: f64,
+    /// Vector part.
+    pub z: f64,
+    /// Scalar part.
+    pub w: f64,
+}
+
+/// `geometry_msgs/Transform`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Transform {
+    /// Metres.
+    pub translation: Vector3,
+    /// Unit quaternion.
+    pub rotation: Quaternion,
+}
+
+/// `geometry_msgs/Twist`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Twist {
+    /// Metres per second.
+    pub linear: Vector3,
+    /// Radians per second.
+    pub angular: Vector3,
+}
+
+/// `trajectory_msgs/MultiDOFJointTrajectoryPoint` (the driver sends none;
+/// it is part of the action's layout).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct MultiDofJointTrajectoryPoint {
+    /// Per joint.
+    pub transforms: Vec<Transform>,
+    /// Per joint, or empty.
+    pub velocities: Vec<Twist>,
+    /// Per joint, or empty.
+    pub accelerations: Vec<Twist>,
+    /// From the trajectory's start.
+    pub time_from_start: Duration,
+}
+
+/// `trajectory_msgs/MultiDOFJointTrajectory`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct MultiDofJointTrajectory {
+    /// Stamp and frame.
+    pub header: Header,
+    /// Joint names.
+    pub joint_names: Vec<String>,
+    /// The points.
+    pub points: Vec<MultiDofJointTrajectoryPoint>,
+}
+
+/// `control_msgs/JointTolerance`: how far a joint may be from its command
+/// before the controller aborts (0 leaves the controller's default, -1 no
+/// limit).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct JointTolerance {
+    /// The controller's joint name.
+    pub name: String,
+    /// Radians.
+    pub position: f64,
+    /// Radians per second.
+    pub velocity: f64,
+    /// Radians per second squared.
+    pub acceleration: f64,
+}
+
+/// `control_msgs/JointComponentTolerance` (multi-DOF joints; none sent).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct JointComponentTolerance {
+    /// The joint.
+    pub joint_name: String,
+    /// Which component (translation, rotation, ...).
+    pub component: u16,
+    /// Position tolerance.
+    pub position: f64,
+    /// Velocity tolerance.
+    pub velocity: f64,
+    /// Acceleration tolerance.
+    pub acceleration: f64,
+}
+
+/// The goal of `control_msgs/action/FollowJointTrajectory`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct FollowJointTrajectoryGoal {
+    /// What to follow.
+    pub trajectory: JointTrajectory,
+    /// Empty.
+    pub multi_dof_trajectory: MultiDofJointTrajectory,
+    /// Per joint, along the motion.
+    pub path_tolerance: Vec<JointTolerance>,
+    /// Empty.
+    pub component_path_tolerance: Vec<JointComponentTolerance>,
+    /// Per joint, at the end.
+    pub goal_tolerance: Vec<JointTolerance>,
+    /// Empty.
+    pub component_goal_tolerance: Vec<JointComponentTolerance>,
+    /// How long after the trajectory's end the goal tolerance may take.
+    pub goal_time_tolerance: Duration,
+}
+
+/// The result of `control_msgs/action/FollowJointTrajectory`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct FollowJointTrajectoryResult {
+    /// 0 successful; see [`error_code_name`].
+    pub error_code: i32,
+    /// The controller's words.
+    pub error_string: String,
+}
+
+/// `error_code` of a [`FollowJointTrajectoryResult`] in words.
+pub fn error_code_name(code: i32) -> &'static str {
+    match code {
+        0 => "successful",
+        -1 => "invalid goal",
+        -2 => "invalid joints",
+        -3 => "old header timestamp",
+        -4 => "path tolerance violated",
+        -5 => "goal tolerance violated",
+        _ => "unknown error code",
+    }
+}
+
+/// The feedback of `control_msgs/action/FollowJointTrajectory`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct FollowJointTrajectoryFeedback {
+    /// When.
+    pub header: Header,
+    /// The controller's joints.
+    pub joint_names: Vec<String>,
+    /// Where they should be.
+    pub desired: JointTrajectoryPoint,
+    /// Where they are.
+    pub actual: JointTrajectoryPoint,
+    /// `desired - actual`.
+    pub error: JointTrajectoryPoint,
+    /// Empty.
+    pub multi_dof_joint_names: Vec<String>,
+    /// Empty.
+    pub multi_dof_desired: MultiDofJointTrajectoryPoint,
+    /// Empty.
+    pub multi_dof_actual: MultiDofJointTrajectoryPoint,
+    /// Empty.
+    pub multi_dof_error: MultiDofJointTrajectoryPoint,
+}
+
+impl ros2_client::Message for FollowJointTrajectoryGoal {}
+impl ros2_client::Message for FollowJointTrajectoryResult {}
+impl ros2_client::Message for FollowJointTrajectoryFeedback {}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -271,6 +436,51 @@ mod tests {
         assert_eq!(cdr(&i), w.0);
         let f = i.to_frame().unwrap();
         assert_eq!(f.rgb, vec![9, 9, 9, 8, 8, 8]);
+    }
+
+    #[test]
+    fn a_follow_joint_trajectory_goal_is_encoded_as_ros_2_encodes_it() {
+        let g = FollowJointTrajectoryGoal {
+            trajectory: JointTrajectory {
+                joint_names: vec!["j".into()],
+                ..Default::default()
+            },
+            path_tolerance: vec![JointTolerance {
+                name: "j".into(),
+                position: 0.1,
+                ..Default::default()
+            }],
+            goal_time_tolerance: Duration::from_seconds(0.5),
+            ..Default::default()
+        };
+        let mut w = Cdr::default();
+        // trajectory: header, one name, no points
+        w.u32(0);
+        w.u32(0);
+        w.string("");
+        w.u32(1);
+        w.string("j");
+        w.u32(0);
+        // multi_dof_trajectory: header, no names, no points
+        w.u32(0);
+        w.u32(0);
+        w.string("");
+        w.u32(0);
+        w.u32(0);
+        // path_tolerance: one
+        w.u32(1);
+        w.string("j");
+        w.f64(0.1);
+        w.f64(0.0);
+        w.f64(0.0);
+        // component_path_tolerance, goal_tolerance, component_goal_tolerance
+        w.u32(0);
+        w.u32(0);
+        w.u32(0);
+        // goal_time_tolerance
+        w.u32(0);
+        w.u32(500_000_000);
+        assert_eq!(cdr(&g), w.0);
     }
 
     #[test]

@@ -1,0 +1,236 @@
+//! The ROS 2 driver's default interface, `FollowJointTrajectory` goals,
+//! against controllers that are not ours: `peers/jtc_cyclonedds.py`, a
+//! joint_trajectory_controller stand-in on Eclipse Cyclone DDS through the
+//! vendor's Python binding, with rmw_cyclonedds's service conventions (one
+//! process per arm, each publishing its arm's joint states). It follows a
+//! goal, rejects goals as an inactive controller does, or aborts one with
+//! PATH_TOLERANCE_VIOLATED.
+//!
+//! Needs `python3` with `cyclonedds` (`pip install cyclonedds`); without it
+//! the tests say so and pass, unless `PHYSICAL_AGENT_REQUIRE_CYCLONEDDS` is
+//! set (CI sets it once the install worked).
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use pa_core::{Cancel, FaultKind, Robot};
+use pa_robots::dds::DdsNetwork;
+use pa_robots::ros2::{ControlInterface, Rmw, Ros2Robot, Ros2Settings};
+
+mod common;
+use common::smooth_move;
+
+fn ur3() -> pa_core::Embodiment {
+    pa_embodiment::shipped("ur3-bimanual").unwrap()
+}
+
+/// Whether the peer can run here; panics where CI requires it.
+fn peer_available() -> bool {
+    let ok = Command::new("python3")
+        .args(["-c", "import cyclonedds.domain"])
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ok {
+        assert!(
+            std::env::var_os("PHYSICAL_AGENT_REQUIRE_CYCLONEDDS").is_none(),
+            "python3 with cyclonedds is required here"
+        );
+        eprintln!("skipped: no python3 with cyclonedds (pip install cyclonedds)");
+    }
+    ok
+}
+
+/// One arm's controller process.
+struct Peer {
+    child: Child,
+    record: PathBuf,
+}
+
+impl Peer {
+    fn start(dir: &Path, domain: u16, e: &pa_core::Embodiment, arm: usize, mode: &str) -> Self {
+        let a = &e.arms[arm];
+        let ready = e.ready_joints();
+        let o = e.arm_offset(arm);
+        let joints: Vec<String> = a
+            .joint_names
+            .iter()
+            .enumerate()
+            .map(|(k, j)| format!("{j}={}", ready[o + k]))
+            .collect();
+        let record = dir.join(format!("{}.json", a.name));
+        // Cyclone on the loopback interface only, as the driver is, and
+        // announcing itself every 0.5 s: with Cyclone's default interval
+        // discovery over loopback (no multicast) took 7.9 s, with this 0.45 s
+        // (what the README tells users to set).
+        let config = "<CycloneDDS><Domain><General><Interfaces><NetworkInterface address=\"127.0.0.1\"/></Interfaces></General><Discovery><SPDPInterval>0.5s</SPDPInterval></Discovery></Domain></CycloneDDS>";
+        let mut child = Command::new("python3")
+            .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/peers/jtc_cyclonedds.py"))
+            .arg(domain.to_string())
+            .arg(format!(
+                "/{}_joint_trajectory_controller/follow_joint_trajectory",
+                a.name
+            ))
+            .args(&joints)
+            .args(["--mode", mode, "--record"])
+            .arg(&record)
+            .env("CYCLONEDDS_URI", config)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut line = String::new();
+        BufReader::new(child.stdout.take().unwrap())
+            .read_line(&mut line)
+            .unwrap();
+        assert_eq!(line.trim(), "ready");
+        Self { child, record }
+    }
+
+    /// Ends the process; what it received.
+    fn finish(mut self) -> serde_json::Value {
+        drop(self.child.stdin.take());
+        self.child.wait().unwrap();
+        serde_json::from_str(&std::fs::read_to_string(&self.record).unwrap()).unwrap()
+    }
+}
+
+fn settings(domain: u16, e: &pa_core::Embodiment) -> Ros2Settings {
+    let mut s = Ros2Settings::for_embodiment(e);
+    s.network = DdsNetwork::loopback(domain);
+    s.control = ControlInterface::Action;
+    s.rmw = Rmw::Cyclonedds;
+    s.connect_timeout_s = 15.0;
+    s
+}
+
+fn rig(domain: u16, modes: [&str; 2]) -> (tempfile::TempDir, Vec<Peer>, Ros2Robot) {
+    let e = ur3();
+    let dir = tempfile::tempdir().unwrap();
+    let peers: Vec<Peer> = (0..2)
+        .map(|a| Peer::start(dir.path(), domain, &e, a, modes[a]))
+        .collect();
+    let cam = dir.path().join("frame.png");
+    image::save_buffer(
+        &cam,
+        &[90u8; 4 * 3 * 3],
+        4,
+        3,
+        image::ExtendedColorType::Rgb8,
+    )
+    .unwrap();
+    let started = Instant::now();
+    let camera = pa_robots::camera::ImageSource::open(&cam).unwrap();
+    let robot =
+        Ros2Robot::connect(&e, settings(domain, &e), Some(camera), 0.25, Cancel::new()).unwrap();
+    eprintln!(
+        "connected to two Cyclone DDS action servers in {:.2} s",
+        started.elapsed().as_secs_f64()
+    );
+    (dir, peers, robot)
+}
+
+#[test]
+fn goals_are_accepted_followed_and_succeed() {
+    if !peer_available() {
+        return;
+    }
+    let e = ur3();
+    let (_dir, peers, mut robot) = rig(71, ["active", "active"]);
+    let q = robot.observe().unwrap().joints.positions;
+    let t = smooth_move(&e, &q, 0.1, 1.0);
+    let report = robot.execute(&t).unwrap();
+    assert_eq!(report.fault, None);
+    let end = t.positions.last().unwrap();
+    let measured = report.executed.positions.last().unwrap();
+    for (k, name) in e.joint_names().iter().enumerate() {
+        if !name.ends_with("gripper") {
+            assert!((measured[k] - end[k]).abs() <= 0.03, "{name}");
+        }
+    }
+    for (a, peer) in peers.into_iter().enumerate() {
+        let got = peer.finish();
+        let goals = got["goals"].as_array().unwrap();
+        assert_eq!(goals.len(), 1, "{got}");
+        let g = &goals[0];
+        assert_eq!(g["joint_names"].as_array().unwrap().len(), 6);
+        assert!((g["duration_s"].as_f64().unwrap() - 1.0).abs() < 1e-6);
+        let o = e.arm_offset(a);
+        for k in 0..6 {
+            let sent = g["last_positions"][k].as_f64().unwrap();
+            assert!((sent - end[o + k]).abs() < 1e-9);
+        }
+        // The monitor's tolerances went with the goal.
+        let j = &e.arms[a].joint_names[0];
+        assert_eq!(g["path_tolerance"][j].as_f64(), Some(0.1));
+        assert_eq!(g["goal_tolerance"][j].as_f64(), Some(0.03));
+        assert_eq!(g["goal_time_tolerance_s"].as_f64(), Some(0.5));
+        assert_eq!(got["results_requested"].as_u64(), Some(1));
+        assert_eq!(got["cancels"].as_u64(), Some(0));
+    }
+}
+
+#[test]
+fn a_rejected_goal_is_a_fault_that_names_the_arm_and_the_other_is_cancelled() {
+    if !peer_available() {
+        return;
+    }
+    let e = ur3();
+    // The left controller is active, the right one inactive.
+    let (_dir, peers, mut robot) = rig(72, ["active", "inactive"]);
+    let q = robot.observe().unwrap().joints.positions;
+    let started = Instant::now();
+    let err = robot.execute(&smooth_move(&e, &q, 0.1, 1.0)).unwrap_err();
+    let took = started.elapsed();
+    let pa_core::Error::Execution(report) = err else {
+        panic!("not an execution failure: {err}");
+    };
+    let f = report.fault.unwrap();
+    assert_eq!(f.kind, FaultKind::Rejected);
+    assert_eq!(f.arm.as_deref(), Some("right"));
+    assert!(f
+        .to_string()
+        .contains("right_joint_trajectory_controller/follow_joint_trajectory"));
+    eprintln!(
+        "a rejected goal stopped the motion {:.0} ms after it was sent",
+        took.as_secs_f64() * 1e3
+    );
+    assert!(took < Duration::from_secs(1));
+    let mut records = peers.into_iter().map(Peer::finish);
+    let left = records.next().unwrap();
+    assert_eq!(
+        left["cancels"].as_u64(),
+        Some(1),
+        "the accepted goal was cancelled"
+    );
+    let right = records.next().unwrap();
+    assert_eq!(right["rejected"].as_u64(), Some(1));
+}
+
+#[test]
+fn an_aborted_goal_ends_the_motion_with_the_controllers_error() {
+    if !peer_available() {
+        return;
+    }
+    let e = ur3();
+    let (_dir, peers, mut robot) = rig(73, ["abort", "active"]);
+    let q = robot.observe().unwrap().joints.positions;
+    let err = robot.execute(&smooth_move(&e, &q, 0.05, 2.0)).unwrap_err();
+    let pa_core::Error::Execution(report) = err else {
+        panic!("not an execution failure: {err}");
+    };
+    let f = report.fault.unwrap();
+    assert_eq!(f.kind, FaultKind::PathDeviation, "{f}");
+    assert_eq!(f.arm.as_deref(), Some("left"));
+    assert!(f.to_string().contains("path tolerance violated"), "{f}");
+    let mut records = peers.into_iter().map(Peer::finish);
+    records.next();
+    let right = records.next().unwrap();
+    assert_eq!(
+        right["cancels"].as_u64(),
+        Some(1),
+        "the other arm was stopped"
+    );
+}
