@@ -94,13 +94,7 @@ impl DdsNetwork {
 impl DdsNode {
     /// Topic `name` (a ROS name such as `/joint_states`) of type `package/ty`.
     fn topic(&mut self, name: &str, package: &str, ty: &str) -> Result<Topic, RobotError> {
-        let (namespace, base) = match name.rsplit_once('/') {
-            Some(("", base)) => ("/", base),
-            Some((ns, base)) => (ns, base),
-            None => ("/", name),
-        };
-        let ros_name = Name::new(namespace, base)
-            .map_err(|e| RobotError::Config(format!("topic \"{name}\": {e:?}")))?;
+        let ros_name = ros_name(name, "topic")?;
         self.node
             .create_topic(
                 &ros_name,
@@ -165,6 +159,17 @@ impl DdsNode {
         }
         true
     }
+}
+
+/// A ROS name such as `/joint_states` or `/arm/follow_joint_trajectory`,
+/// split into namespace and base; the error calls it a `what`.
+pub fn ros_name(name: &str, what: &str) -> Result<Name, RobotError> {
+    let (namespace, base) = match name.rsplit_once('/') {
+        Some(("", base)) => ("/", base),
+        Some((ns, base)) => (ns, base),
+        None => ("/", name),
+    };
+    Name::new(namespace, base).map_err(|e| RobotError::Config(format!("{what} \"{name}\": {e:?}")))
 }
 
 impl Default for DdsNetwork {

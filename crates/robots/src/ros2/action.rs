@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use ros2_client::action::{ActionClient, ActionClientQosPolicies, GoalStatusEnum};
 use ros2_client::action_msgs::GoalId;
 use ros2_client::service::request_id::RmwRequestId;
-use ros2_client::{ActionTypeName, Name, QosProfile, ServiceMapping};
+use ros2_client::{ActionTypeName, QosProfile, ServiceMapping};
 use serde::{Deserialize, Serialize};
 
 use pa_core::{ExecutionFault, FaultKind};
@@ -98,13 +98,7 @@ pub fn request_topic(action: &str, service: &str) -> String {
 impl TrajectoryAction {
     /// The client of action `name`, served by a node on `rmw`.
     pub fn new(node: &mut DdsNode, name: &str, rmw: Rmw) -> Result<Self, RobotError> {
-        let (ns, base) = match name.rsplit_once('/') {
-            Some(("", base)) => ("/", base),
-            Some((ns, base)) => (ns, base),
-            None => ("/", name),
-        };
-        let ros_name = Name::new(ns, base)
-            .map_err(|e| RobotError::Config(format!("action \"{name}\": {e:?}")))?;
+        let ros_name = crate::dds::ros_name(name, "action")?;
         // Services reliable and volatile as ROS 2's defaults; feedback and
         // status best effort, which matches any publisher.
         let service = QosProfile::publisher_default()
