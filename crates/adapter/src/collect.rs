@@ -1,7 +1,10 @@
 //! Data collection for the adapter, as the paper does it on the real robot:
 //! random joint configurations within limits and near the table, each saved
 //! with its camera frame, its joint positions and the 2D keypoints projected
-//! from forward kinematics through the calibrated camera.
+//! from forward kinematics through the calibrated camera. The layout of a
+//! collection folder (CSVs, frames, `collection.json`) and its writer are
+//! here; the simulator's sampler (`pa_sim::collection`) and the real-robot
+//! recorder ([`crate::record`]) hand their samples to it.
 
 use std::f64::consts::PI;
 use std::fs;
@@ -9,22 +12,17 @@ use std::io::Write;
 use std::path::Path;
 
 use glam::{DMat4, DQuat, DVec3};
-use indicatif::ProgressBar;
 use pa_core::embodiment::NamedCamera;
+use pa_core::ik::{solve_tcp, tcp_pointing_down};
 use pa_core::{Embodiment, PinholeCamera};
-use pa_sim::ik::{solve_tcp, tcp_pointing_down};
-use pa_sim::render::{render, RenderOptions};
-use pa_sim::scene::{SceneObject, SceneState};
-use pa_sim::tasks::{ball, cube, BALL_RADIUS_M, CUBE_HALF_M};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::detector::MarkerDetector;
-use crate::features::{feature_names, features};
+use crate::features::feature_names;
 use crate::AdapterError;
 
 /// Settings of a collection.
@@ -42,7 +40,7 @@ pub struct CollectOptions {
     pub save_frames: bool,
     /// Draw the keypoint markers. Without them the features are those of
     /// the projected keypoints in view (a perfect detector's), until a
-    /// learned detector's replace them (`adapter train --keypoint-net`).
+    /// learned detector's replace them (`adapter train --keypoints DIR`).
     #[serde(default = "markers_by_default")]
     pub markers: bool,
 }
@@ -81,7 +79,11 @@ pub struct Sample {
 /// The marker detector matching the simulator's renderer for `e`.
 pub fn marker_detector(e: &Embodiment) -> MarkerDetector {
     let n = e.keypoints.len();
-    MarkerDetector::new((0..n).map(|k| pa_sim::render::marker_color(k, n)).collect())
+    MarkerDetector::new(
+        (0..n)
+            .map(|k| crate::detector::marker_color(k, n))
+            .collect(),
+    )
 }
 
 /// Projects every keypoint of joint vector `q` through `camera`.
@@ -177,118 +179,12 @@ pub fn random_configuration(e: &Embodiment, ready: &[f64], rng: &mut ChaCha8Rng)
     ready.to_vec()
 }
 
-/// Objects for a sample: sometimes a cube held in one gripper (its opening
-/// set to the cube's width), sometimes an object on the table that may hide
-/// part of the robot, sometimes nothing.
-fn scene_objects(e: &Embodiment, q: &mut [f64], rng: &mut ChaCha8Rng) -> Vec<SceneObject> {
-    let p = DVec3::new(
-        rng.random_range(0.2..0.45),
-        rng.random_range(-0.25..0.25),
-        0.0,
-    );
-    match rng.random_range(0..8) {
-        0 | 1 => {
-            let arm = rng.random_range(0..e.arms.len());
-            q[e.gripper_index(arm)] = 2.0 * CUBE_HALF_M;
-            let tcp = e.tcp(arm, q);
-            let (_, rotation, position) = tcp.to_scale_rotation_translation();
-            vec![cube(position, rotation)]
-        }
-        2 | 3 => vec![cube(
-            p + DVec3::Z * 0.02,
-            DQuat::from_rotation_z(rng.random_range(-1.0..1.0)),
-        )],
-        4 | 5 => vec![ball(p + DVec3::Z * BALL_RADIUS_M)],
-        _ => Vec::new(),
-    }
-}
-
 fn csv_field(v: f64) -> String {
     if v.is_finite() {
         format!("{v}")
     } else {
         String::new()
     }
-}
-
-/// Collects `options.samples` samples of `e` into `out`: `train.csv`,
-/// `test.csv` (features then joints), `train_keypoints.csv` and
-/// `test_keypoints.csv` (projected keypoints), `frames/{train,test}_NNNNN.png`
-/// (row `k` of a CSV is frame `k` of the same split) and `collection.json`.
-pub fn collect(
-    e: &Embodiment,
-    ready: &[f64],
-    options: &CollectOptions,
-    out: &Path,
-    progress: &ProgressBar,
-) -> Result<(), AdapterError> {
-    let camera = e
-        .camera_for(&options.view)
-        .map_err(AdapterError::Config)?
-        .clone();
-    if options.samples < 2 {
-        return Err(AdapterError::Config("collect at least 2 samples".into()));
-    }
-    fs::create_dir_all(out.join("frames"))?;
-    let detector = marker_detector(e);
-    progress.set_length(options.samples as u64);
-    let split = splits(options.samples, options.test_fraction, options.seed);
-    let samples: Vec<Result<Sample, AdapterError>> = (0..options.samples)
-        .into_par_iter()
-        .map(|i| {
-            let mut rng =
-                ChaCha8Rng::seed_from_u64(options.seed.wrapping_mul(1_000_003) ^ i as u64);
-            let mut q = random_configuration(e, ready, &mut rng);
-            let objects = scene_objects(e, &mut q, &mut rng);
-            let scene = SceneState {
-                objects,
-                joints: q.clone(),
-                gripper_closed: vec![false; e.arms.len()],
-                ..Default::default()
-            };
-            let camera = e.place_camera(&camera, &q);
-            let frame = render(
-                e,
-                &scene,
-                &camera,
-                RenderOptions {
-                    markers: options.markers,
-                },
-            );
-            let projected = project_keypoints(e, &camera, &q);
-            let detected = if options.markers {
-                detector.detect(&frame)
-            } else {
-                projected
-                    .iter()
-                    .map(|&(p, seen)| seen.then_some(p))
-                    .collect()
-            };
-            if options.save_frames {
-                let (name, k) = split[i];
-                save_frame(out, name, k, &frame)?;
-            }
-            progress.inc(1);
-            Ok(Sample {
-                features: features(&detected, &e.skeleton),
-                projected,
-                detected,
-                joints: q,
-            })
-        })
-        .collect();
-    let samples: Vec<Sample> = samples.into_iter().collect::<Result<_, _>>()?;
-    let names: Vec<&str> = split.iter().map(|(name, _)| *name).collect();
-    write_collection(
-        out,
-        e,
-        &camera,
-        &samples,
-        &names,
-        serde_json::json!({"view": options.view, "seed": options.seed, "markers": options.markers}),
-    )?;
-    progress.finish();
-    Ok(())
 }
 
 /// Writes `frame` as a collection's `frames/{split}_{k:05}.png`.

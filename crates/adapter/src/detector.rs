@@ -3,6 +3,24 @@
 
 use pa_core::Image;
 
+/// The marker colour of keypoint `k` of `count`, as the simulator draws
+/// them: evenly spaced hues at full saturation and value, so every marker
+/// has one channel at 255 and one at 0, which no shaded surface of the
+/// scene reaches.
+pub fn marker_color(k: usize, count: usize) -> [u8; 3] {
+    let h = k as f64 / count as f64 * 6.0;
+    let x = 1.0 - (h % 2.0 - 1.0).abs();
+    let (r, g, b) = match h as usize {
+        0 => (1.0, x, 0.0),
+        1 => (x, 1.0, 0.0),
+        2 => (0.0, 1.0, x),
+        3 => (0.0, x, 1.0),
+        4 => (x, 0.0, 1.0),
+        _ => (1.0, 0.0, x),
+    };
+    [(r * 255.0) as u8, (g * 255.0) as u8, (b * 255.0) as u8]
+}
+
 /// A keypoint per marker colour: the centroid of matching pixels, in pixels.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MarkerDetector {

@@ -124,6 +124,78 @@ pub fn read_keypoints_csv(path: &Path, keypoints: usize) -> Result<Vec<Truth>, A
     Ok(rows)
 }
 
+/// A detector and a model scored on a collection's test split.
+#[derive(Clone, Debug)]
+pub struct CollectionScore {
+    /// Detection quality per keypoint.
+    pub keypoints: Vec<KeypointError>,
+    /// Mean absolute error per joint of the model on what was detected
+    /// (radians; gripper openings in metres), in the embodiment's order.
+    pub joint_mae: Vec<(String, f64)>,
+    /// Test frames scored.
+    pub test_frames: usize,
+    /// What the detector found in every test frame.
+    pub detected: Vec<Vec<Option<[f64; 2]>>>,
+    /// The projected truth of every test frame.
+    pub truth: Vec<Truth>,
+    /// The first test frames, kept for an overlay video.
+    pub shown: Vec<pa_core::Image>,
+}
+
+/// Scores `detector` and `model` on the test split of the collection in
+/// `data` (made for `e`): keypoint errors against the projected truth, and
+/// the model's joint error on the detected keypoints. Keeps the first
+/// `keep_frames` frames.
+pub fn score_collection(
+    e: &pa_core::Embodiment,
+    data: &Path,
+    model: &crate::AdapterModel,
+    detector: &dyn crate::KeypointDetector,
+    keep_frames: usize,
+) -> Result<CollectionScore, AdapterError> {
+    let truth = read_keypoints_csv(&data.join("test_keypoints.csv"), e.keypoints.len())?;
+    let joint_names = e.joint_names();
+    let (_, joints) = crate::collect::read_csv(&data.join("test.csv"), &joint_names)?;
+    if truth.len() != joints.len() {
+        return Err(AdapterError::Data(format!(
+            "{}: test.csv and test_keypoints.csv have different row counts",
+            data.display()
+        )));
+    }
+    let mut detected = Vec::with_capacity(truth.len());
+    let mut shown = Vec::new();
+    for k in 0..truth.len() {
+        let frame = crate::collect::load_frame(data, "test", k)?;
+        let found = detector.detect(&frame).map_err(|err| {
+            AdapterError::Data(format!(
+                "detecting in test frame {k} of {}: {err}",
+                data.display()
+            ))
+        })?;
+        detected.push(found);
+        if k < keep_frames {
+            shown.push(frame);
+        }
+    }
+    let names: Vec<String> = e.keypoints.iter().map(|k| k.name.clone()).collect();
+    let keypoints = keypoint_errors(&names, &detected, &truth);
+    let mut abs_error = vec![0.0; joint_names.len()];
+    for (kps, target) in detected.iter().zip(&joints) {
+        let predicted = model.predict(&crate::features::features(kps, &e.skeleton));
+        for (j, (p, t)) in predicted.iter().zip(target).enumerate() {
+            abs_error[j] += (p - t).abs() / joints.len() as f64;
+        }
+    }
+    Ok(CollectionScore {
+        keypoints,
+        joint_mae: joint_names.into_iter().zip(abs_error).collect(),
+        test_frames: truth.len(),
+        detected,
+        truth,
+        shown,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

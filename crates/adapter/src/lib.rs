@@ -2,28 +2,33 @@
 //!
 //! Keypoints per frame ([`detector`]) -> 40 features ([`features`]) -> mean
 //! imputation ([`imputer`]) -> multi-output gradient boosting ([`regressor`]).
-//! [`collect`] gathers the training set from the simulator, [`record`] from
-//! a real robot; [`train`] fits
+//! [`collect`] is the training set's format (the simulator's sampler,
+//! `pa_sim::collection`, and [`record`] on a real robot write it); [`train`] fits
 //! and evaluates the model; [`model`] is the saved file; [`video`] applies it
 //! to a whole video as a [`pa_core::Adapter`]; [`pose`] runs a learned pose
-//! model in place of the markers (feature `onnx`); [`keypoint_net`] learns
-//! a keypoint network here, for frames without markers.
+//! model in place of the markers (feature `onnx`); `keypoint_net` learns
+//! a keypoint network here, for frames without markers (feature
+//! `keypoint-net`); [`source`] picks one of them by name and [`cache`]
+//! keeps a trained adapter per embodiment and view.
 
+pub mod cache;
 pub mod collect;
 pub mod detector;
 pub mod evaluate;
 pub mod export;
 pub mod features;
 pub mod imputer;
+#[cfg(feature = "keypoint-net")]
 pub mod keypoint_net;
 pub mod model;
 pub mod pose;
 pub mod record;
 pub mod regressor;
+pub mod source;
 pub mod train;
 pub mod video;
 
-pub use collect::{collect, marker_detector, CollectOptions};
+pub use collect::{marker_detector, CollectOptions};
 pub use detector::KeypointDetector;
 pub use model::AdapterModel;
 pub use train::{train, TrainMetrics};

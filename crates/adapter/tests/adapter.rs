@@ -7,6 +7,7 @@ use pa_adapter::features::feature_names;
 use pa_adapter::regressor::GbmParams;
 use pa_adapter::*;
 use pa_core::Adapter;
+use pa_sim::collection::collect;
 use pa_sim::render::{render, RenderOptions};
 use pa_sim::scene::SceneState;
 use rand::SeedableRng;

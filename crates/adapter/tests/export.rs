@@ -6,7 +6,8 @@ use std::path::Path;
 use indicatif::ProgressBar;
 use pa_adapter::evaluate::read_keypoints_csv;
 use pa_adapter::export::export_ultralytics;
-use pa_adapter::{collect, CollectOptions};
+use pa_adapter::CollectOptions;
+use pa_sim::collection::collect;
 
 /// The numbers of one label line, checked against the format.
 fn check_line(line: &str, k: usize) -> Vec<f64> {

@@ -1,5 +1,6 @@
 //! The keypoint network learns where things are from frames and labels
 //! alone, says what is out of view, and comes back from its files the same.
+#![cfg(feature = "keypoint-net")]
 
 use std::path::Path;
 

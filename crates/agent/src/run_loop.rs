@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 use crate::ahead::Ahead;
 use crate::conditioning::{condition, ConditioningSettings, JointModel};
 use crate::operator::{peak_speed_fractions, Decision, Operator, PendingExecution};
-use crate::record::{slug, RecordError, RunRecord};
+use pa_record::{slug, Ending, RecordError, RunRecord, RunSummary, StepRecord, StepTrajectory};
 
 /// The stages the loop drives, as trait objects.
 pub struct Stages<'a> {
@@ -69,86 +69,6 @@ impl Default for LoopSettings {
             generate_ahead: false,
         }
     }
-}
-
-/// One subtask tried within an attempt.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct StepRecord {
-    /// Attempt number, from 1.
-    pub attempt: usize,
-    /// Subtask name.
-    pub subtask: String,
-    /// The monitor's verdict (or the loop's, when a stage failed).
-    pub verdict: VerdictKind,
-    /// Why.
-    pub reason: String,
-    /// Whether the robot moved.
-    pub executed: bool,
-    /// Folder of this step inside the run folder.
-    pub folder: String,
-    /// Wall time of the step, seconds.
-    pub wall_time_s: f64,
-    /// When the step started, seconds after the run started.
-    #[serde(default)]
-    pub started_s: f64,
-    /// Wall time of each stage of the step, seconds, in the order they ran
-    /// (prompt, generate, adapter, verify, execute, judge).
-    #[serde(default)]
-    pub stage_times_s: Vec<(String, f64)>,
-    /// Whether the step's candidates were generated ahead, during the
-    /// previous step.
-    #[serde(default)]
-    pub from_ahead: bool,
-}
-
-/// How a run ended.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Ending {
-    /// Every subtask of the plan was judged done.
-    PlanCompleted,
-    /// The monitor said the task cannot be done.
-    Aborted,
-    /// The attempt budget ran out.
-    OutOfAttempts,
-    /// A stage failed in a way the loop cannot recover from.
-    Error,
-    /// The user stopped the run.
-    Cancelled,
-}
-
-/// What `summary.json` holds.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct RunSummary {
-    /// Task identifier.
-    pub task: String,
-    /// The instruction given.
-    pub instruction: String,
-    /// Embodiment name.
-    pub embodiment: String,
-    /// Run seed.
-    pub seed: u64,
-    /// Whether the task was achieved (the simulator's success check where
-    /// there is one, else the monitor's judgement).
-    pub success: bool,
-    /// Attempts used (the attempt in which the run ended).
-    pub attempts: usize,
-    /// Whether the task succeeded in its first attempt.
-    pub first_attempt_success: bool,
-    /// Trajectories executed on the robot.
-    pub executions: usize,
-    /// How the run ended.
-    pub ending: Ending,
-    /// Error message when `ending` is `error`.
-    pub error: Option<String>,
-    /// Every subtask tried, in order.
-    pub history: Vec<StepRecord>,
-    /// Wall time of the run, seconds.
-    pub wall_time_s: f64,
-    /// Batches of videos generated ahead and then not used (the step was
-    /// not judged done, or the robot was not where it was predicted).
-    #[serde(default)]
-    pub ahead_dropped: usize,
 }
 
 /// Names and ground truth the record needs beyond the stages.
@@ -223,8 +143,7 @@ pub fn run_task(
             plans += 1;
             let names: Vec<&str> = p.subtasks.iter().map(|s| s.name.as_str()).collect();
             tracing::info!("plan {plans}: {}", names.join(" -> "));
-            record.write_json("plan.json", p)?;
-            record.write_json(&format!("plans/plan_{plans:02}.json"), p)?;
+            record.write_plan(plans, p)?;
             record.event("plan", serde_json::to_value(p)?)?;
         }
         Ok(plan)
@@ -350,7 +269,7 @@ pub fn run_task(
             verdict.kind.as_str(),
             verdict.reason
         );
-        record.write_json(&format!("{folder}/verdict.json"), &verdict)?;
+        record.write_verdict(&folder, &verdict)?;
         record.event(
             "verdict",
             serde_json::json!({"attempt": attempt, "subtask": subtask.name, "verdict": verdict}),
@@ -410,7 +329,7 @@ pub fn run_task(
         wall_time_s: started.elapsed().as_secs_f64(),
         ahead_dropped,
     };
-    record.write_json("summary.json", &summary)?;
+    record.write_summary(&summary)?;
     record.event(
         "run_finished",
         serde_json::json!({"success": summary.success, "attempts": summary.attempts, "ending": summary.ending}),
@@ -426,8 +345,10 @@ fn record_calls(
     calls: Vec<ModelCall>,
 ) -> Result<(), RecordError> {
     for call in calls {
-        let line = serde_json::json!({"folder": folder, "call": call});
-        record.append_jsonl("model_calls.jsonl", &line)?;
+        record.append_model_call(&pa_record::ModelCallLine {
+            folder: folder.to_string(),
+            call: call.clone(),
+        })?;
         record.event(
             "model_call",
             serde_json::json!({
@@ -678,8 +599,8 @@ fn run_step(
                         &format!("the last video was refused before execution: {findings}"),
                     );
                     record.write_video(&format!("{folder}/video.mp4"), &c.video)?;
-                    record.write_json(&format!("{folder}/keypoints.json"), &c.read.keypoints_px)?;
-                    record.write_json(&format!("{folder}/verifier.json"), &c.report)?;
+                    record.write_keypoints(folder, &c.read.keypoints_px)?;
+                    record.write_verifier(folder, &c.report)?;
                     record.event(
                         "verify",
                         serde_json::to_value(&c.report).map_err(RecordError::from)?,
@@ -740,7 +661,7 @@ fn run_step(
                     "video",
                     serde_json::json!({"attempt": attempt, "frames": video.frames.len(), "fps": video.fps, "candidate": best, "candidates": k}),
                 )?;
-                record.write_json(&format!("{folder}/keypoints.json"), &read.keypoints_px)?;
+                record.write_keypoints(folder, &read.keypoints_px)?;
                 let overlay = pa_video::overlay::overlay_video(
                     video,
                     &[pa_video::overlay::Layer {
@@ -751,11 +672,15 @@ fn run_step(
                     }],
                 );
                 record.write_video(&format!("{folder}/overlay.mp4"), &overlay)?;
-                record.write_json(
-                    &format!("{folder}/trajectory.json"),
-                    &serde_json::json!({"regressed": read.trajectory, "conditioned": trajectory, "conditioning": notes}),
+                record.write_trajectory(
+                    folder,
+                    &StepTrajectory {
+                        regressed: read.trajectory.clone(),
+                        conditioned: trajectory.clone(),
+                        conditioning: notes.clone(),
+                    },
                 )?;
-                record.write_json(&format!("{folder}/verifier.json"), report)?;
+                record.write_verifier(folder, report)?;
                 record.event(
                     "verify",
                     serde_json::to_value(report).map_err(RecordError::from)?,
@@ -811,7 +736,7 @@ fn run_step(
                     Ok(e) => e,
                     Err(pa_core::Error::Execution(partial)) => {
                         lap("execute");
-                        record.write_json(&format!("{folder}/executed.json"), &partial)?;
+                        record.write_executed(folder, &partial)?;
                         let fault = partial
                             .fault
                             .as_ref()
@@ -825,7 +750,7 @@ fn run_step(
                     Err(e) => return Err(fatal("execution")(e)),
                 };
                 lap("execute");
-                record.write_json(&format!("{folder}/executed.json"), &execution)?;
+                record.write_executed(folder, &execution)?;
                 record.event(
                     "act",
                     serde_json::json!({"attempt": attempt, "events": execution.events, "duration_s": execution.executed.duration_s()}),

@@ -4,6 +4,7 @@
 mod adapter_cmd;
 mod confirm;
 mod eval_cmd;
+mod keypoints_args;
 mod models_args;
 mod registry;
 #[cfg(feature = "rerun")]
@@ -57,12 +58,9 @@ enum Command {
 enum AdapterCommand {
     /// Records random configurations with frames, joints and projected keypoints.
     Collect {
-        /// Embodiment to collect for: a shipped one or the path of an embodiment file.
-        #[arg(long, default_value = pa_sim::ur3::NAME)]
-        embodiment: String,
-        /// Camera view: third-person or egocentric.
-        #[arg(long, default_value = "third-person")]
-        view: String,
+        /// The robot to collect for and the camera view.
+        #[command(flatten)]
+        scene: registry::EmbodimentArgs,
         /// Number of samples.
         #[arg(long, default_value_t = 10_000)]
         samples: usize,
@@ -94,26 +92,28 @@ enum AdapterCommand {
     },
     /// Trains the adapter on a collection and writes the model and metrics.json.
     Train {
-        /// Folder written by `adapter collect`.
-        #[arg(long)]
-        data: PathBuf,
+        /// Folder written by `adapter collect` (or recorded on a robot).
+        #[arg(long, alias = "data", value_name = "DIR")]
+        collection: PathBuf,
         /// Model file to write; metrics.json goes beside it.
         #[arg(long)]
         out: PathBuf,
         /// Most histogram bins per feature (2 to 255).
         #[arg(long, default_value_t = 255, value_parser = clap::value_parser!(u16).range(2..=255))]
         max_bins: u16,
-        /// Take the features from what this keypoint network (a folder
-        /// written by `adapter train-detector`) finds in the frames.
-        #[arg(long, value_name = "DIR")]
-        keypoint_net: Option<PathBuf>,
+        /// Where the features come from: `markers`, the collection's own
+        /// (found by colour, or projected when drawn without markers), or
+        /// what a pose model (`FILE.onnx`) or keypoint network (`DIR`)
+        /// finds in its frames.
+        #[command(flatten)]
+        keypoints: keypoints_args::KeypointArgs,
     },
     /// Trains a keypoint network on a collection's frames (best made with
     /// `--no-markers`) and writes it to a folder, with its held-out error.
     TrainDetector {
         /// Folder written by `adapter collect` (with its frames).
-        #[arg(long)]
-        data: PathBuf,
+        #[arg(long, alias = "data", value_name = "DIR")]
+        collection: PathBuf,
         /// Folder to write keypoint_net.json and keypoint_net.safetensors to.
         #[arg(long)]
         out: PathBuf,
@@ -134,8 +134,8 @@ enum AdapterCommand {
     /// writes eval.json and overlay.mp4 (detected vs projected keypoints).
     Eval {
         /// Folder written by `adapter collect` (with its frames).
-        #[arg(long)]
-        data: PathBuf,
+        #[arg(long, alias = "data", value_name = "DIR")]
+        collection: PathBuf,
         /// The trained model.
         #[arg(long)]
         model: PathBuf,
@@ -145,14 +145,10 @@ enum AdapterCommand {
         /// Test frames shown in the overlay video.
         #[arg(long, default_value_t = 64)]
         frames: usize,
-        /// Score this ONNX pose model instead of the marker detector (needs
-        /// `--features onnx`).
-        #[arg(long, value_name = "FILE.onnx", conflicts_with = "keypoint_net")]
-        pose_model: Option<PathBuf>,
-        /// Score this keypoint network (from `adapter train-detector`)
-        /// instead of the marker detector.
-        #[arg(long, value_name = "DIR")]
-        keypoint_net: Option<PathBuf>,
+        /// The detector to score: `markers`, a pose model (`FILE.onnx`) or
+        /// a keypoint network (`DIR`).
+        #[command(flatten)]
+        keypoints: keypoints_args::KeypointArgs,
     },
     /// Writes a collection as a pose-model training set (images, one label
     /// file per image, data.yaml) and prints the training command.
@@ -161,8 +157,8 @@ enum AdapterCommand {
         #[arg(long, value_enum, default_value = "ultralytics")]
         format: adapter_cmd::ExportFormat,
         /// Folder written by `adapter collect` (with its frames).
-        #[arg(long)]
-        data: PathBuf,
+        #[arg(long, alias = "data", value_name = "DIR")]
+        collection: PathBuf,
         /// Output folder.
         #[arg(long)]
         out: PathBuf,
@@ -173,13 +169,10 @@ fn report(dir: &std::path::Path) -> anyhow::Result<()> {
     let path = if dir.join("results.json").exists() {
         pa_report::write_eval_report(dir, &registry::skeleton)?
     } else {
-        let config: Option<serde_json::Value> = std::fs::read_to_string(dir.join("config.json"))
-            .ok()
-            .and_then(|t| serde_json::from_str(&t).ok());
-        let edges = config
-            .as_ref()
-            .and_then(|c| c.get("embodiment")?.as_str().map(str::to_string))
-            .and_then(|name| registry::skeleton(&name));
+        let folder = pa_record::RunFolder::open(dir)?;
+        let edges = folder
+            .config()
+            .and_then(|c| registry::skeleton(&c.embodiment));
         pa_report::write_run_report(dir, edges.as_deref())?
     };
     println!("{}", path.display());
@@ -234,8 +227,7 @@ fn main() -> ExitCode {
         Command::Prompts { out } => prompts(out.as_deref()),
         Command::Report { dir } => report(&dir),
         Command::Adapter(AdapterCommand::Collect {
-            embodiment,
-            view,
+            scene: registry::EmbodimentArgs { embodiment, view },
             samples,
             seed,
             out,
@@ -270,47 +262,54 @@ fn main() -> ExitCode {
             Err(err) => Err(err),
         },
         Command::Adapter(AdapterCommand::Train {
-            data,
+            collection,
             out,
             max_bins,
-            keypoint_net,
-        }) => adapter_cmd::train(&data, &out, max_bins as usize, keypoint_net.as_deref()),
+            keypoints,
+        }) => keypoints
+            .source()
+            .and_then(|source| adapter_cmd::train(&collection, &out, max_bins as usize, &source)),
         Command::Adapter(AdapterCommand::TrainDetector {
-            data,
+            collection,
             out,
             epochs,
             frames,
             input_px,
             seed,
-        }) => adapter_cmd::train_detector(
-            &data,
-            &out,
-            &pa_adapter::keypoint_net::KeypointNetTraining {
-                epochs,
-                max_train_frames: frames,
-                input_px,
-                seed,
-                ..Default::default()
-            },
-        ),
+        }) => {
+            #[cfg(feature = "learned-detector")]
+            let trained = adapter_cmd::train_detector(
+                &collection,
+                &out,
+                &pa_adapter::keypoint_net::KeypointNetTraining {
+                    epochs,
+                    max_train_frames: frames,
+                    input_px,
+                    seed,
+                    ..Default::default()
+                },
+            );
+            #[cfg(not(feature = "learned-detector"))]
+            let trained = {
+                let _ = (collection, out, epochs, frames, input_px, seed);
+                Err(anyhow::anyhow!(pa_adapter::source::NEEDS_KEYPOINT_NET))
+            };
+            trained
+        }
         Command::Adapter(AdapterCommand::Eval {
-            data,
+            collection,
             model,
             out,
             frames,
-            pose_model,
-            keypoint_net,
-        }) => {
-            let source = match (pose_model, keypoint_net) {
-                (Some(p), _) => adapter_cmd::KeypointSource::PoseModel(p),
-                (None, Some(dir)) => adapter_cmd::KeypointSource::KeypointNet(dir),
-                (None, None) => adapter_cmd::KeypointSource::Markers,
-            };
-            adapter_cmd::eval(&data, &model, &out, frames, &source)
-        }
-        Command::Adapter(AdapterCommand::Export { format, data, out }) => {
-            adapter_cmd::export(format, &data, &out)
-        }
+            keypoints,
+        }) => keypoints
+            .source()
+            .and_then(|source| adapter_cmd::eval(&collection, &model, &out, frames, &source)),
+        Command::Adapter(AdapterCommand::Export {
+            format,
+            collection,
+            out,
+        }) => adapter_cmd::export(format, &collection, &out),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

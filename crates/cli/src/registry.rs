@@ -10,17 +10,17 @@ pub fn embodiment(name: &str) -> Result<Embodiment> {
     Ok(pa_embodiment::find(name)?)
 }
 
-/// The embedded world's table and the box the tools must stay in, for the
-/// verifier.
-pub fn sim_workspace() -> pa_agent::Workspace {
-    pa_agent::Workspace {
-        table_top_z_m: 0.0,
-        table_x_m: pa_sim::scene::TABLE_X_RANGE_M,
-        table_y_m: pa_sim::scene::TABLE_Y_RANGE_M,
-        table_tolerance_m: 0.01,
-        bounds_min_m: [-0.2, -0.7, -0.01],
-        bounds_max_m: [0.9, 0.7, 0.9],
-    }
+/// The robot and the camera view a command works with, shared by `run`,
+/// `adapter collect` and `tasks --render`.
+#[derive(clap::Args, Clone, Debug)]
+pub struct EmbodimentArgs {
+    /// Embodiment: a shipped one (ur3-bimanual, g1, gr1) or the path of an
+    /// embodiment file.
+    #[arg(long, default_value = pa_sim::ur3::NAME)]
+    pub embodiment: String,
+    /// Camera view: third-person or egocentric (or a view of your own file).
+    #[arg(long, default_value = "third-person")]
+    pub view: String,
 }
 
 /// The skeleton edges of a known embodiment, for keypoint overlays.

@@ -13,23 +13,22 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 use pa_core::{Embodiment, Trajectory};
-use serde_json::Value;
 
 /// Writes the recording of the run folder `run` to `out`.
 pub fn write(run: &Path, e: &Embodiment, out: &Path) -> Result<()> {
     let rec = rerun::RecordingStreamBuilder::new("physical-agent")
         .save(out)
         .with_context(|| format!("creating {}", out.display()))?;
-    let summary: Value = read_json(&run.join("summary.json")).unwrap_or(Value::Null);
+    let record = pa_record::RunFolder::open(run)?;
     let edges = e.skeleton_edges();
-    let history = summary
-        .get("history")
-        .and_then(Value::as_array)
-        .cloned()
+    let history = record
+        .summary()
+        .map(|s| s.history.clone())
         .unwrap_or_default();
     let mut cursor_s = 0.0;
     for (index, step) in history.iter().enumerate() {
-        let folder = run.join(step["folder"].as_str().unwrap_or(""));
+        let files = record.step(&step.folder);
+        let folder = files.dir().to_path_buf();
         rec.set_time_sequence("step", index as i64);
         rec.set_duration_secs("playback_s", cursor_s);
         if let Some(image) = png(&folder.join("before.png")) {
@@ -39,9 +38,7 @@ pub fn write(run: &Path, e: &Embodiment, out: &Path) -> Result<()> {
             rec.log("reasoner/prompt", &rerun::TextLog::new(prompt))?;
         }
         // The imagined video, with the keypoints read from it.
-        let keypoints: Vec<Vec<Option<[f64; 2]>>> = read_json(&folder.join("keypoints.json"))
-            .and_then(|v| serde_json::from_value(v).ok())
-            .unwrap_or_default();
+        let keypoints = files.keypoints()?.unwrap_or_default();
         if let Ok(video) = pa_video::read_mp4(&folder.join("video.mp4")) {
             for (k, frame) in video.frames.iter().enumerate() {
                 rec.set_duration_secs("playback_s", cursor_s + k as f64 / video.fps);
@@ -72,9 +69,7 @@ pub fn write(run: &Path, e: &Embodiment, out: &Path) -> Result<()> {
             cursor_s += video.duration_s();
         }
         // The executed joints, each a scalar series, after the video.
-        let executed: Option<Trajectory> = read_json(&folder.join("executed.json"))
-            .and_then(|v| v.get("executed").cloned())
-            .and_then(|v| serde_json::from_value(v).ok());
+        let executed: Option<Trajectory> = files.executed()?.map(|e| e.executed);
         if let Some(t) = executed {
             for (time, q) in t.times_s.iter().zip(&t.positions) {
                 rec.set_duration_secs("playback_s", cursor_s + time);
@@ -92,10 +87,10 @@ pub fn write(run: &Path, e: &Embodiment, out: &Path) -> Result<()> {
             "reasoner/verdicts",
             &rerun::TextLog::new(format!(
                 "attempt {}, {}: {} ({})",
-                step["attempt"],
-                step["subtask"].as_str().unwrap_or("?"),
-                step["verdict"].as_str().unwrap_or("?"),
-                step["reason"].as_str().unwrap_or("")
+                step.attempt,
+                step.subtask,
+                step.verdict.as_str(),
+                step.reason
             )),
         )?;
         cursor_s += 0.5;
@@ -108,8 +103,4 @@ fn png(path: &Path) -> Option<rerun::Image> {
     let img = image::open(path).ok()?.to_rgb8();
     let (w, h) = img.dimensions();
     Some(rerun::Image::from_rgb24(img.into_raw(), [w, h]))
-}
-
-fn read_json(path: &Path) -> Option<Value> {
-    serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()
 }

@@ -6,6 +6,8 @@ use std::io::IsTerminal;
 
 use anyhow::{bail, Result};
 use clap::Args;
+use pa_adapter::cache::CachedAdapter;
+use pa_adapter::source::KeypointSource;
 use pa_adapter::AdapterModel;
 use pa_agent::RunSummary;
 use pa_agent::{
@@ -13,14 +15,16 @@ use pa_agent::{
 };
 use pa_core::{Cancel, Embodiment, Reasoner, Robot, WorldModel};
 use pa_models::ModelsConfig;
+pub use pa_record::Latency;
+use pa_record::RunConfig;
 use pa_sim::render::RenderOptions;
 use pa_sim::robot::lock;
 use pa_sim::{DemoNoise, ImaginationWorldModel, OracleReasoner, SimRobot, Task};
 
-use crate::adapter_cmd::KeypointSource;
+use crate::keypoints_args::KeypointArgs;
 use crate::models_args::ModelArgs;
+use crate::registry;
 use crate::robot_args::{self, RobotArgs, RobotChoice};
-use crate::{adapter_cmd, registry};
 
 /// Arguments of `run`.
 #[derive(Args)]
@@ -44,12 +48,9 @@ pub struct RunArgs {
     /// the simulator, 0.25 on a real robot unless given).
     #[arg(long)]
     speed_scale: Option<f64>,
-    /// Embodiment: a shipped one (ur3-bimanual, g1, gr1) or the path of an embodiment file.
-    #[arg(long, default_value = pa_sim::ur3::NAME)]
-    embodiment: String,
-    /// Camera view: third-person or egocentric (or a view of your own file).
-    #[arg(long, default_value = "third-person")]
-    view: String,
+    /// The robot and the camera view.
+    #[command(flatten)]
+    scene: registry::EmbodimentArgs,
     /// Folder of cached adapters and their data.
     #[arg(long, env = "PHYSICAL_AGENT_DATA", default_value = "data")]
     data: PathBuf,
@@ -89,63 +90,9 @@ pub struct RunArgs {
     /// robot, where asking is the default).
     #[arg(long)]
     no_confirm: bool,
-    /// A YOLO-Pose model in ONNX (an Ultralytics export) that finds the
-    /// keypoints in the videos, in place of the simulator's markers (needs
-    /// `--features onnx`).
-    #[arg(long, value_name = "FILE.onnx", conflicts_with = "detector")]
-    pose_model: Option<PathBuf>,
-    /// How the adapter finds the robot's keypoints in the videos.
+    /// Where the adapter finds the robot's keypoints in the videos.
     #[command(flatten)]
-    detector: DetectorArgs,
-}
-
-/// Which keypoint detector the adapter uses in the simulator, shared by
-/// `run` and the experiments.
-#[derive(Args, Clone, Debug)]
-pub struct DetectorArgs {
-    /// `markers`: the robot is drawn with coloured joint markers, found by
-    /// colour. `learned`: drawn without them, and a keypoint network
-    /// trained here (once, cached beside the adapter) finds the joints.
-    #[arg(long, value_enum, default_value = "markers")]
-    pub detector: DetectorKind,
-}
-
-/// The simulator's keypoint detectors.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum DetectorKind {
-    /// Coloured markers on the joints.
-    Markers,
-    /// A keypoint network learned here, on frames without markers.
-    Learned,
-}
-
-impl DetectorArgs {
-    /// The adapter model and where the keypoints come from, made first
-    /// when missing (`adapter_samples` samples).
-    pub fn adapter(
-        &self,
-        root: &Path,
-        e: &Embodiment,
-        view: &str,
-        adapter_samples: usize,
-    ) -> Result<(AdapterModel, PathBuf, KeypointSource)> {
-        Ok(match self.detector {
-            DetectorKind::Markers => (
-                adapter_cmd::cached_model(root, e, view, adapter_samples)?,
-                adapter_cmd::cache_dir(root, e, view).join("model.json"),
-                KeypointSource::Markers,
-            ),
-            DetectorKind::Learned => {
-                let (model, dir) =
-                    adapter_cmd::cached_learned_model(root, e, view, adapter_samples)?;
-                (
-                    model,
-                    dir.join("model.json"),
-                    KeypointSource::KeypointNet(dir),
-                )
-            }
-        })
-    }
+    keypoints: KeypointArgs,
 }
 
 /// Runs the task and prints the run folder's path last.
@@ -164,11 +111,8 @@ pub fn run(args: RunArgs) -> Result<()> {
         bail!("--max-attempts must be at least 1");
     }
     let latency = args.latency.resolve()?;
-    if args.pose_model.is_some() && !cfg!(feature = "onnx") {
-        bail!(
-            "--pose-model needs a build with ONNX: cargo run --release --features onnx -- run ..."
-        );
-    }
+    // A source this build lacks, or that names nothing, is refused first.
+    args.keypoints.choice()?;
     if args.rerun.is_some() && !cfg!(feature = "rerun") {
         bail!("--rerun needs a build with Rerun: cargo run --release --features rerun -- run ...");
     }
@@ -185,18 +129,13 @@ pub fn run(args: RunArgs) -> Result<()> {
             args.task
         );
     }
-    let e = registry::embodiment(&args.embodiment)?;
+    let e = registry::embodiment(&args.scene.embodiment)?;
     robot.preflight(&e)?;
-    let confirm = args.confirm || (robot.is_real() && !robot.dry_run && !args.no_confirm);
+    let confirm = args.confirm || (robot.is_real() && !robot.dry_run() && !args.no_confirm);
     if confirm && !args.confirm && !std::io::stdin().is_terminal() {
         bail!(
             "a real robot's run asks before each execution, and standard input is not a terminal: run it in a terminal, give --confirm to answer on standard input, or --no-confirm to execute whatever the verifier accepts"
         );
-    }
-    // A pose model that does not load, or does not fit, is found before any
-    // adapter is trained.
-    if let Some(path) = &args.pose_model {
-        adapter_cmd::keypoint_detector(&e, &KeypointSource::PoseModel(path.clone()))?;
     }
     // Keys, prompt files and workflows are checked before any work starts.
     let models = args.models.resolve(&args.data)?;
@@ -204,13 +143,13 @@ pub fn run(args: RunArgs) -> Result<()> {
         .check(&pa_models::config::process_env)
         .map_err(|e| anyhow::anyhow!(e))?;
     let cancel = stop_on_ctrl_c();
-    let (model, adapter_path, keypoints) =
-        args.detector
-            .adapter(&args.data, &e, &args.view, args.adapter_samples)?;
-    let keypoints = match &args.pose_model {
-        Some(path) => KeypointSource::PoseModel(path.clone()),
-        None => keypoints,
-    };
+    let CachedAdapter {
+        model,
+        model_path: adapter_path,
+        source: keypoints,
+    } = args
+        .keypoints
+        .adapter(&args.data, &e, &args.scene.view, args.adapter_samples)?;
     let mut outcomes = Vec::new();
     for task in &tasks {
         if cancel.is_cancelled() {
@@ -223,7 +162,7 @@ pub fn run(args: RunArgs) -> Result<()> {
             noise: args.noise,
             max_attempts: args.max_attempts,
             speed_scale,
-            view: args.view.clone(),
+            view: args.scene.view.clone(),
             adapter_path: adapter_path.clone(),
             models: models.clone(),
             cancel: cancel.clone(),
@@ -399,17 +338,6 @@ impl LatencyArgs {
     }
 }
 
-/// Injected waits, for measuring wall time as a real setup would see it.
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
-pub struct Latency {
-    /// Seconds each video generation (or concurrent batch) takes at least.
-    pub world_model_s: f64,
-    /// Seconds each reasoner call takes at least.
-    pub reasoner_s: f64,
-    /// Whether executions take their trajectory's duration in wall time.
-    pub real_time: bool,
-}
-
 /// A stop flag set by the first Ctrl-C (the run ends after the current
 /// stage, cancelling remote generations); a second Ctrl-C quits at once.
 fn stop_on_ctrl_c() -> Cancel {
@@ -442,7 +370,7 @@ pub fn run_episode(
         .camera_for(&episode.view)
         .map_err(anyhow::Error::msg)?
         .clone();
-    let detector = adapter_cmd::keypoint_detector(e, &episode.keypoints)?;
+    let detector = episode.keypoints.detector(e)?;
     let render_options = RenderOptions {
         markers: episode.keypoints.markers_drawn(),
     };
@@ -516,7 +444,7 @@ pub fn run_episode(
         .rehearse
         .then(|| pa_sim::Rehearsal::new(world.clone(), task));
     let verifier =
-        SafetyVerifier::new(e, episode.speed_scale).with_workspace(registry::sim_workspace());
+        SafetyVerifier::new(e, episode.speed_scale).with_workspace(pa_sim::scene::workspace());
     let settings = LoopSettings {
         max_attempts: episode.max_attempts,
         seed: episode.seed,
@@ -529,32 +457,35 @@ pub fn run_episode(
         generate_ahead: episode.generate_ahead,
     };
     let mut record = RunRecord::create(out, task.id())?;
-    record.write_json(
-        "config.json",
-        &serde_json::json!({
-            "task": task.id(),
-            "instruction": instruction,
-            "requested": episode.requested,
-            "seed": episode.seed,
-            "noise": episode.noise,
-            "max_attempts": episode.max_attempts,
-            "speed_scale": episode.speed_scale,
-            "embodiment": e.name,
-            "joints": e.joint_names(),
-            "view": episode.view,
-            "camera": camera,
-            "reasoner": reasoner.name(),
-            "world_model": world_model.name(),
-            "models": models,
-            "candidates": episode.candidates,
-            "candidate_judge": if episode.rehearse { "rehearsal in the simulator" } else { "verifier" },
-            "generate_ahead": episode.generate_ahead,
-            "latency": latency,
-            "robot": robot.name(),
-            "adapter": episode.adapter_path,
-            "keypoint_detector": detector_name,
-        }),
-    )?;
+    record.write_config(&RunConfig {
+        format_version: pa_record::FORMAT_VERSION,
+        task: task.id().to_string(),
+        instruction: instruction.clone(),
+        requested: episode.requested.clone(),
+        seed: episode.seed,
+        noise: episode.noise,
+        max_attempts: episode.max_attempts,
+        speed_scale: episode.speed_scale,
+        embodiment: e.name.clone(),
+        joints: e.joint_names(),
+        view: episode.view.clone(),
+        camera: serde_json::to_value(&camera)?,
+        reasoner: reasoner.name(),
+        world_model: world_model.name(),
+        models: serde_json::to_value(models)?,
+        candidates: episode.candidates,
+        candidate_judge: if episode.rehearse {
+            "rehearsal in the simulator"
+        } else {
+            "verifier"
+        }
+        .to_string(),
+        generate_ahead: episode.generate_ahead,
+        latency,
+        robot: robot.name(),
+        adapter: episode.adapter_path.clone(),
+        keypoint_detector: detector_name,
+    })?;
     let success_world = world.clone();
     let success = move || {
         lock(&success_world)

@@ -23,12 +23,9 @@ pub struct TasksArgs {
     /// Seed of the scenes rendered.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Embodiment whose scenes are rendered (a shipped name or a file).
-    #[arg(long, default_value = pa_sim::ur3::NAME)]
-    embodiment: String,
-    /// Camera view the scenes are rendered from.
-    #[arg(long, default_value = "third-person")]
-    view: String,
+    /// The robot whose scenes are rendered and the camera view.
+    #[command(flatten)]
+    scene: registry::EmbodimentArgs,
 }
 
 /// Lists, prints as JSON, or renders the tasks.
@@ -40,7 +37,7 @@ pub fn run(args: TasksArgs) -> Result<()> {
         print!("{}", registry::task_listing());
     }
     if let Some(dir) = &args.render {
-        let written = render_gallery(dir, &args.embodiment, &args.view, args.seed)?;
+        let written = render_gallery(dir, &args.scene.embodiment, &args.scene.view, args.seed)?;
         eprintln!("{written} scenes in {}", dir.join("index.html").display());
     }
     Ok(())

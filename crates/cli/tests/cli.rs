@@ -103,6 +103,15 @@ fn bad_flags_are_refused() {
         .output()
         .unwrap();
     assert!(!out.status.success());
+    // The experiments check it as `run` does, before any episode runs.
+    let out = bin()
+        .args(["eval", "exp1", "--out", "unused", "--noise=-1"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8(out.stderr)
+        .unwrap()
+        .contains("--noise must be a non-negative number"));
     let out = bin()
         .args(["run", "--task", "pick the cube", "--seed", "many"])
         .output()

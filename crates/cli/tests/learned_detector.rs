@@ -1,6 +1,7 @@
 //! `run --detector learned`: the loop on the simulator drawn without
 //! markers, its keypoints found by a network trained here on first use and
 //! cached beside the marker adapter.
+#![cfg(feature = "learned-detector")]
 
 use std::path::Path;
 use std::process::{Command, Output};

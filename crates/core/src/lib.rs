@@ -10,11 +10,13 @@ pub mod cancel;
 pub mod embodiment;
 pub mod error;
 pub mod execution;
+pub mod ik;
 pub mod image;
 pub mod kinematics;
 pub mod plan;
 pub mod stages;
 pub mod trajectory;
+pub mod workspace;
 
 pub use camera::PinholeCamera;
 pub use cancel::Cancel;
@@ -31,3 +33,4 @@ pub use stages::{
     Observation, Reasoner, Robot, VerificationReport, Verifier, VideoJob, VideoRequest, WorldModel,
 };
 pub use trajectory::{JointLimits, JointState, Trajectory};
+pub use workspace::Workspace;

@@ -45,17 +45,28 @@ fn failure(path: &Path, message: impl ToString) -> PlotError {
     }
 }
 
+/// Writes an RGB buffer of `SIZE` as PNG.
+fn write_png(path: &Path, rgb: Vec<u8>) -> Result<(), PlotError> {
+    let image = image::RgbImage::from_raw(SIZE.0, SIZE.1, rgb)
+        .ok_or_else(|| failure(path, "drawing buffer of the wrong size"))?;
+    image.save(path).map_err(|e| failure(path, e))
+}
+
 /// Draws with `$draw(root, args...)` into `stem.png` and `stem.svg`.
 macro_rules! png_and_svg {
     ($stem:expr, $draw:ident ( $($arg:expr),* )) => {{
         register_font();
         let png = $stem.with_extension("png");
+        // Drawn into memory and encoded here: plotters' own encoder would
+        // bring a second version of the image crate into the build.
+        let mut rgb = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
         {
-            let root = BitMapBackend::new(&png, SIZE).into_drawing_area();
+            let root = BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area();
             root.fill(&WHITE).map_err(|e| failure(&png, e))?;
             $draw(&root, $($arg),*).map_err(|m| failure(&png, m))?;
             root.present().map_err(|e| failure(&png, e))?;
         }
+        write_png(&png, rgb)?;
         let svg = $stem.with_extension("svg");
         let root = SVGBackend::new(&svg, SIZE).into_drawing_area();
         root.fill(&WHITE).map_err(|e| failure(&svg, e))?;

@@ -4,10 +4,10 @@
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
 
-use serde_json::Value;
+use pa_eval::experiment::EpisodeResult;
 
 use crate::html::{data_uri, esc, page};
-use crate::run_page::{num, read_json, text, write_run_report};
+use crate::run_page::write_run_report;
 use crate::ReportError;
 
 /// Gives the skeleton edges of an embodiment by name, for overlays.
@@ -17,19 +17,20 @@ pub type SkeletonOf<'a> = &'a dyn Fn(&str) -> Option<Vec<(usize, usize)>>;
 /// `results.json`), writing each episode's missing run page first.
 pub fn write_eval_report(dir: &Path, skeleton_of: SkeletonOf) -> Result<PathBuf, ReportError> {
     let results_path = dir.join("results.json");
-    let results = read_json(&results_path)
-        .and_then(|v| v.as_array().cloned())
-        .ok_or_else(|| ReportError::NotAnEvaluation(dir.to_path_buf()))?;
+    let text = std::fs::read_to_string(&results_path)
+        .map_err(|_| ReportError::NotAnEvaluation(dir.to_path_buf()))?;
+    let results: Vec<EpisodeResult> =
+        serde_json::from_str(&text).map_err(|e| ReportError::Broken {
+            path: results_path.clone(),
+            message: e.to_string(),
+        })?;
     let mut b = String::new();
     let name = dir
         .file_name()
         .map(|n| n.to_string_lossy().to_string())
         .unwrap_or_else(|| dir.display().to_string());
     let _ = write!(b, "<h1>Evaluation: {}</h1>", esc(&name));
-    let successes = results
-        .iter()
-        .filter(|r| r.get("success").and_then(Value::as_bool) == Some(true))
-        .count();
+    let successes = results.iter().filter(|r| r.success).count();
     let _ = write!(
         b,
         "<section data-section=\"summary\"><p>{} episodes, {successes} successes.</p></section>",
@@ -71,14 +72,10 @@ pub fn write_eval_report(dir: &Path, skeleton_of: SkeletonOf) -> Result<PathBuf,
     }
     b.push_str("<section data-section=\"episodes\"><h2>Episodes</h2><table><tr><th>method</th><th>task</th><th>embodiment</th><th>view</th><th>seed</th><th>success</th><th>attempts</th><th>executions</th><th>wall time</th><th>run</th></tr>");
     for r in &results {
-        let link = match r
-            .get("run_dir")
-            .and_then(Value::as_str)
-            .map(|d| locate(dir, Path::new(d)))
-        {
-            Some(Some(run)) => {
+        let link = match locate(dir, &r.run_dir) {
+            Some(run) => {
                 if !run.join("report.html").exists() {
-                    let edges = text(r, "embodiment").and_then(skeleton_of);
+                    let edges = skeleton_of(&r.embodiment);
                     write_run_report(&run, edges.as_deref())?;
                 }
                 let rel = relative(dir, &run.join("report.html"));
@@ -86,20 +83,20 @@ pub fn write_eval_report(dir: &Path, skeleton_of: SkeletonOf) -> Result<PathBuf,
             }
             _ => "<span class=\"muted\">missing</span>".to_string(),
         };
-        let success = r.get("success").and_then(Value::as_bool) == Some(true);
+        let success = r.success;
         let _ = write!(
             b,
             "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td><span class=\"badge {}\">{}</span></td><td>{}</td><td>{}</td><td>{:.1} s</td><td>{link}</td></tr>",
-            esc(text(r, "method").unwrap_or("")),
-            esc(text(r, "task").unwrap_or("")),
-            esc(text(r, "embodiment").unwrap_or("")),
-            esc(text(r, "view").unwrap_or("")),
-            r.get("seed").and_then(Value::as_u64).unwrap_or(0),
+            esc(&r.method),
+            esc(&r.task),
+            esc(&r.embodiment),
+            esc(&r.view),
+            r.seed,
             if success { "success" } else { "failure" },
             if success { "yes" } else { "no" },
-            r.get("attempts").and_then(Value::as_u64).unwrap_or(0),
-            r.get("executions").and_then(Value::as_u64).unwrap_or(0),
-            num(r, "wall_time_s"),
+            r.attempts,
+            r.executions,
+            r.wall_time_s,
         );
     }
     b.push_str("</table></section>");

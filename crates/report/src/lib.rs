@@ -32,6 +32,17 @@ pub enum ReportError {
         /// What happened.
         source: std::io::Error,
     },
+    /// A run folder's file that could not be read.
+    #[error(transparent)]
+    Record(#[from] pa_record::RecordError),
+    /// A file that does not hold what its name says.
+    #[error("{path}: {message}")]
+    Broken {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with it.
+        message: String,
+    },
     /// A video could not be read or written.
     #[error("overlay video: {0}")]
     Media(String),

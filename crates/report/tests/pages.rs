@@ -11,6 +11,14 @@ fn write(path: &Path, value: serde_json::Value) {
     std::fs::write(path, serde_json::to_string(&value).unwrap()).unwrap();
 }
 
+/// A complete `config.json` as a run writes it.
+fn config(instruction: &str) -> serde_json::Value {
+    json!({"format_version": 2, "task": "pick_cube", "instruction": instruction, "seed": 3,
+           "max_attempts": 10, "speed_scale": 1.0, "embodiment": "ur3-bimanual",
+           "view": "third-person", "reasoner": "oracle", "world_model": "imagination",
+           "robot": "simulated"})
+}
+
 /// A step folder with a real video and keypoints, but no overlay yet.
 fn step(dir: &Path) {
     std::fs::create_dir_all(dir).unwrap();
@@ -34,10 +42,7 @@ fn step(dir: &Path) {
 fn an_unfinished_run_shows_what_was_recorded() {
     let root = tempfile::tempdir().unwrap();
     let run = root.path().join("run");
-    write(
-        &run.join("config.json"),
-        json!({"instruction": "pick the cube", "task": "pick_cube", "seed": 3}),
-    );
+    write(&run.join("config.json"), config("pick the cube"));
     write(
         &run.join("plans/plan_01.json"),
         json!({"instruction": "pick the cube", "subtasks": [{"name": "grasp the cube", "description": "close on it"}]}),
@@ -81,17 +86,37 @@ fn a_folder_that_is_not_a_run_is_refused() {
 }
 
 #[test]
+fn a_broken_or_newer_run_folder_is_an_error_naming_its_file() {
+    let root = tempfile::tempdir().unwrap();
+    let run = root.path().join("run");
+    // A field renamed: an error, not a page of zeros.
+    let mut c = config("pick the cube");
+    let seed = c.as_object_mut().unwrap().remove("seed").unwrap();
+    c["random_seed"] = seed;
+    write(&run.join("config.json"), c.clone());
+    let e = pa_report::write_run_report(&run, None)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("config.json") && e.contains("seed"), "{e}");
+    c["seed"] = 3.into();
+    c["format_version"] = 99.into();
+    write(&run.join("config.json"), c);
+    let e = pa_report::write_run_report(&run, None)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("format version 99"), "{e}");
+}
+
+#[test]
 fn an_evaluation_index_links_every_episode_and_writes_missing_pages() {
     let root = tempfile::tempdir().unwrap();
     let eval = root.path().join("exp");
     let run = eval.join("runs/iterative/pick_cube/third-person/20261212T000000Z-pick_cube");
-    write(
-        &run.join("config.json"),
-        json!({"instruction": "pick the cube"}),
-    );
+    write(&run.join("config.json"), config("pick the cube"));
     write(
         &run.join("summary.json"),
-        json!({"success": true, "attempts": 1, "executions": 2, "ending": "plan_completed", "wall_time_s": 1.5,
+        json!({"task": "pick_cube", "instruction": "pick the cube", "embodiment": "ur3-bimanual",
+               "seed": 1, "first_attempt_success": true, "success": true, "attempts": 1, "executions": 2, "ending": "plan_completed", "wall_time_s": 1.5,
                "history": [{"attempt": 1, "subtask": "grasp the cube", "verdict": "continue", "reason": "held",
                             "executed": true, "folder": "attempt_01/step_1", "wall_time_s": 1.0, "started_s": 0.1,
                             "stage_times_s": [["generate", 0.6], ["execute", 0.4]]}]}),

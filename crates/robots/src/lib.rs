@@ -6,7 +6,8 @@
 //!
 //! Built: any robot under ros2_control, over DDS ([`ros2`]); Universal
 //! Robots over RTDE with a URScript follower ([`ur`]); the Unitree G1's arms
-//! over its SDK topics on DDS ([`g1`]).
+//! over its SDK topics on DDS ([`g1`]); [`open`] opens any of them from its
+//! address.
 
 // Faults (pa_core::ExecutionFault) are returned once per execution: their
 // size in the error slot costs nothing worth boxing them for.
@@ -15,6 +16,7 @@
 pub mod camera;
 pub mod dds;
 pub mod g1;
+pub mod open;
 pub mod ros2;
 pub mod safety;
 pub mod stream;

@@ -5,8 +5,9 @@
 //! ([`tasks`]), and the two offline stand-ins for the remote models: the
 //! [`oracle`] reasoner and the [`imagination`] world model, which plays
 //! scripted [`demo`]nstrations. [`robot`] wraps the world as a
-//! [`pa_core::Robot`].
+//! [`pa_core::Robot`]; [`collection`] samples adapter training data.
 
+pub mod collection;
 pub mod demo;
 pub mod ik;
 pub mod imagination;

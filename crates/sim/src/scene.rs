@@ -12,6 +12,19 @@ pub const TABLE_X_RANGE_M: (f64, f64) = (-0.15, 0.80);
 /// Table extent across, metres.
 pub const TABLE_Y_RANGE_M: (f64, f64) = (-0.60, 0.60);
 
+/// The embedded world's table and the box the tools must stay in, for the
+/// verifier.
+pub fn workspace() -> pa_core::Workspace {
+    pa_core::Workspace {
+        table_top_z_m: 0.0,
+        table_x_m: TABLE_X_RANGE_M,
+        table_y_m: TABLE_Y_RANGE_M,
+        table_tolerance_m: 0.01,
+        bounds_min_m: [-0.2, -0.7, -0.01],
+        bounds_max_m: [0.9, 0.7, 0.9],
+    }
+}
+
 /// Shape of an object, metres.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

@@ -54,6 +54,38 @@ pub struct KeypointNetDescription {
     pub training: TrainReport,
 }
 
+impl KeypointNetDescription {
+    /// The training summary and the held-out error per keypoint, as a table.
+    pub fn report(&self) -> String {
+        let t = &self.training;
+        let mut report = format!(
+            "keypoint network for {} ({}): {} frames x {} epochs in {:.0} s; on {} held-out frames {:.1}% of the keypoints in view found, {:.2} px mean error\n",
+            self.embodiment,
+            self.view,
+            t.train_frames,
+            t.epochs,
+            t.fit_time_s,
+            t.test_frames,
+            100.0 * t.test_detected_fraction,
+            t.test_mean_px
+        );
+        report.push_str(&format!(
+            "{:<22} {:>9} {:>9} {:>9}\n",
+            "keypoint", "found", "mean px", "p95 px"
+        ));
+        for k in &t.test_keypoints {
+            report.push_str(&format!(
+                "{:<22} {:>8.1}% {:>9.2} {:>9.2}\n",
+                k.name,
+                100.0 * k.detected_fraction,
+                k.mean_px,
+                k.p95_px
+            ));
+        }
+        report
+    }
+}
+
 /// A trained keypoint network as a detector.
 pub struct KeypointNetDetector {
     net: KeypointNet,

@@ -1,26 +1,16 @@
-//! The run record: a folder per run, written as the run goes, so a crash
-//! loses nothing already done. `journal.jsonl` gets one line per event.
+//! Writing the run folder as the run goes, so a crash loses nothing already
+//! done. `journal.jsonl` gets one line per event; every other file is
+//! written through its type (see [`crate::files`]).
 
 use std::fs::{self, File, OpenOptions};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use pa_core::{Image, Video};
+use pa_core::{ExecutionReport, Image, Plan, Verdict, VerificationReport, Video};
 use serde::Serialize;
 
-/// Why the record could not be written.
-#[derive(Debug, thiserror::Error)]
-pub enum RecordError {
-    /// File system.
-    #[error("run record: {0}")]
-    Io(#[from] std::io::Error),
-    /// JSON encoding.
-    #[error("run record: {0}")]
-    Json(#[from] serde_json::Error),
-    /// PNG or MP4 encoding.
-    #[error("run record: {0}")]
-    Media(String),
-}
+use crate::files::{self, step, Keypoints, ModelCallLine, RunConfig, RunSummary, StepTrajectory};
+use crate::{RecordError, FORMAT_VERSION};
 
 /// An open run folder.
 pub struct RunRecord {
@@ -57,7 +47,7 @@ impl RunRecord {
         let journal = OpenOptions::new()
             .create(true)
             .append(true)
-            .open(dir.join("journal.jsonl"))?;
+            .open(dir.join(files::JOURNAL_FILE))?;
         Ok(Self {
             dir,
             journal,
@@ -91,14 +81,73 @@ impl RunRecord {
         Ok(p)
     }
 
-    /// Writes pretty JSON to `rel` inside the run folder.
+    /// Writes `config.json`, stamped with this build's format version.
+    pub fn write_config(&self, config: &RunConfig) -> Result<(), RecordError> {
+        let config = RunConfig {
+            format_version: FORMAT_VERSION,
+            ..config.clone()
+        };
+        self.write_json(files::CONFIG_FILE, &config)
+    }
+
+    /// Writes the `number`th plan (from 1) as the latest plan and into `plans/`.
+    pub fn write_plan(&self, number: usize, plan: &Plan) -> Result<(), RecordError> {
+        self.write_json(files::PLAN_FILE, plan)?;
+        self.write_json(&format!("{}/plan_{number:02}.json", files::PLANS_DIR), plan)
+    }
+
+    /// Writes `summary.json`.
+    pub fn write_summary(&self, summary: &RunSummary) -> Result<(), RecordError> {
+        self.write_json(files::SUMMARY_FILE, summary)
+    }
+
+    /// Appends one model call to `model_calls.jsonl`.
+    pub fn append_model_call(&self, line: &ModelCallLine) -> Result<(), RecordError> {
+        self.append_jsonl(files::MODEL_CALLS_FILE, &serde_json::to_value(line)?)
+    }
+
+    /// Writes a step's verdict.
+    pub fn write_verdict(&self, folder: &str, verdict: &Verdict) -> Result<(), RecordError> {
+        self.write_json(&format!("{folder}/{}", step::VERDICT), verdict)
+    }
+
+    /// Writes a step's trajectories.
+    pub fn write_trajectory(&self, folder: &str, t: &StepTrajectory) -> Result<(), RecordError> {
+        self.write_json(&format!("{folder}/{}", step::TRAJECTORY), t)
+    }
+
+    /// Writes a step's verifier report.
+    pub fn write_verifier(
+        &self,
+        folder: &str,
+        report: &VerificationReport,
+    ) -> Result<(), RecordError> {
+        self.write_json(&format!("{folder}/{}", step::VERIFIER), report)
+    }
+
+    /// Writes what a step executed (complete, or up to a fault).
+    pub fn write_executed(
+        &self,
+        folder: &str,
+        execution: &ExecutionReport,
+    ) -> Result<(), RecordError> {
+        self.write_json(&format!("{folder}/{}", step::EXECUTED), execution)
+    }
+
+    /// Writes the keypoints detected in a step's video.
+    pub fn write_keypoints(&self, folder: &str, keypoints: &Keypoints) -> Result<(), RecordError> {
+        self.write_json(&format!("{folder}/{}", step::KEYPOINTS), keypoints)
+    }
+
+    /// Writes pretty JSON to `rel` inside the run folder (files without a
+    /// method of their own, such as `candidates.json`).
     pub fn write_json<T: Serialize>(&self, rel: &str, value: &T) -> Result<(), RecordError> {
         fs::write(self.path(rel)?, serde_json::to_string_pretty(value)?)?;
         Ok(())
     }
 
     /// Appends one JSON line to `rel` and flushes it.
-    pub fn append_jsonl(&self, rel: &str, value: &serde_json::Value) -> Result<(), RecordError> {
+    fn append_jsonl(&self, rel: &str, value: &serde_json::Value) -> Result<(), RecordError> {
         let mut f = OpenOptions::new()
             .create(true)
             .append(true)

@@ -1,0 +1,238 @@
+//! What each file of a run folder holds, as types: the loop writes them
+//! through [`crate::RunRecord`], the report and `report DIR` read them
+//! through [`crate::RunFolder`]. A renamed field is then a compile error,
+//! not a zero on the page.
+
+use std::path::PathBuf;
+
+use pa_core::{Trajectory, VerdictKind};
+use serde::{Deserialize, Serialize};
+
+/// The run folder's settings file.
+pub const CONFIG_FILE: &str = "config.json";
+/// The outcome, written when the run ends.
+pub const SUMMARY_FILE: &str = "summary.json";
+/// The latest plan.
+pub const PLAN_FILE: &str = "plan.json";
+/// Every plan made, numbered (`plans/plan_01.json`, ...).
+pub const PLANS_DIR: &str = "plans";
+/// One line per model call, with the folder of the step that made it.
+pub const MODEL_CALLS_FILE: &str = "model_calls.jsonl";
+/// One line per event of the run.
+pub const JOURNAL_FILE: &str = "journal.jsonl";
+/// The page built from the folder.
+pub const REPORT_FILE: &str = "report.html";
+
+/// Files of one step's folder (`attempt_NN/step_NN_name/`).
+pub mod step {
+    /// The monitor's verdict ([`pa_core::Verdict`]).
+    pub const VERDICT: &str = "verdict.json";
+    /// The trajectory read from the video and conditioned ([`crate::StepTrajectory`]).
+    pub const TRAJECTORY: &str = "trajectory.json";
+    /// The verifier's report ([`pa_core::VerificationReport`]).
+    pub const VERIFIER: &str = "verifier.json";
+    /// What the robot executed ([`pa_core::ExecutionReport`]), also for a
+    /// motion a fault stopped.
+    pub const EXECUTED: &str = "executed.json";
+    /// Detected keypoints per frame, pixels ([`crate::Keypoints`]).
+    pub const KEYPOINTS: &str = "keypoints.json";
+    /// The candidates generated for the step, when more than one.
+    pub const CANDIDATES: &str = "candidates.json";
+    /// The video prompt, as text.
+    pub const PROMPT: &str = "prompt.txt";
+    /// The imagined video.
+    pub const VIDEO: &str = "video.mp4";
+    /// The video with the detected keypoints drawn on it.
+    pub const OVERLAY: &str = "overlay.mp4";
+    /// The camera frame before execution.
+    pub const BEFORE: &str = "before.png";
+    /// The camera frame after execution.
+    pub const AFTER: &str = "after.png";
+}
+
+/// Detected keypoints: per frame, per keypoint, a pixel position or none.
+pub type Keypoints = Vec<Vec<Option<[f64; 2]>>>;
+
+/// Injected waits, for measuring wall time as a real setup would see it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Latency {
+    /// Seconds each video generation (or concurrent batch) takes at least.
+    pub world_model_s: f64,
+    /// Seconds each reasoner call takes at least.
+    pub reasoner_s: f64,
+    /// Whether executions take their trajectory's duration in wall time.
+    pub real_time: bool,
+}
+
+/// What `config.json` holds: everything that chose how the run went.
+/// Fields added later have defaults, so older folders still load.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunConfig {
+    /// Version of the folder's layout ([`crate::FORMAT_VERSION`]); folders
+    /// written before it was recorded read as 1.
+    #[serde(default = "first_format")]
+    pub format_version: u32,
+    /// Task identifier.
+    pub task: String,
+    /// The instruction as given to the reasoner.
+    pub instruction: String,
+    /// How the user named the task.
+    #[serde(default)]
+    pub requested: String,
+    /// Seed of the scene and of the imagined videos.
+    pub seed: u64,
+    /// Imperfection of the embedded world model's videos.
+    #[serde(default)]
+    pub noise: f64,
+    /// Most attempts.
+    pub max_attempts: usize,
+    /// Fraction of the speed and acceleration limits used.
+    pub speed_scale: f64,
+    /// Embodiment name.
+    pub embodiment: String,
+    /// Its joints, in trajectory order.
+    #[serde(default)]
+    pub joints: Vec<String>,
+    /// Camera view.
+    pub view: String,
+    /// The camera, as the embodiment describes it.
+    #[serde(default)]
+    pub camera: serde_json::Value,
+    /// The reasoner's name.
+    pub reasoner: String,
+    /// The world model's name.
+    pub world_model: String,
+    /// The model settings (providers, endpoints; never keys).
+    #[serde(default)]
+    pub models: serde_json::Value,
+    /// Candidate videos per step.
+    #[serde(default = "one")]
+    pub candidates: usize,
+    /// How candidates were ranked.
+    #[serde(default)]
+    pub candidate_judge: String,
+    /// Whether the next step's videos were generated ahead.
+    #[serde(default)]
+    pub generate_ahead: bool,
+    /// Injected waits.
+    #[serde(default)]
+    pub latency: Latency,
+    /// The robot's name ("simulated", or a driver and its address).
+    pub robot: String,
+    /// The adapter model's file.
+    #[serde(default)]
+    pub adapter: PathBuf,
+    /// The keypoint detector's description.
+    #[serde(default)]
+    pub keypoint_detector: String,
+}
+
+fn first_format() -> u32 {
+    1
+}
+
+fn one() -> usize {
+    1
+}
+
+/// What `trajectory.json` holds: the trajectory regressed from the video,
+/// the one conditioned for the robot, and what conditioning did.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StepTrajectory {
+    /// As the adapter read it from the video.
+    pub regressed: Trajectory,
+    /// Smoothed, clamped and time-scaled: what was verified and sent.
+    pub conditioned: Trajectory,
+    /// What conditioning changed, one line each.
+    #[serde(default)]
+    pub conditioning: Vec<String>,
+}
+
+/// One line of `model_calls.jsonl`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ModelCallLine {
+    /// The step folder that made the call (`plans` for planning).
+    pub folder: String,
+    /// The call.
+    pub call: pa_core::ModelCall,
+}
+
+/// One subtask tried within an attempt.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StepRecord {
+    /// Attempt number, from 1.
+    pub attempt: usize,
+    /// Subtask name.
+    pub subtask: String,
+    /// The monitor's verdict (or the loop's, when a stage failed).
+    pub verdict: VerdictKind,
+    /// Why.
+    pub reason: String,
+    /// Whether the robot moved.
+    pub executed: bool,
+    /// Folder of this step inside the run folder.
+    pub folder: String,
+    /// Wall time of the step, seconds.
+    pub wall_time_s: f64,
+    /// When the step started, seconds after the run started.
+    #[serde(default)]
+    pub started_s: f64,
+    /// Wall time of each stage of the step, seconds, in the order they ran
+    /// (prompt, generate, adapter, verify, execute, judge).
+    #[serde(default)]
+    pub stage_times_s: Vec<(String, f64)>,
+    /// Whether the step's candidates were generated ahead, during the
+    /// previous step.
+    #[serde(default)]
+    pub from_ahead: bool,
+}
+
+/// How a run ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Ending {
+    /// Every subtask of the plan was judged done.
+    PlanCompleted,
+    /// The monitor said the task cannot be done.
+    Aborted,
+    /// The attempt budget ran out.
+    OutOfAttempts,
+    /// A stage failed in a way the loop cannot recover from.
+    Error,
+    /// The user stopped the run.
+    Cancelled,
+}
+
+/// What `summary.json` holds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunSummary {
+    /// Task identifier.
+    pub task: String,
+    /// The instruction given.
+    pub instruction: String,
+    /// Embodiment name.
+    pub embodiment: String,
+    /// Run seed.
+    pub seed: u64,
+    /// Whether the task was achieved (the simulator's success check where
+    /// there is one, else the monitor's judgement).
+    pub success: bool,
+    /// Attempts used (the attempt in which the run ended).
+    pub attempts: usize,
+    /// Whether the task succeeded in its first attempt.
+    pub first_attempt_success: bool,
+    /// Trajectories executed on the robot.
+    pub executions: usize,
+    /// How the run ended.
+    pub ending: Ending,
+    /// Error message when `ending` is `error`.
+    pub error: Option<String>,
+    /// Every subtask tried, in order.
+    pub history: Vec<StepRecord>,
+    /// Wall time of the run, seconds.
+    pub wall_time_s: f64,
+    /// Batches of videos generated ahead and then not used (the step was
+    /// not judged done, or the robot was not where it was predicted).
+    #[serde(default)]
+    pub ahead_dropped: usize,
+}

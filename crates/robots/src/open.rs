@@ -1,0 +1,198 @@
+//! Opening a driver from its address (`ros2`, `ur-rtde://HOST[,HOST...]`,
+//! `g1-dds`), its settings file, a camera source and whether it is a dry
+//! run: the one place that knows every driver, so the command line does
+//! not. A new driver adds its address and its arm of the `match` here.
+
+use std::path::PathBuf;
+
+use pa_core::{Cancel, Embodiment, Robot};
+
+use crate::camera::ImageSource;
+use crate::g1::{G1Robot, G1Settings};
+use crate::ros2::{Ros2Robot, Ros2Settings};
+use crate::ur::{UrConnection, UrRobot};
+use crate::RobotError;
+
+/// Where a real robot is.
+#[derive(Clone, Debug, PartialEq)]
+pub enum DriverAddress {
+    /// A robot under ros2_control (topics and domain in the settings file).
+    Ros2,
+    /// UR controllers, one per arm, at these hosts.
+    UrRtde(Vec<String>),
+    /// A Unitree G1 over its SDK topics.
+    G1Dds,
+}
+
+/// The addresses, as a user writes them.
+pub const ADDRESSES: &str = "ros2, ur-rtde://HOST[,HOST...] or g1-dds";
+
+impl DriverAddress {
+    /// Reads an address; `None` for one that names no driver.
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "ros2" => Some(Self::Ros2),
+            "g1-dds" => Some(Self::G1Dds),
+            _ => s
+                .strip_prefix("ur-rtde://")
+                .filter(|hosts| !hosts.is_empty())
+                .map(|hosts| {
+                    Self::UrRtde(hosts.split(',').map(|h| h.trim().to_string()).collect())
+                }),
+        }
+    }
+
+    /// What the driver talks to, for messages.
+    pub fn describe(&self) -> String {
+        match self {
+            Self::Ros2 => "ROS 2".into(),
+            Self::UrRtde(h) => format!("UR RTDE at {}", h.join(", ")),
+            Self::G1Dds => "G1 arm SDK".into(),
+        }
+    }
+
+    /// Whether the driver reads a settings file (`--robot-config`).
+    pub fn takes_settings_file(&self) -> bool {
+        !matches!(self, Self::UrRtde(_))
+    }
+}
+
+/// A driver to open: its address and what it is opened with.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DriverRequest {
+    /// Where the robot is.
+    pub address: DriverAddress,
+    /// The driver's settings file (ROS 2 topics and joints, G1 gains).
+    pub settings: Option<PathBuf>,
+    /// A PNG file or folder of PNGs for the camera frames.
+    pub camera: Option<PathBuf>,
+    /// Check and log every trajectory, never connect or send.
+    pub dry_run: bool,
+}
+
+const NEEDS_CAMERA: &str = "--camera PATH is needed: this driver has no camera stream of its own";
+
+impl DriverRequest {
+    fn ros2_settings(&self, e: &Embodiment) -> Result<Ros2Settings, RobotError> {
+        match &self.settings {
+            Some(p) => Ros2Settings::load(p, e),
+            None => Ok(Ros2Settings::for_embodiment(e)),
+        }
+    }
+
+    fn g1_settings(&self) -> Result<G1Settings, RobotError> {
+        match &self.settings {
+            Some(p) => G1Settings::load(p),
+            None => Ok(G1Settings::default()),
+        }
+    }
+
+    /// What can be checked before any work starts (training an adapter
+    /// takes minutes): the camera source the driver needs, and its
+    /// settings file.
+    pub fn preflight(&self, e: &Embodiment) -> Result<(), RobotError> {
+        if let Some(p) = &self.camera {
+            ImageSource::open(p)?;
+        }
+        match &self.address {
+            DriverAddress::Ros2 => {
+                let settings = self.ros2_settings(e)?;
+                if settings.image_topic.is_none() && self.camera.is_none() {
+                    return Err(RobotError::Config(
+                        "--camera PATH is needed: the ROS 2 settings name no image topic".into(),
+                    ));
+                }
+                if self.dry_run && self.camera.is_none() {
+                    return Err(RobotError::Config(
+                        "--camera PATH is needed: a dry run reads no image topic".into(),
+                    ));
+                }
+            }
+            DriverAddress::UrRtde(_) | DriverAddress::G1Dds => {
+                if self.address == DriverAddress::G1Dds {
+                    self.g1_settings()?;
+                }
+                if self.camera.is_none() {
+                    return Err(RobotError::Config(NEEDS_CAMERA.into()));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Connects the driver (or sets up its dry run) for embodiment `e`.
+    pub fn open(
+        &self,
+        e: &Embodiment,
+        speed_scale: f64,
+        cancel: &Cancel,
+    ) -> Result<Box<dyn Robot>, RobotError> {
+        let camera = match &self.camera {
+            Some(p) => Some(ImageSource::open(p)?),
+            None => None,
+        };
+        let needs_camera =
+            |camera: Option<ImageSource>| camera.ok_or(RobotError::Config(NEEDS_CAMERA.into()));
+        let cancel = cancel.clone();
+        Ok(match &self.address {
+            DriverAddress::Ros2 => {
+                let settings = self.ros2_settings(e)?;
+                if self.dry_run {
+                    Box::new(Ros2Robot::dry_run(e, settings, camera, speed_scale)?)
+                } else {
+                    Box::new(Ros2Robot::connect(
+                        e,
+                        settings,
+                        camera,
+                        speed_scale,
+                        cancel,
+                    )?)
+                }
+            }
+            DriverAddress::UrRtde(hosts) => {
+                let connections = hosts.iter().map(|h| UrConnection::new(h)).collect();
+                let camera = needs_camera(camera)?;
+                if self.dry_run {
+                    Box::new(UrRobot::dry_run(e, connections, camera, speed_scale)?)
+                } else {
+                    Box::new(UrRobot::connect(
+                        e,
+                        connections,
+                        camera,
+                        speed_scale,
+                        cancel,
+                    )?)
+                }
+            }
+            DriverAddress::G1Dds => {
+                let settings = self.g1_settings()?;
+                let camera = needs_camera(camera)?;
+                if self.dry_run {
+                    Box::new(G1Robot::dry_run(e, settings, camera, speed_scale)?)
+                } else {
+                    Box::new(G1Robot::connect(e, settings, camera, speed_scale, cancel)?)
+                }
+            }
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn addresses_are_read_and_a_wrong_one_is_none() {
+        assert_eq!(DriverAddress::parse("ros2"), Some(DriverAddress::Ros2));
+        assert_eq!(DriverAddress::parse("g1-dds"), Some(DriverAddress::G1Dds));
+        assert_eq!(
+            DriverAddress::parse("ur-rtde://10.0.0.2,10.0.0.3"),
+            Some(DriverAddress::UrRtde(vec![
+                "10.0.0.2".into(),
+                "10.0.0.3".into()
+            ]))
+        );
+        assert_eq!(DriverAddress::parse("ur-rtde://"), None);
+        assert_eq!(DriverAddress::parse("kuka"), None);
+    }
+}
