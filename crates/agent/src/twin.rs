@@ -68,9 +68,10 @@ impl Robot for TwinRobot {
         {
             let name = &twin.joints.names[k];
             if !self.observed {
-                return Err(pa_core::Error::Robot(format!(
-                    "the robot's {name} is at {r:.3} rad, its simulated twin's at {s:.3}: move the robot to the embodiment's ready pose first"
-                )));
+                return Err(pa_core::Error::robot(
+                    pa_core::RobotFailure::NotReady,
+                    format!("the robot's {name} is at {r:.3} rad, its simulated twin's at {s:.3}: move the robot to the embodiment's ready pose first"),
+                ));
             }
             tracing::warn!(
                 "the robot and its twin differ by {:.3} rad at {name}",

@@ -20,6 +20,9 @@ struct Script {
     videos: usize,
     /// Stops the run (as Ctrl-C does) after this many executions.
     cancel_after_executions: Option<usize>,
+    /// Execution requests (counted from 1) the robot fails, and how: a
+    /// driver's refusal (nothing sent) or a stall.
+    robot_fails_at: Vec<(usize, RobotFailure)>,
     cancel: Cancel,
     /// Model calls the fakes report, as real models do.
     calls: Vec<ModelCall>,
@@ -177,6 +180,10 @@ impl Robot for FakeRobot {
     fn execute(&mut self, t: &Trajectory) -> Result<ExecutionReport> {
         let mut s = self.0.lock().unwrap();
         s.executed += 1;
+        let n = s.executed;
+        if let Some((_, kind)) = s.robot_fails_at.iter().find(|(k, _)| *k == n) {
+            return Err(Error::robot(*kind, format!("the fake says {kind:?}")));
+        }
         if s.track_executions {
             s.joint_rad = t.positions.last().map_or(0.0, |p| p[0]);
         }
@@ -751,4 +758,51 @@ fn an_edited_prompt_is_imagined_at_the_next_attempt_and_abort_ends_the_run() {
     assert_eq!(o.summary.ending, Ending::Aborted);
     assert_eq!(o.summary.executions, 0, "nothing moved");
     assert!(!o.summary.success);
+}
+
+#[test]
+fn a_trajectory_the_driver_refuses_costs_an_attempt_and_reaches_the_reasoner() {
+    let o = run_script(
+        Script {
+            robot_fails_at: vec![(1, RobotFailure::Refused)],
+            ..Default::default()
+        },
+        false,
+        3,
+    );
+    assert!(o.summary.success, "{:?}", o.summary);
+    assert_eq!(o.summary.attempts, 2);
+    // Nothing moved at the refusal.
+    assert_eq!(o.summary.executions, 2);
+    assert!(!o.summary.history[0].executed);
+    assert_eq!(o.summary.history[0].verdict, Retry);
+    assert!(o.summary.history[0].reason.contains("refused"));
+    assert_eq!(o.summary.robot_failure, None);
+    let s = o.script.lock().unwrap();
+    assert!(
+        s.feedback.iter().any(|f| f.contains("the robot refused")),
+        "{:?}",
+        s.feedback
+    );
+}
+
+#[test]
+fn a_stalled_robot_ends_the_run_and_the_summary_says_it_stalled() {
+    let o = run_script(
+        Script {
+            robot_fails_at: vec![(2, RobotFailure::Stalled)],
+            ..Default::default()
+        },
+        false,
+        3,
+    );
+    assert!(!o.summary.success);
+    assert_eq!(o.summary.ending, pa_agent::Ending::Error);
+    assert_eq!(o.summary.robot_failure, Some(RobotFailure::Stalled));
+    assert!(o.summary.error.as_deref().unwrap().contains("Stalled"));
+    let summary = std::fs::read_to_string(o.dir.join("summary.json")).unwrap();
+    assert!(
+        summary.contains("\"robot_failure\": \"stalled\""),
+        "{summary}"
+    );
 }

@@ -66,7 +66,7 @@ pub fn record(
     samples: usize,
     seed: u64,
     out: &Path,
-    robot: &crate::robot_args::RobotChoice,
+    robot: &pa_episode::RobotChoice,
     poses: Option<&Path>,
     speed_scale: Option<f64>,
 ) -> Result<()> {
@@ -90,7 +90,12 @@ pub fn record(
     if let Err(err) = ctrlc::set_handler(move || flag.cancel()) {
         tracing::warn!("Ctrl-C will not stop the recording cleanly: {err}");
     }
-    let mut driver = robot.driver(&e, speed_scale, &cancel)?;
+    let Some(request) = &robot.driver else {
+        anyhow::bail!("recording a collection needs a real robot (--robot); the simulator's is `adapter collect`");
+    };
+    let mut driver = request
+        .open(&e, speed_scale, &cancel)
+        .with_context(|| format!("connecting to the robot ({})", request.address.describe()))?;
     let verifier = pa_agent::SafetyVerifier::new(&e, speed_scale);
     let check = |t: &pa_core::Trajectory| -> std::result::Result<(), String> {
         let evidence = pa_core::Evidence {

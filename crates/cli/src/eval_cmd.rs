@@ -17,7 +17,8 @@ use rayon::prelude::*;
 
 use crate::keypoints_args::KeypointArgs;
 use crate::registry;
-use crate::run_cmd::{run_episode, Episode, LatencyArgs};
+use crate::run_cmd::LatencyArgs;
+use pa_episode::{run_episode, Episode};
 
 /// The eval subcommands.
 #[derive(Subcommand)]
@@ -255,10 +256,9 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
                 latency,
                 robot: Default::default(),
                 keypoints: keypoints.clone(),
-                confirm: false,
             };
             let runs = args.out.join("runs").join(method).join(name).join(view);
-            let (s, dir) = run_episode(&episode, e, (**model).clone(), &runs)?;
+            let (s, dir) = run_episode(&episode, e, (**model).clone(), &runs, None)?;
             let r = EpisodeResult {
                 method: method.clone(),
                 task: s.task,

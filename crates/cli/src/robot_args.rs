@@ -1,17 +1,13 @@
-//! `--robot`: which robot executes the loop's trajectories. The simulated
-//! world by default; a real driver (see `pa_robots::open`) by address,
-//! connected or as a dry run. With the embedded stand-in models the
-//! simulated world stays the models' world and becomes the real robot's
-//! twin (`pa_agent::TwinRobot`).
+//! `--robot`: which robot executes the loop's trajectories, parsed into a
+//! [`RobotChoice`] (see `pa_episode` for how a driver and its twin are put
+//! together).
 
 use std::path::PathBuf;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use clap::Args;
-use pa_agent::TwinRobot;
-use pa_core::{Cancel, Embodiment, Robot};
+use pa_episode::RobotChoice;
 use pa_robots::open::{DriverAddress, DriverRequest, ADDRESSES};
-use pa_robots::safety::FIRST_USE_SPEED_SCALE;
 
 /// The flags that choose the robot.
 #[derive(Args, Clone, Debug, Default)]
@@ -33,14 +29,6 @@ pub struct RobotArgs {
     /// sent, without connecting to the robot.
     #[arg(long)]
     pub dry_run: bool,
-}
-
-/// The robot of a run, resolved from the flags: the simulated world
-/// (`None`) or a real driver.
-#[derive(Clone, Debug, Default)]
-pub struct RobotChoice {
-    /// The driver, when a real robot executes.
-    pub driver: Option<DriverRequest>,
 }
 
 impl RobotArgs {
@@ -69,72 +57,4 @@ impl RobotArgs {
             }),
         })
     }
-}
-
-impl RobotChoice {
-    /// Whether a real driver executes.
-    pub fn is_real(&self) -> bool {
-        self.driver.is_some()
-    }
-
-    /// Whether the real driver only checks and logs.
-    pub fn dry_run(&self) -> bool {
-        self.driver.as_ref().is_some_and(|d| d.dry_run)
-    }
-
-    /// The speed scale when none is given: the limits in full in the
-    /// simulator, a quarter of them on a real robot.
-    pub fn default_speed_scale(&self) -> f64 {
-        if self.is_real() {
-            FIRST_USE_SPEED_SCALE
-        } else {
-            1.0
-        }
-    }
-
-    /// What can be checked before any work starts.
-    pub fn preflight(&self, e: &Embodiment) -> Result<()> {
-        if let Some(d) = &self.driver {
-            d.preflight(e)?;
-        }
-        Ok(())
-    }
-
-    /// Connects the driver (or sets up its dry run) for embodiment `e`.
-    pub fn driver(
-        &self,
-        e: &Embodiment,
-        speed_scale: f64,
-        cancel: &Cancel,
-    ) -> Result<Box<dyn Robot>> {
-        match &self.driver {
-            Some(d) => Ok(d.open(e, speed_scale, cancel)?),
-            None => bail!("the simulated robot is not a driver"),
-        }
-    }
-}
-
-/// Builds the loop's robot: the simulated one, the driver alone (with
-/// remote models, which see the real camera), or the driver with the
-/// simulated world as its twin (with the embedded models).
-pub fn loop_robot(
-    choice: &RobotChoice,
-    e: &Embodiment,
-    sim: Box<dyn Robot>,
-    embedded_world_model: bool,
-    speed_scale: f64,
-    cancel: &Cancel,
-) -> Result<Box<dyn Robot>> {
-    if !choice.is_real() {
-        return Ok(sim);
-    }
-    let driver = choice.driver(e, speed_scale, cancel).with_context(|| {
-        let address = choice.driver.as_ref().map(|d| d.address.describe());
-        format!("connecting to the robot ({})", address.unwrap_or_default())
-    })?;
-    Ok(if embedded_world_model {
-        Box::new(TwinRobot::new(driver, sim, e))
-    } else {
-        driver
-    })
 }

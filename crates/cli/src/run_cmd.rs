@@ -1,30 +1,22 @@
 //! `physical-agent run`: one task in the embedded world, end to end.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use std::io::IsTerminal;
 
 use anyhow::{bail, Result};
 use clap::Args;
 use pa_adapter::cache::CachedAdapter;
-use pa_adapter::source::KeypointSource;
-use pa_adapter::AdapterModel;
 use pa_agent::RunSummary;
-use pa_agent::{
-    run_task, ConditioningSettings, LoopSettings, RunContext, RunRecord, SafetyVerifier, Stages,
-};
-use pa_core::{Cancel, Embodiment, Reasoner, Robot, WorldModel};
-use pa_models::ModelsConfig;
-pub use pa_record::Latency;
-use pa_record::RunConfig;
-use pa_sim::render::RenderOptions;
-use pa_sim::robot::lock;
-use pa_sim::{DemoNoise, ImaginationWorldModel, OracleReasoner, SimRobot, Task};
+use pa_core::Cancel;
+pub use pa_episode::Latency;
+use pa_episode::{run_episode, Episode};
+use pa_sim::Task;
 
 use crate::keypoints_args::KeypointArgs;
 use crate::models_args::ModelArgs;
 use crate::registry;
-use crate::robot_args::{self, RobotArgs, RobotChoice};
+use crate::robot_args::RobotArgs;
 
 /// Arguments of `run`.
 #[derive(Args)]
@@ -172,14 +164,25 @@ pub fn run(args: RunArgs) -> Result<()> {
             latency,
             robot: robot.clone(),
             keypoints: keypoints.clone(),
-            confirm,
         };
         eprintln!(
             "running \"{}\" (seed {}) ...",
             task.instruction(),
             args.seed
         );
-        let (summary, dir) = run_episode(&episode, &e, model.clone(), &args.out)?;
+        let mut operator = confirm.then(|| {
+            crate::confirm::TerminalOperator::new(
+                std::io::BufReader::new(std::io::stdin()),
+                std::io::stderr(),
+            )
+        });
+        let (summary, dir) = run_episode(
+            &episode,
+            &e,
+            model.clone(),
+            &args.out,
+            operator.as_mut().map(|o| o as &mut dyn pa_agent::Operator),
+        )?;
         print_summary(*task, &summary);
         #[cfg(feature = "rerun")]
         if let Some(rrd) = &args.rerun {
@@ -263,45 +266,6 @@ fn print_summary(task: Task, summary: &RunSummary) {
     );
 }
 
-/// One run of a task in the embedded world.
-#[derive(Clone, Debug)]
-pub struct Episode {
-    /// The task.
-    pub task: Task,
-    /// How the user named it.
-    pub requested: String,
-    /// Seed of the scene and the videos.
-    pub seed: u64,
-    /// Imperfection of the imagined videos.
-    pub noise: f64,
-    /// Most attempts.
-    pub max_attempts: usize,
-    /// Fraction of the speed and acceleration limits.
-    pub speed_scale: f64,
-    /// Camera view.
-    pub view: String,
-    /// Where the adapter model was read from, for the record.
-    pub adapter_path: PathBuf,
-    /// The reasoner and world model (the oracle and the imagination by default).
-    pub models: ModelsConfig,
-    /// Stops the run when set.
-    pub cancel: Cancel,
-    /// Candidate videos per step.
-    pub candidates: usize,
-    /// Rank candidates by rehearsal in the simulator.
-    pub rehearse: bool,
-    /// Generate the next subtask's videos during execution and judging.
-    pub generate_ahead: bool,
-    /// Waits injected to make the stand-ins as slow as real models and robots.
-    pub latency: Latency,
-    /// The robot that executes (the simulated one unless chosen).
-    pub robot: RobotChoice,
-    /// Where the adapter's keypoints come from (markers drawn or not).
-    pub keypoints: KeypointSource,
-    /// Ask at the terminal before each execution.
-    pub confirm: bool,
-}
-
 /// The flags that make the stand-ins as slow as real models and robots,
 /// shared by `run` and the experiments.
 #[derive(Args, Clone, Debug)]
@@ -355,177 +319,4 @@ fn stop_on_ctrl_c() -> Cancel {
         tracing::warn!("Ctrl-C will not stop the run cleanly: {e}");
     }
     cancel
-}
-
-/// Runs `episode` with the stand-in models and the simulated robot, writing
-/// its run folder under `out`. Returns the summary and the folder.
-pub fn run_episode(
-    episode: &Episode,
-    e: &Embodiment,
-    model: AdapterModel,
-    out: &Path,
-) -> Result<(RunSummary, PathBuf)> {
-    let task = episode.task;
-    let camera = e
-        .camera_for(&episode.view)
-        .map_err(anyhow::Error::msg)?
-        .clone();
-    let detector = episode.keypoints.detector(e)?;
-    let render_options = RenderOptions {
-        markers: episode.keypoints.markers_drawn(),
-    };
-    let detector_name = detector.describe();
-    let adapter = pa_adapter::KeypointAdapter::with_detector(e, detector, model)?;
-    let world = pa_sim::shared_world(e.clone(), task, episode.seed);
-    // The instruction names what the scene's variation chose (which drawer).
-    let instruction = pa_sim::robot::lock(&world)
-        .map(|w| task.instruction_in(&w.snapshot()))
-        .unwrap_or_else(|_| task.instruction().to_string());
-    lock(&world)?.settle(30);
-    let mut sim_robot: Box<dyn Robot> =
-        Box::new(SimRobot::new(world.clone(), camera.clone(), render_options));
-    let latency = episode.latency;
-    if latency.real_time && !episode.robot.is_real() {
-        sim_robot = Box::new(pa_agent::RealTime::new(sim_robot, episode.cancel.clone()));
-    }
-    let env = pa_models::config::process_env;
-    let models = &episode.models;
-    let remote_reasoner = models
-        .build_reasoner(e, &episode.cancel, &env)
-        .map_err(anyhow::Error::msg)?;
-    let embedded_reasoner = remote_reasoner.is_none();
-    let mut reasoner: Box<dyn Reasoner> = match remote_reasoner {
-        Some(vlm) => Box::new(vlm),
-        None => Box::new(OracleReasoner::new(world.clone())),
-    };
-    let remote_world_model = models
-        .build_world_model(&episode.cancel, &env)
-        .map_err(anyhow::Error::msg)?;
-    let embedded_world_model = remote_world_model.is_none();
-    if episode.robot.is_real() && !embedded_world_model && embedded_reasoner {
-        bail!("the oracle reasoner judges the simulated scene; on a real robot with a remote world model, give a real reasoner (--reasoner)");
-    }
-    let mut world_model: Box<dyn WorldModel> = match remote_world_model {
-        Some(remote) => Box::new(remote),
-        None => Box::new(
-            ImaginationWorldModel::new(
-                world.clone(),
-                camera.clone(),
-                DemoNoise {
-                    level: episode.noise,
-                },
-            )
-            .with_render_options(render_options),
-        ),
-    };
-    if latency.world_model_s > 0.0 {
-        world_model = Box::new(pa_agent::WithLatency::new(
-            world_model,
-            latency.world_model_s,
-            episode.cancel.clone(),
-        ));
-    }
-    if latency.reasoner_s > 0.0 {
-        reasoner = Box::new(pa_agent::ReasonerWithLatency::new(
-            reasoner,
-            latency.reasoner_s,
-            episode.cancel.clone(),
-        ));
-    }
-    let mut robot = robot_args::loop_robot(
-        &episode.robot,
-        e,
-        sim_robot,
-        embedded_world_model,
-        episode.speed_scale,
-        &episode.cancel,
-    )?;
-    let mut rehearsal = episode
-        .rehearse
-        .then(|| pa_sim::Rehearsal::new(world.clone(), task));
-    let verifier =
-        SafetyVerifier::new(e, episode.speed_scale).with_workspace(pa_sim::scene::workspace());
-    let settings = LoopSettings {
-        max_attempts: episode.max_attempts,
-        seed: episode.seed,
-        conditioning: ConditioningSettings {
-            speed_scale: episode.speed_scale,
-            ..Default::default()
-        },
-        cancel: episode.cancel.clone(),
-        candidates: episode.candidates,
-        generate_ahead: episode.generate_ahead,
-    };
-    let mut record = RunRecord::create(out, task.id())?;
-    record.write_config(&RunConfig {
-        format_version: pa_record::FORMAT_VERSION,
-        task: task.id().to_string(),
-        instruction: instruction.clone(),
-        requested: episode.requested.clone(),
-        seed: episode.seed,
-        noise: episode.noise,
-        max_attempts: episode.max_attempts,
-        speed_scale: episode.speed_scale,
-        embodiment: e.name.clone(),
-        joints: e.joint_names(),
-        view: episode.view.clone(),
-        camera: serde_json::to_value(&camera)?,
-        reasoner: reasoner.name(),
-        world_model: world_model.name(),
-        models: serde_json::to_value(models)?,
-        candidates: episode.candidates,
-        candidate_judge: if episode.rehearse {
-            "rehearsal in the simulator"
-        } else {
-            "verifier"
-        }
-        .to_string(),
-        generate_ahead: episode.generate_ahead,
-        latency,
-        robot: robot.name(),
-        adapter: episode.adapter_path.clone(),
-        keypoint_detector: detector_name,
-    })?;
-    let success_world = world.clone();
-    let success = move || {
-        lock(&success_world)
-            .map(|w| task.success(&w.snapshot()))
-            .unwrap_or(false)
-    };
-    // The simulated world knows whether the task succeeded while it is the
-    // scene (alone, or as a real robot's twin); a real robot seen only
-    // through its camera has only the reasoner's word.
-    let sim_tracks = !episode.robot.is_real() || embedded_world_model;
-    let mut operator = episode.confirm.then(|| {
-        crate::confirm::TerminalOperator::new(
-            std::io::BufReader::new(std::io::stdin()),
-            std::io::stderr(),
-        )
-    });
-    let summary = run_task(
-        Stages {
-            reasoner: reasoner.as_mut(),
-            world_model: world_model.as_mut(),
-            adapter: &adapter,
-            verifier: &verifier,
-            robot: robot.as_mut(),
-            candidate_judge: rehearsal
-                .as_mut()
-                .map(|r| r as &mut dyn pa_core::CandidateJudge),
-            operator: operator.as_mut().map(|o| o as &mut dyn pa_agent::Operator),
-        },
-        &settings,
-        RunContext {
-            task: task.id().to_string(),
-            embodiment: e,
-            success_check: sim_tracks.then_some(&success as &dyn Fn() -> bool),
-        },
-        &instruction,
-        &mut record,
-    )?;
-    let skeleton = e.skeleton_edges();
-    if let Err(err) = pa_report::write_run_report(record.dir(), Some(&skeleton)) {
-        tracing::warn!("the run's report page could not be written: {err}");
-    }
-    Ok((summary, record.dir().to_path_buf()))
 }

@@ -21,7 +21,7 @@ pub mod workspace;
 pub use camera::PinholeCamera;
 pub use cancel::Cancel;
 pub use embodiment::{ArmDescription, Embodiment, Keypoint, SkeletonEdge};
-pub use error::{Error, Result};
+pub use error::{Error, Result, RobotFailure};
 pub use execution::{
     ExecutionFault, ExecutionMonitor, FaultKind, JointTolerance, MonitoredJoint, Tolerances,
 };

@@ -169,11 +169,11 @@ struct BuiltChain {
 }
 
 impl Builder {
-    fn err(&self, field: impl Into<String>, message: impl Into<String>) -> EmbodimentError {
+    fn err(&self, field: impl Into<String>, message: impl std::fmt::Display) -> EmbodimentError {
         EmbodimentError::Field {
             file: self.file.clone(),
             field: field.into(),
-            message: message.into(),
+            message: message.to_string(),
         }
     }
 

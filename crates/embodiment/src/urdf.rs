@@ -16,6 +16,81 @@ pub struct ChainWithLimits {
     pub frame_links: Vec<(String, usize)>,
 }
 
+/// Why a URDF does not give the chain or transform asked for.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum UrdfError {
+    /// A link named in the embodiment file is not in the URDF.
+    #[error("the URDF has no link \"{name}\" (links: {links})")]
+    NoLink {
+        /// The link asked for.
+        name: String,
+        /// The URDF's links, sorted, comma-separated.
+        links: String,
+    },
+    /// No chain of joints leads from `base` down to `tip`.
+    #[error("link \"{tip}\" does not hang below \"{base}\" in the URDF")]
+    NotBelow {
+        /// The lower link.
+        tip: String,
+        /// The upper link.
+        base: String,
+    },
+    /// Following parents never reaches the base.
+    #[error("the URDF's joints form a loop")]
+    Loop,
+    /// A revolute joint without an axis.
+    #[error("joint \"{0}\" has a zero axis")]
+    ZeroAxis(String),
+    /// A revolute joint's limits are missing or empty.
+    #[error("joint \"{joint}\" needs <limit lower < upper and velocity > 0> (found {lower}, {upper}, {velocity})")]
+    BadLimits {
+        /// The joint.
+        joint: String,
+        /// Lower limit, radians.
+        lower: f64,
+        /// Upper limit, radians.
+        upper: f64,
+        /// Velocity limit, rad/s.
+        velocity: f64,
+    },
+    /// A joint type a chain cannot take (prismatic, floating, planar).
+    #[error("joint \"{joint}\" between \"{base}\" and \"{tip}\" is {kind}; arm and torso chains take revolute, continuous and fixed joints (describe a gripper under [arms.gripper])")]
+    Unsupported {
+        /// The joint.
+        joint: String,
+        /// The chain's base link.
+        base: String,
+        /// The chain's tip link.
+        tip: String,
+        /// Its type, as urdf-rs names it.
+        kind: String,
+    },
+    /// Only fixed joints between the two links.
+    #[error("no moving joint between \"{base}\" and \"{tip}\"")]
+    NoMovingJoint {
+        /// The chain's base link.
+        base: String,
+        /// The chain's tip link.
+        tip: String,
+    },
+    /// A joint that moves lies between links that must be fixed together.
+    #[error("joint \"{joint}\" between \"{from}\" and \"{to}\" moves; \"{to}\" must be fixed to \"{from}\"")]
+    Moves {
+        /// The joint.
+        joint: String,
+        /// The upper link.
+        from: String,
+        /// The lower link.
+        to: String,
+    },
+    /// Every link is some joint's child.
+    #[error("the URDF has no root link")]
+    NoRoot,
+    /// Several links are no joint's child.
+    #[error("the URDF has several root links: {0}")]
+    SeveralRoots(String),
+}
+
 /// The transform of a URDF `<origin>`: translation, then fixed-axis roll,
 /// pitch, yaw (R = Rz(yaw) Ry(pitch) Rx(roll)).
 pub fn pose(p: &urdf_rs::Pose) -> DMat4 {
@@ -29,7 +104,7 @@ pub fn pose(p: &urdf_rs::Pose) -> DMat4 {
 
 /// The joints from `base` down to `tip`, base first, or a message saying why
 /// there is no such path.
-fn path<'a>(robot: &'a Robot, base: &str, tip: &str) -> Result<Vec<&'a Joint>, String> {
+fn path<'a>(robot: &'a Robot, base: &str, tip: &str) -> Result<Vec<&'a Joint>, UrdfError> {
     link_exists(robot, base)?;
     link_exists(robot, tip)?;
     let mut joints = Vec::new();
@@ -41,35 +116,36 @@ fn path<'a>(robot: &'a Robot, base: &str, tip: &str) -> Result<Vec<&'a Joint>, S
                 link = &j.parent.link;
             }
             None => {
-                return Err(format!(
-                    "link \"{tip}\" does not hang below \"{base}\" in the URDF"
-                ))
+                return Err(UrdfError::NotBelow {
+                    tip: tip.into(),
+                    base: base.into(),
+                })
             }
         }
         if joints.len() > robot.joints.len() {
-            return Err("the URDF's joints form a loop".into());
+            return Err(UrdfError::Loop);
         }
     }
     joints.reverse();
     Ok(joints)
 }
 
-fn link_exists(robot: &Robot, name: &str) -> Result<(), String> {
+fn link_exists(robot: &Robot, name: &str) -> Result<(), UrdfError> {
     if robot.links.iter().any(|l| l.name == name) {
         Ok(())
     } else {
         let mut names: Vec<&str> = robot.links.iter().map(|l| l.name.as_str()).collect();
         names.sort_unstable();
-        Err(format!(
-            "the URDF has no link \"{name}\" (links: {})",
-            names.join(", ")
-        ))
+        Err(UrdfError::NoLink {
+            name: name.into(),
+            links: names.join(", "),
+        })
     }
 }
 
 /// The revolute chain from `base` to `tip`: fixed joints are folded into the
 /// next origin (or the tip); any other joint type is refused.
-pub fn chain(robot: &Robot, base: &str, tip: &str) -> Result<ChainWithLimits, String> {
+pub fn chain(robot: &Robot, base: &str, tip: &str) -> Result<ChainWithLimits, UrdfError> {
     let mut joints = Vec::new();
     let mut limits = Vec::new();
     let mut frame_links = vec![(base.to_string(), 0)];
@@ -81,7 +157,7 @@ pub fn chain(robot: &Robot, base: &str, tip: &str) -> Result<ChainWithLimits, St
             JointType::Revolute | JointType::Continuous => {
                 let axis = DVec3::from_array(j.axis.xyz.0);
                 if axis.length() < 1e-9 {
-                    return Err(format!("joint \"{}\" has a zero axis", j.name));
+                    return Err(UrdfError::ZeroAxis(j.name.clone()));
                 }
                 let (lower, upper) = if matches!(j.joint_type, JointType::Continuous) {
                     (-std::f64::consts::TAU, std::f64::consts::TAU)
@@ -89,10 +165,12 @@ pub fn chain(robot: &Robot, base: &str, tip: &str) -> Result<ChainWithLimits, St
                     (j.limit.lower, j.limit.upper)
                 };
                 if lower >= upper || j.limit.velocity <= 0.0 {
-                    return Err(format!(
-                        "joint \"{}\" needs <limit lower < upper and velocity > 0> (found {lower}, {upper}, {})",
-                        j.name, j.limit.velocity
-                    ));
+                    return Err(UrdfError::BadLimits {
+                        joint: j.name.clone(),
+                        lower,
+                        upper,
+                        velocity: j.limit.velocity,
+                    });
                 }
                 joints.push(ChainJoint {
                     name: j.name.clone(),
@@ -104,15 +182,20 @@ pub fn chain(robot: &Robot, base: &str, tip: &str) -> Result<ChainWithLimits, St
                 acc = DMat4::IDENTITY;
             }
             other => {
-                return Err(format!(
-                    "joint \"{}\" between \"{base}\" and \"{tip}\" is {other:?}; arm and torso chains take revolute, continuous and fixed joints (describe a gripper under [arms.gripper])",
-                    j.name
-                ))
+                return Err(UrdfError::Unsupported {
+                    joint: j.name.clone(),
+                    base: base.into(),
+                    tip: tip.into(),
+                    kind: format!("{other:?}"),
+                })
             }
         }
     }
     if joints.is_empty() {
-        return Err(format!("no moving joint between \"{base}\" and \"{tip}\""));
+        return Err(UrdfError::NoMovingJoint {
+            base: base.into(),
+            tip: tip.into(),
+        });
     }
     frame_links.push((tip.to_string(), joints.len() + 1));
     Ok(ChainWithLimits {
@@ -124,14 +207,15 @@ pub fn chain(robot: &Robot, base: &str, tip: &str) -> Result<ChainWithLimits, St
 
 /// The transform from link `from` to link `to` when only fixed joints lie
 /// between them.
-pub fn fixed(robot: &Robot, from: &str, to: &str) -> Result<DMat4, String> {
+pub fn fixed(robot: &Robot, from: &str, to: &str) -> Result<DMat4, UrdfError> {
     let mut acc = DMat4::IDENTITY;
     for j in path(robot, from, to)? {
         if !matches!(j.joint_type, JointType::Fixed) {
-            return Err(format!(
-                "joint \"{}\" between \"{from}\" and \"{to}\" moves; \"{to}\" must be fixed to \"{from}\"",
-                j.name
-            ));
+            return Err(UrdfError::Moves {
+                joint: j.name.clone(),
+                from: from.into(),
+                to: to.into(),
+            });
         }
         acc *= pose(&j.origin);
     }
@@ -139,7 +223,7 @@ pub fn fixed(robot: &Robot, from: &str, to: &str) -> Result<DMat4, String> {
 }
 
 /// The URDF's root link: the one link that is no joint's child.
-pub fn root(robot: &Robot) -> Result<&str, String> {
+pub fn root(robot: &Robot) -> Result<&str, UrdfError> {
     let roots: Vec<&str> = robot
         .links
         .iter()
@@ -148,10 +232,7 @@ pub fn root(robot: &Robot) -> Result<&str, String> {
         .collect();
     match roots.as_slice() {
         [one] => Ok(one),
-        [] => Err("the URDF has no root link".into()),
-        many => Err(format!(
-            "the URDF has several root links: {}",
-            many.join(", ")
-        )),
+        [] => Err(UrdfError::NoRoot),
+        many => Err(UrdfError::SeveralRoots(many.join(", "))),
     }
 }

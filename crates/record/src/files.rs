@@ -227,6 +227,10 @@ pub struct RunSummary {
     pub ending: Ending,
     /// Error message when `ending` is `error`.
     pub error: Option<String>,
+    /// Which way the robot failed, when a robot error ended the run (a
+    /// stall, a lost connection, a robot not at its ready pose).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robot_failure: Option<pa_core::RobotFailure>,
     /// Every subtask tried, in order.
     pub history: Vec<StepRecord>,
     /// Wall time of the run, seconds.

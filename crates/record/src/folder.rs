@@ -255,6 +255,7 @@ mod tests {
             executions: 1,
             ending: Ending::PlanCompleted,
             error: None,
+            robot_failure: None,
             history: Vec::new(),
             wall_time_s: 1.5,
             ahead_dropped: 0,

@@ -51,8 +51,25 @@ pub enum RobotError {
     Io(#[from] std::io::Error),
 }
 
+impl RobotError {
+    /// Which way the robot failed, for the loop.
+    pub fn kind(&self) -> pa_core::RobotFailure {
+        use pa_core::RobotFailure as F;
+        match self {
+            RobotError::Connection(_) => F::Connection,
+            RobotError::Stalled(_) => F::Stalled,
+            RobotError::Protocol(_) => F::Protocol,
+            RobotError::Refused(_) => F::Refused,
+            RobotError::Stopped(_) => F::Stopped,
+            RobotError::Config(_) => F::Config,
+            RobotError::Camera(_) => F::Camera,
+            RobotError::Io(_) => F::Io,
+        }
+    }
+}
+
 impl From<RobotError> for pa_core::Error {
     fn from(e: RobotError) -> Self {
-        pa_core::Error::Robot(e.to_string())
+        pa_core::Error::robot(e.kind(), e.to_string())
     }
 }

@@ -128,7 +128,7 @@ impl ImaginationWorldModel {
         };
         let mut rng = ChaCha8Rng::seed_from_u64(request.seed);
         let script = demonstrate(&embodiment, &scene, step, self.noise, &mut rng)
-            .map_err(Error::WorldModel)?;
+            .map_err(|e| Error::WorldModel(e.to_string()))?;
         let mut clone = SimWorld::new(embodiment, scene);
         let frame_count = (script.duration_s() * VIDEO_FPS).ceil() as usize + 1;
         let mut frames = Vec::with_capacity(frame_count);

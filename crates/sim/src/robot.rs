@@ -4,7 +4,9 @@
 use std::sync::{Arc, Mutex, MutexGuard};
 
 use pa_core::embodiment::NamedCamera;
-use pa_core::{Error, ExecutionReport, JointState, Observation, Result, Robot, Trajectory};
+use pa_core::{
+    Error, ExecutionReport, JointState, Observation, Result, Robot, RobotFailure, Trajectory,
+};
 
 use crate::render::{render, RenderOptions};
 use crate::world::{SimWorld, STEP_S};
@@ -14,9 +16,12 @@ pub type SharedWorld = Arc<Mutex<SimWorld>>;
 
 /// Locks the shared world, turning a poisoned lock into an error.
 pub fn lock(world: &SharedWorld) -> Result<MutexGuard<'_, SimWorld>> {
-    world
-        .lock()
-        .map_err(|_| Error::Robot("the simulator panicked earlier; its state is lost".into()))
+    world.lock().map_err(|_| {
+        Error::robot(
+            RobotFailure::Internal,
+            "the simulator panicked earlier; its state is lost",
+        )
+    })
 }
 
 /// Time the scene is left to settle after a trajectory ends, seconds.
@@ -84,7 +89,10 @@ impl Robot for SimRobot {
             .flatten()
             .any(|v| !v.is_finite())
         {
-            return Err(Error::Robot("a joint target is not a finite number".into()));
+            return Err(Error::robot(
+                RobotFailure::Refused,
+                "a joint target is not a finite number",
+            ));
         }
         let mut w = lock(&self.world)?;
         let report = play(&mut w, trajectory)?;
@@ -149,10 +157,13 @@ fn follow_check(
 pub fn play(w: &mut SimWorld, trajectory: &Trajectory) -> Result<ExecutionReport> {
     let names = w.embodiment().joint_names();
     if trajectory.joint_names != names {
-        return Err(Error::Robot(format!(
-            "trajectory joints {:?} do not match the robot's {:?}",
-            trajectory.joint_names, names
-        )));
+        return Err(Error::robot(
+            RobotFailure::Refused,
+            format!(
+                "trajectory joints {:?} do not match the robot's {:?}",
+                trajectory.joint_names, names
+            ),
+        ));
     }
     let t0 = trajectory.times_s.first().copied().unwrap_or(0.0);
     let duration = trajectory.duration_s() + SETTLE_S;

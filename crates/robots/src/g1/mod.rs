@@ -8,236 +8,27 @@
 //! controller, which is how the arm SDK lets go.
 
 pub mod command;
+mod sender;
+mod settings;
 pub mod state;
 
-use std::collections::VecDeque;
-use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
-use std::thread::JoinHandle;
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
-
-use ros2_client::{Publisher, Subscription};
-use serde::{Deserialize, Serialize};
 
 use pa_core::{
     Cancel, Embodiment, ExecutionFault, ExecutionMonitor, ExecutionReport, FaultKind, JointState,
-    MonitoredJoint, Observation, Robot, Tolerances, Trajectory,
+    MonitoredJoint, Observation, Robot, RobotFailure, Trajectory,
 };
 
 pub use command::*;
-use state::LowState;
+use sender::{lock, sender, Command, Link, Shared};
+pub use settings::G1Settings;
 
 use crate::camera::ImageSource;
-use crate::dds::{arrival_ns, now_ns, seconds_between, DdsNetwork, DdsNode};
+use crate::dds::{now_ns, seconds_between};
 use crate::safety::{refusal_of_columns, FIRST_USE_SPEED_SCALE};
 use crate::stream;
 use crate::RobotError;
-
-/// The G1 driver's settings (a TOML file, `--robot-config`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct G1Settings {
-    /// DDS domain (0 on the robot) and the interface on the robot's network.
-    #[serde(default, flatten)]
-    pub network: DdsNetwork,
-    /// Position gain of the arm joints.
-    #[serde(default = "default_kp")]
-    pub kp: f32,
-    /// Velocity gain of the arm joints.
-    #[serde(default = "default_kd")]
-    pub kd: f32,
-    /// How long the blend weight takes to go from 0 to 1 or back, seconds.
-    #[serde(default = "default_ramp")]
-    pub ramp_s: f64,
-    /// Longest gap in `rt/lowstate` before the stop path, seconds (the
-    /// robot publishes at 500 Hz), between motions too.
-    #[serde(default = "default_timeout")]
-    pub timeout_s: f64,
-    /// How closely the arms must follow (the `[tolerances]` table).
-    #[serde(default)]
-    pub tolerances: Tolerances,
-    /// Longest wait for the robot's state and its `rt/arm_sdk` reader, seconds.
-    #[serde(default = "default_connect_timeout")]
-    pub connect_timeout_s: f64,
-    /// Drop states whose CRC is wrong.
-    #[serde(default = "default_true")]
-    pub check_state_crc: bool,
-    /// Hand the arms back after every motion (the vendor examples' pattern)
-    /// instead of holding them until the run ends.
-    #[serde(default)]
-    pub release_after_each_motion: bool,
-}
-
-fn default_kp() -> f32 {
-    Gains::default().kp
-}
-fn default_kd() -> f32 {
-    Gains::default().kd
-}
-fn default_ramp() -> f64 {
-    1.0
-}
-fn default_timeout() -> f64 {
-    0.1
-}
-fn default_connect_timeout() -> f64 {
-    10.0
-}
-fn default_true() -> bool {
-    true
-}
-
-impl Default for G1Settings {
-    fn default() -> Self {
-        Self {
-            network: DdsNetwork::default(),
-            kp: default_kp(),
-            kd: default_kd(),
-            ramp_s: default_ramp(),
-            timeout_s: default_timeout(),
-            tolerances: Tolerances::default(),
-            connect_timeout_s: default_connect_timeout(),
-            check_state_crc: true,
-            release_after_each_motion: false,
-        }
-    }
-}
-
-impl G1Settings {
-    /// Reads a settings file.
-    pub fn load(path: &std::path::Path) -> Result<Self, RobotError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| RobotError::Config(format!("{}: {e}", path.display())))?;
-        let s: Self = toml::from_str(&text)
-            .map_err(|e| RobotError::Config(format!("{}: {e}", path.display())))?;
-        if let Some(why) = s.tolerances.problem() {
-            return Err(RobotError::Config(format!("{}: {why}", path.display())));
-        }
-        Ok(s)
-    }
-}
-
-/// One period's command: the arm SDK targets (vendor order) and the weight.
-type Command = ([f64; ARM_SDK_JOINTS], f64);
-
-/// What the sender thread and the driver share: the commands to publish
-/// (queued ones one per period, then the last one again while its weight
-/// is above zero) and the states it read (valid CRC), with their arrival.
-struct Shared {
-    queue: VecDeque<Command>,
-    last: Command,
-    mode_machine: u8,
-    gains: Gains,
-    quit: bool,
-    /// Why the sender took the stop path or could not publish; sticks
-    /// until the driver reads it.
-    fault: Option<String>,
-    /// Valid states read since the driver last took them: arrival (ns since
-    /// the Unix epoch), mode_machine, arm SDK joints (vendor order).
-    states: Vec<(i64, u8, [f64; ARM_SDK_JOINTS])>,
-    /// Arrival of the newest valid state.
-    newest_state_ns: Option<i64>,
-    crc_rejects: usize,
-}
-
-impl Shared {
-    /// Nothing queued, `last` repeated while its weight is above zero.
-    fn new(last: Command, gains: Gains) -> Self {
-        Self {
-            queue: VecDeque::new(),
-            last,
-            mode_machine: 0,
-            gains,
-            quit: false,
-            fault: None,
-            states: Vec::new(),
-            newest_state_ns: None,
-            crc_rejects: 0,
-        }
-    }
-}
-
-/// Locks the shared state; a panic elsewhere never takes the stop path
-/// down with it (the data is plain values, valid at every point).
-fn lock(shared: &Mutex<Shared>) -> MutexGuard<'_, Shared> {
-    shared.lock().unwrap_or_else(PoisonError::into_inner)
-}
-
-/// The DDS side: the SDK's topics are ROS-style names (`rt/` prefix, type
-/// `unitree_hg::msg::dds_::LowCmd_`), so a ROS 2 node carries them.
-struct Link {
-    node: DdsNode,
-    shared: Arc<Mutex<Shared>>,
-    sender: Option<JoinHandle<()>>,
-}
-
-/// Every period: takes the states that arrived (dropping those whose CRC is
-/// wrong), and, while the arms are taken over, checks that the newest is no
-/// older than `timeout_s`, else ramps the weight down over `ramp_s` from
-/// where it is and records the fault; then publishes the next command.
-/// Ends when told to quit with the arms released.
-fn sender(
-    commands: Publisher<LowCmdWire>,
-    states: Subscription<LowState>,
-    shared: Arc<Mutex<Shared>>,
-    check_crc: bool,
-    timeout_s: f64,
-    ramp_s: f64,
-) {
-    let start = Instant::now();
-    for k in 0.. {
-        pace(start, k);
-        let mut taken = Vec::new();
-        let mut rejected = 0;
-        while let Ok(Some((st, info))) = states.take() {
-            if check_crc && st.crc != st.checksum() {
-                rejected += 1;
-                continue;
-            }
-            let q: [f64; ARM_SDK_JOINTS] =
-                std::array::from_fn(|slot| st.motor(FIRST_ARM_SDK_JOINT + slot).q as f64);
-            taken.push((arrival_ns(&info), st.mode_machine, q));
-        }
-        let mut o = lock(&shared);
-        o.crc_rejects += rejected;
-        if let Some(newest) = taken.iter().map(|t| t.0).max() {
-            o.newest_state_ns = Some(o.newest_state_ns.map_or(newest, |n| n.max(newest)));
-        }
-        o.states.extend(taken);
-        let holding = o.last.1 > 0.0 || o.queue.front().is_some_and(|c| c.1 > 0.0);
-        let age_s = o
-            .newest_state_ns
-            .map_or(f64::INFINITY, |t| seconds_between(t, now_ns()));
-        if holding && age_s > timeout_s && o.fault.is_none() {
-            let crc = if o.crc_rejects > 0 {
-                format!(", {} states dropped for a wrong CRC", o.crc_rejects)
-            } else {
-                String::new()
-            };
-            o.fault = Some(format!(
-                "no valid message on rt/lowstate for {age_s:.2} s{crc}; the arms were handed back"
-            ));
-            o.queue.clear();
-            let (hold, from) = o.last;
-            let ramp: Vec<Command> = weight_ramp(from, 0.0, ramp_s * from)
-                .into_iter()
-                .map(|w| (hold, w))
-                .collect();
-            o.queue.extend(ramp);
-        }
-        if let Some(next) = o.queue.pop_front() {
-            o.last = next;
-        } else if o.last.1 <= 0.0 {
-            if o.quit {
-                return;
-            }
-            continue;
-        }
-        let cmd = arm_sdk_command(&o.last.0, o.last.1, o.gains, o.mode_machine);
-        if let Err(e) = commands.publish(LowCmdWire::from(&cmd)) {
-            o.fault.get_or_insert(format!("rt/arm_sdk: {e:?}"));
-        }
-    }
-}
 
 /// A Unitree G1's waist and arms as a [`Robot`].
 pub struct G1Robot {
@@ -592,13 +383,19 @@ impl Robot for G1Robot {
         let cols: Vec<usize> = self.columns.iter().flatten().copied().collect();
         let limits = self.embodiment.joint_limits();
         if let Some(why) = refusal_of_columns(t, &cols, &limits, self.speed_scale, &measured) {
-            return Err(pa_core::Error::Robot(format!(
-                "refused, nothing sent: {why}"
-            )));
+            return Err(pa_core::Error::robot(
+                RobotFailure::Refused,
+                format!("refused, nothing sent: {why}"),
+            ));
         }
         let col_limits: Vec<_> = cols.iter().map(|&k| limits[k]).collect();
-        let planned = stream::plan(t, &cols, &col_limits, self.speed_scale, PERIOD_S)
-            .map_err(|why| pa_core::Error::Robot(format!("refused, nothing sent: {why}")))?;
+        let planned =
+            stream::plan(t, &cols, &col_limits, self.speed_scale, PERIOD_S).map_err(|why| {
+                pa_core::Error::robot(
+                    RobotFailure::Refused,
+                    format!("refused, nothing sent: {why}"),
+                )
+            })?;
         let undriven: Vec<&str> = t
             .joint_names
             .iter()

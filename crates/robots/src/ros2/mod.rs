@@ -9,23 +9,24 @@
 
 pub mod action;
 pub mod msgs;
+mod observe;
+mod settings;
 
-use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
 use ros2_client::{Publisher, Subscription};
-use serde::{Deserialize, Serialize};
 
 use pa_core::{
     Cancel, Embodiment, ExecutionFault, ExecutionMonitor, ExecutionReport, FaultKind, JointState,
-    MonitoredJoint, Observation, Robot, Tolerances, Trajectory,
+    MonitoredJoint, Observation, Robot, RobotFailure, Trajectory,
 };
 
 use action::{ActiveGoal, TrajectoryAction};
 pub use action::{ControlInterface, Rmw};
+pub use settings::{ControllerTopic, Ros2Settings};
 
 use crate::camera::ImageSource;
-use crate::dds::{arrival_ns, now_ns, seconds_between, DdsNetwork, DdsNode};
+use crate::dds::{now_ns, seconds_between, DdsNode};
 use crate::safety::{refusal_of_columns, FIRST_USE_SPEED_SCALE};
 use crate::stream::{self, SmoothPath};
 use crate::RobotError;
@@ -36,139 +37,6 @@ pub const STOP_DURATION_S: f64 = 0.2;
 /// The control period at which the smooth path sent to a controller is
 /// checked against the limits (ros2_control's usual 100 Hz), seconds.
 pub const CHECK_PERIOD_S: f64 = 0.01;
-
-/// One `joint_trajectory_controller`: its command topic and the embodiment
-/// joints it drives.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ControllerTopic {
-    /// The controller's trajectory topic, e.g. `/left_joint_trajectory_controller/joint_trajectory`.
-    pub topic: String,
-    /// Its `FollowJointTrajectory` action; by default the topic's, with
-    /// `follow_joint_trajectory` for `joint_trajectory`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub action: Option<String>,
-    /// The embodiment's names of the joints it drives (a gripper column may
-    /// be one, in the units the controller expects).
-    pub joints: Vec<String>,
-}
-
-impl ControllerTopic {
-    /// The controller's action name.
-    pub fn action_name(&self) -> String {
-        self.action
-            .clone()
-            .unwrap_or_else(|| match self.topic.strip_suffix("/joint_trajectory") {
-                Some(controller) => format!("{controller}/follow_joint_trajectory"),
-                None => format!("{}/follow_joint_trajectory", self.topic),
-            })
-    }
-}
-
-/// The ROS 2 driver's settings (a TOML file, `--robot-config`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Ros2Settings {
-    /// DDS domain and interface.
-    #[serde(default, flatten)]
-    pub network: DdsNetwork,
-    /// Goals on each controller's action (the default) or its topic.
-    #[serde(default)]
-    pub control: ControlInterface,
-    /// The middleware the robot's nodes run (`fastrtps` or `cyclonedds`):
-    /// how the action's service replies are paired with requests.
-    #[serde(default)]
-    pub rmw: Rmw,
-    /// The joint state topic.
-    #[serde(default = "default_joint_states")]
-    pub joint_states_topic: String,
-    /// A `sensor_msgs/Image` topic for the observation's frame; without
-    /// one, frames come from the image source given to the driver.
-    #[serde(default)]
-    pub image_topic: Option<String>,
-    /// The controllers; by default one per arm,
-    /// `/{arm}_joint_trajectory_controller/joint_trajectory`, driving its
-    /// joints (not the gripper).
-    #[serde(default)]
-    pub controllers: Vec<ControllerTopic>,
-    /// The robot's names for the embodiment's joints where they differ
-    /// (`left_shoulder_pan = "left_shoulder_pan_joint"`).
-    #[serde(default)]
-    pub ros_names: BTreeMap<String, String>,
-    /// Longest gap in the joint state stream before the stop path, seconds.
-    #[serde(default = "default_timeout")]
-    pub timeout_s: f64,
-    /// How closely the joints must follow (the `[tolerances]` table).
-    #[serde(default)]
-    pub tolerances: Tolerances,
-    /// Longest wait for discovery: the joint state and every controller's
-    /// subscription, seconds.
-    #[serde(default = "default_connect_timeout")]
-    pub connect_timeout_s: f64,
-}
-
-fn default_joint_states() -> String {
-    "/joint_states".into()
-}
-fn default_timeout() -> f64 {
-    0.25
-}
-fn default_connect_timeout() -> f64 {
-    10.0
-}
-
-impl Ros2Settings {
-    /// The defaults for `e`: one controller per arm.
-    pub fn for_embodiment(e: &Embodiment) -> Self {
-        Self {
-            network: DdsNetwork::default(),
-            control: ControlInterface::default(),
-            rmw: Rmw::default(),
-            joint_states_topic: default_joint_states(),
-            image_topic: None,
-            controllers: default_controllers(e),
-            ros_names: BTreeMap::new(),
-            timeout_s: default_timeout(),
-            tolerances: Tolerances::default(),
-            connect_timeout_s: default_connect_timeout(),
-        }
-    }
-
-    /// Reads a settings file; controllers left out get the defaults for `e`.
-    pub fn load(path: &std::path::Path, e: &Embodiment) -> Result<Self, RobotError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|err| RobotError::Config(format!("{}: {err}", path.display())))?;
-        let mut s: Self = toml::from_str(&text)
-            .map_err(|err| RobotError::Config(format!("{}: {err}", path.display())))?;
-        if s.controllers.is_empty() {
-            s.controllers = default_controllers(e);
-        }
-        if let Some(why) = s.tolerances.problem() {
-            return Err(RobotError::Config(format!("{}: {why}", path.display())));
-        }
-        Ok(s)
-    }
-
-    /// The robot's name for embodiment joint `name`.
-    pub fn ros_name<'a>(&'a self, name: &'a str) -> &'a str {
-        self.ros_names.get(name).map_or(name, String::as_str)
-    }
-}
-
-fn default_controllers(e: &Embodiment) -> Vec<ControllerTopic> {
-    let torso = e.torso.iter().map(|t| ControllerTopic {
-        topic: "/torso_joint_trajectory_controller/joint_trajectory".into(),
-        joints: t.joint_names.clone(),
-        action: None,
-    });
-    torso
-        .chain(e.arms.iter().map(|a| ControllerTopic {
-            topic: format!("/{}_joint_trajectory_controller/joint_trajectory", a.name),
-            joints: a.joint_names.clone(),
-            action: None,
-        }))
-        .collect()
-}
 
 /// The live DDS side of the driver.
 struct Link {
@@ -346,127 +214,6 @@ impl Ros2Robot {
     /// Every trajectory message published so far, with its topic.
     pub fn sent(&self) -> &[(String, msgs::JointTrajectory)] {
         &self.sent
-    }
-
-    /// Takes every joint state that arrived: each one's arrival time (ns
-    /// since the Unix epoch) and the joint vector after it.
-    fn drain_joint_states(&mut self) -> Result<Vec<(i64, Vec<f64>)>, RobotError> {
-        let Some(link) = &self.link else {
-            return Ok(Vec::new());
-        };
-        let names = self.embodiment.joint_names();
-        let mut got = Vec::new();
-        loop {
-            match link.joint_states.take() {
-                Ok(Some((m, info))) => {
-                    for (k, name) in names.iter().enumerate() {
-                        let ros = self.settings.ros_name(name);
-                        if let Some(i) = m.name.iter().position(|n| n == ros) {
-                            if let Some(q) = m.position.get(i).filter(|q| q.is_finite()) {
-                                self.joints[k] = *q;
-                                self.reported[k] = true;
-                            }
-                        }
-                    }
-                    let at = arrival_ns(&info);
-                    self.last_state_ns = Some(self.last_state_ns.map_or(at, |t| t.max(at)));
-                    got.push((at, self.joints.clone()));
-                }
-                Ok(None) => break,
-                Err(e) => {
-                    return Err(RobotError::Protocol(format!(
-                        "{}: {e:?}",
-                        self.settings.joint_states_topic
-                    )))
-                }
-            }
-        }
-        Ok(got)
-    }
-
-    /// Seconds since the newest joint state arrived.
-    fn state_age_s(&self) -> f64 {
-        self.last_state_ns
-            .map_or(f64::INFINITY, |t| seconds_between(t, now_ns()).max(0.0))
-    }
-
-    /// The joint vector from a state no older than the timeout, waiting up
-    /// to `wait_s` for one and for every driven joint to be reported (a
-    /// robot may publish its joints in several messages).
-    fn fresh_joints(&mut self, wait_s: f64) -> Result<Vec<f64>, RobotError> {
-        if self.link.is_none() {
-            return Ok(self.joints.clone());
-        }
-        let start = Instant::now();
-        loop {
-            self.drain_joint_states()?;
-            let fresh = self.state_age_s() <= self.settings.timeout_s;
-            if fresh && self.check_reported().is_ok() {
-                break;
-            }
-            if start.elapsed().as_secs_f64() > wait_s {
-                if fresh {
-                    break;
-                }
-                return Err(RobotError::Stalled(format!(
-                    "no message on {} for {wait_s} s",
-                    self.settings.joint_states_topic
-                )));
-            }
-            std::thread::sleep(Duration::from_millis(2));
-        }
-        self.check_reported()?;
-        Ok(self.joints.clone())
-    }
-
-    /// Every driven joint must have appeared in the joint state.
-    fn check_reported(&self) -> Result<(), RobotError> {
-        let names = self.embodiment.joint_names();
-        for &k in self.columns.iter().flatten() {
-            if !self.reported[k] {
-                let ros = self.settings.ros_name(&names[k]);
-                return Err(RobotError::Config(format!(
-                    "{} does not report \"{ros}\" (the embodiment's {}); name it in ros_names",
-                    self.settings.joint_states_topic, names[k]
-                )));
-            }
-        }
-        Ok(())
-    }
-
-    fn frame(&mut self) -> Result<pa_core::Image, RobotError> {
-        if let Some(link) = self.link.as_ref().filter(|l| l.image.is_some()) {
-            let sub = link.image.as_ref().expect("checked");
-            let deadline =
-                Instant::now() + Duration::from_secs_f64(self.settings.connect_timeout_s);
-            loop {
-                let mut newest = None;
-                while let Some((m, _)) = sub
-                    .take()
-                    .map_err(|e| RobotError::Camera(format!("{e:?}")))?
-                {
-                    newest = Some(m);
-                }
-                if let Some(m) = newest {
-                    self.last_frame = Some(m.to_frame().map_err(RobotError::Camera)?);
-                }
-                if let Some(f) = &self.last_frame {
-                    return Ok(f.clone());
-                }
-                if Instant::now() > deadline {
-                    return Err(RobotError::Camera(format!(
-                        "no frame on {} after {} s",
-                        self.settings.image_topic.as_deref().unwrap_or_default(),
-                        self.settings.connect_timeout_s
-                    )));
-                }
-                std::thread::sleep(Duration::from_millis(5));
-            }
-        }
-        self.camera
-            .as_mut()
-            .ok_or_else(|| RobotError::Camera("no camera source".into()))?
-            .frame()
     }
 
     /// The message for controller `c`: every knot of `path` (over the
@@ -742,9 +489,10 @@ impl Robot for Ros2Robot {
     fn execute(&mut self, t: &Trajectory) -> pa_core::Result<ExecutionReport> {
         let measured = self.fresh_joints(self.settings.timeout_s * 4.0)?;
         if let Some(why) = self.refusal(t, &measured) {
-            return Err(pa_core::Error::Robot(format!(
-                "refused, nothing sent: {why}"
-            )));
+            return Err(pa_core::Error::robot(
+                RobotFailure::Refused,
+                format!("refused, nothing sent: {why}"),
+            ));
         }
         let driven: Vec<usize> = self.columns.iter().flatten().copied().collect();
         let limits = self.embodiment.joint_limits();
@@ -752,7 +500,12 @@ impl Robot for Ros2Robot {
         // The controller interpolates between the points; the spline is
         // checked as a 100 Hz controller would sample it.
         let planned = stream::plan(t, &driven, &driven_limits, self.speed_scale, CHECK_PERIOD_S)
-            .map_err(|why| pa_core::Error::Robot(format!("refused, nothing sent: {why}")))?;
+            .map_err(|why| {
+                pa_core::Error::robot(
+                    RobotFailure::Refused,
+                    format!("refused, nothing sent: {why}"),
+                )
+            })?;
         let messages: Vec<_> = (0..self.columns.len())
             .map(|c| self.message(c, &planned.path, &driven))
             .collect();

@@ -1,0 +1,153 @@
+//! Candidate videos of one step: their requests (the same seeds whether
+//! generated now or ahead), each read by the adapter, conditioned and
+//! checked, and the best accepted one chosen.
+
+use pa_core::{Adapter, Evidence, Subtask, Trajectory, Verifier, VideoRequest};
+
+use super::LoopSettings;
+use crate::conditioning::{condition, JointModel};
+
+/// The video requests of `subtask`'s candidates in `attempt`: the same seeds
+/// whether they are generated now or ahead.
+pub(super) fn candidate_requests(
+    settings: &LoopSettings,
+    attempt: usize,
+    subtask: &Subtask,
+    prompt: &str,
+    first_frame: &pa_core::Image,
+    after: Option<&Trajectory>,
+) -> Vec<VideoRequest> {
+    let base_seed = settings
+        .seed
+        .wrapping_mul(1_000_003)
+        .wrapping_add(record_seed(attempt, subtask));
+    (0..settings.candidates.max(1))
+        .map(|c| VideoRequest {
+            prompt: prompt.to_string(),
+            subtask: subtask.clone(),
+            first_frame: first_frame.clone(),
+            seed: base_seed.wrapping_add((c as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)),
+            after: after.cloned(),
+        })
+        .collect()
+}
+
+/// One candidate video and what became of it.
+pub(super) struct Candidate {
+    pub(super) seed: u64,
+    pub(super) outcome: CandidateOutcome,
+    /// The candidate judge's score, when there is a judge.
+    pub(super) score: Option<f64>,
+}
+
+pub(super) enum CandidateOutcome {
+    /// The world model or the adapter failed on it.
+    Failed(String),
+    /// Read into a trajectory and checked.
+    Read(Box<ReadCandidate>),
+}
+
+/// A candidate the adapter read.
+pub(super) struct ReadCandidate {
+    pub(super) video: pa_core::Video,
+    pub(super) read: pa_core::AdapterOutput,
+    pub(super) trajectory: pa_core::Trajectory,
+    pub(super) notes: Vec<String>,
+    pub(super) report: pa_core::VerificationReport,
+}
+
+impl Candidate {
+    pub(super) fn summary(&self) -> serde_json::Value {
+        match &self.outcome {
+            CandidateOutcome::Failed(e) => {
+                serde_json::json!({"seed": self.seed, "accepted": false, "error": e})
+            }
+            CandidateOutcome::Read(c) => serde_json::json!({
+                "seed": self.seed,
+                "accepted": c.report.accepted,
+                "findings": c.report.findings,
+                "missing_keypoints": missing_fraction(&c.read),
+                "score": self.score,
+            }),
+        }
+    }
+}
+
+/// Reads `video` into a trajectory from `start`, conditions and checks it.
+pub(super) fn evaluate_candidate(
+    video: pa_core::Result<pa_core::Video>,
+    seed: u64,
+    adapter: &dyn Adapter,
+    verifier: &dyn Verifier,
+    start: &[f64],
+    model: &JointModel,
+    settings: &LoopSettings,
+) -> Candidate {
+    let outcome = match video {
+        Err(e) => CandidateOutcome::Failed(format!("the world model failed: {e}")),
+        Ok(video) => match adapter.video_to_trajectory(&video) {
+            Err(e) => CandidateOutcome::Failed(format!("the adapter failed: {e}")),
+            Ok(read) => {
+                let (trajectory, notes) =
+                    condition(&read.trajectory, start, model, &settings.conditioning);
+                let frame_size_px = video
+                    .frames
+                    .first()
+                    .map(|f| [f.width, f.height])
+                    .unwrap_or([0, 0]);
+                let report = verifier.check(
+                    &trajectory,
+                    &Evidence {
+                        keypoints_px: &read.keypoints_px,
+                        frame_size_px,
+                        fps: video.fps,
+                    },
+                );
+                CandidateOutcome::Read(Box::new(ReadCandidate {
+                    video,
+                    read,
+                    trajectory,
+                    notes,
+                    report,
+                }))
+            }
+        },
+    };
+    Candidate {
+        seed,
+        outcome,
+        score: None,
+    }
+}
+
+fn missing_fraction(read: &pa_core::AdapterOutput) -> f64 {
+    crate::verifier::video::missing_fraction(&read.keypoints_px)
+}
+
+/// The accepted candidate the judge scored highest, then the one the
+/// adapter read most completely (the first on a tie), or none.
+pub(super) fn best_candidate(candidates: &[Candidate]) -> Option<usize> {
+    candidates
+        .iter()
+        .enumerate()
+        .filter_map(|(i, c)| match &c.outcome {
+            CandidateOutcome::Read(r) if r.report.accepted => {
+                Some((i, c.score.unwrap_or(0.0), missing_fraction(&r.read)))
+            }
+            _ => None,
+        })
+        .min_by(|a, b| {
+            b.1.total_cmp(&a.1)
+                .then(a.2.total_cmp(&b.2))
+                .then(a.0.cmp(&b.0))
+        })
+        .map(|(i, _, _)| i)
+}
+
+/// A seed component that differs per attempt and subtask.
+fn record_seed(attempt: usize, subtask: &Subtask) -> u64 {
+    let h = subtask.name.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x1000_0000_01b3)
+    });
+    h ^ (attempt as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)
+}

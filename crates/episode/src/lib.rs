@@ -1,0 +1,13 @@
+//! One run of a task, assembled from a plain description ([`Episode`]):
+//! the reasoner and world model (the embedded world's stand-ins, or remote
+//! models), the robot ([`RobotChoice`]: the simulated one, or a driver with
+//! the simulated world as its twin), the adapter, the verifier, the loop's
+//! settings and the run record with its report page. `run` and the
+//! experiments both run episodes through [`run_episode`].
+
+mod episode;
+mod robot;
+
+pub use episode::{run_episode, Episode, EpisodeError};
+pub use pa_record::Latency;
+pub use robot::{loop_robot, RobotChoice};

@@ -1,0 +1,160 @@
+//! Streaming a motion to one or several arms at the controllers' rate,
+//! each cycle checked against the modes, the follower's echo and the
+//! execution monitor.
+
+use std::time::Instant;
+
+use pa_core::{Cancel, ExecutionFault, ExecutionMonitor, FaultKind};
+
+use super::script::{FollowerSettings, PERIOD_S};
+
+use super::arm::{runtime_state_name, UrArm, RUNTIME_PLAYING};
+
+/// One arm's part of a motion: its samples (one row of six per controller
+/// cycle) and the monitor of its joints.
+pub struct ArmMotion {
+    /// The targets, one per cycle.
+    pub samples: Vec<Vec<f64>>,
+    /// Watches the arm follow them.
+    pub monitor: ExecutionMonitor,
+    /// The follower program's settings for this motion.
+    pub follower: FollowerSettings,
+}
+
+/// What [`follow`] measured: per cycle, each arm's positions; and the fault
+/// that ended it early, if one did.
+pub struct Followed {
+    /// Seconds from the first streamed target, one per cycle.
+    pub times_s: Vec<f64>,
+    /// Per arm, per cycle, the measured joints.
+    pub measured: Vec<Vec<Vec<f64>>>,
+    /// Why it stopped before the end.
+    pub fault: Option<ExecutionFault>,
+}
+
+/// Streams each arm's motion to its controller, all arms together, paced by
+/// the controllers' output streams. Before the first target: each arm must
+/// be running and safe, and its follower program must echo its session
+/// counter. Every cycle: each controller's modes, its program playing and
+/// echoing the counters sent, the arm within its path tolerance; after the
+/// last target the arms hold it until each reaches its goal tolerance. Any
+/// fault, and the end, stop every arm.
+pub fn follow(arms: &mut [&mut UrArm], motions: &[ArmMotion], cancel: &Cancel) -> Followed {
+    let mut out = Followed {
+        times_s: Vec::new(),
+        measured: vec![Vec::new(); arms.len()],
+        fault: None,
+    };
+    let run = |arms: &mut [&mut UrArm], out: &mut Followed| -> Result<(), ExecutionFault> {
+        let mut sessions = Vec::new();
+        for (arm, m) in arms.iter_mut().zip(motions) {
+            let first = m.samples.first().cloned().unwrap_or_default();
+            arm.rtde
+                .set_read_timeout(arm.connection.stall_timeout)
+                .map_err(|e| arm.lost(e))?;
+            arm.rtde.start().map_err(|e| arm.lost(e))?;
+            let now = arm.cycle(cancel)?;
+            arm.counter = arm.counter.max(now.echo);
+            sessions.push(
+                arm.start_follower(&first, &m.follower)
+                    .map_err(|e| arm.lost(e))?,
+            );
+        }
+        // The programs run before anything moves.
+        let sent_at = Instant::now();
+        let mut running = vec![false; arms.len()];
+        while running.iter().any(|r| !r) {
+            for (a, arm) in arms.iter_mut().enumerate() {
+                let s = arm.cycle(cancel)?;
+                running[a] = s.echo == sessions[a] && s.runtime_state == RUNTIME_PLAYING;
+                if !running[a] && sent_at.elapsed() > arm.connection.program_start_timeout {
+                    return Err(arm.fault(
+                        FaultKind::ControllerNotRunning,
+                        format!(
+                            "the follower program did not start within {:.1} s (runtime state {}, {}; it echoes {}, not {}): is the controller in remote control?",
+                            arm.connection.program_start_timeout.as_secs_f64(),
+                            s.runtime_state,
+                            runtime_state_name(s.runtime_state),
+                            s.echo,
+                            sessions[a]
+                        ),
+                    ));
+                }
+            }
+        }
+        for arm in arms.iter_mut() {
+            arm.unechoed.clear();
+        }
+        let cycles = motions.iter().map(|m| m.samples.len()).max().unwrap_or(0);
+        let deadline = motions
+            .iter()
+            .map(|m| m.monitor.deadline_s())
+            .fold(0.0, f64::max);
+        for k in 0.. {
+            let t = k as f64 * PERIOD_S;
+            let mut done = true;
+            for (a, (arm, m)) in arms.iter_mut().zip(motions).enumerate() {
+                let s = arm.cycle(cancel)?;
+                if s.runtime_state != RUNTIME_PLAYING {
+                    return Err(arm
+                        .fault(
+                            FaultKind::ControllerNotRunning,
+                            format!(
+                                "the follower program is not running (runtime state {}, {})",
+                                s.runtime_state,
+                                runtime_state_name(s.runtime_state)
+                            ),
+                        )
+                        .at(t));
+                }
+                while arm.unechoed.front().is_some_and(|&(c, _)| c <= s.echo) {
+                    arm.unechoed.pop_front();
+                }
+                if let Some(&(oldest, sent)) = arm.unechoed.front() {
+                    if sent.elapsed() > arm.connection.echo_timeout {
+                        return Err(arm
+                            .fault(
+                                FaultKind::ControllerNotRunning,
+                                format!(
+                                    "the follower stopped following: it echoes counter {}; {oldest} was sent {:.0} ms ago, {} since",
+                                    s.echo,
+                                    sent.elapsed().as_secs_f64() * 1e3,
+                                    arm.counter
+                                ),
+                            )
+                            .at(t));
+                    }
+                }
+                out.measured[a].push(s.actual_q.clone());
+                done &= m.monitor.check(t, &s.actual_q)?;
+                let target = &m.samples[k.min(m.samples.len() - 1)];
+                arm.counter += 1;
+                let counter = arm.counter;
+                arm.write(target, counter).map_err(|e| arm.lost(e))?;
+                arm.unechoed.push_back((counter, Instant::now()));
+            }
+            out.times_s.push(t);
+            if done && k + 1 >= cycles {
+                return Ok(());
+            }
+            if t > deadline + 1.0 {
+                return Ok(());
+            }
+        }
+        Ok(())
+    };
+    let result = run(arms, &mut out);
+    // Done or failed, every follower ends, its arm holds still, and the
+    // stream pauses.
+    for arm in arms.iter_mut() {
+        arm.stop();
+        let _ = arm.rtde.set_read_timeout(arm.connection.timeout);
+    }
+    let rows = out.measured.iter().map(Vec::len).min().unwrap_or(0);
+    out.times_s.truncate(rows);
+    for m in &mut out.measured {
+        m.truncate(rows);
+    }
+    out.fault = result.err();
+    out
+}
