@@ -13,12 +13,12 @@ use pa_eval::experiment::{
     report_exp2, report_first_attempt, write_results, EpisodeResult, LatencyNote,
 };
 use pa_eval::plots;
-use rayon::prelude::*;
+use pa_eval::sweep::{Shard, ShardManifest, SweepConfig};
 
 use crate::keypoints_args::KeypointArgs;
 use crate::registry;
 use crate::run_cmd::LatencyArgs;
-use pa_episode::{run_episode, Episode};
+use pa_episode::sweep::{run_sweep, Cell};
 
 /// The eval subcommands.
 #[derive(Subcommand)]
@@ -37,6 +37,16 @@ pub enum EvalCommand {
     /// generating ahead off and on, on the same seeds, with injected model
     /// latencies; writes comparison.json and report.md.
     FirstAttempt(ExperimentArgs),
+    /// Merges the folders of an experiment's shards (`--shard I/N`) into
+    /// one: results, report and plots as one unsharded run writes them.
+    Merge {
+        /// The merged experiment's folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// The shards' output folders.
+        #[arg(required = true, value_name = "SHARD_DIR")]
+        shards: Vec<PathBuf>,
+    },
 }
 
 /// What an experiment runs.
@@ -68,6 +78,11 @@ pub struct ExperimentArgs {
     /// Output folder (episodes, results, report).
     #[arg(long)]
     out: PathBuf,
+    /// Runs one part of the experiment's episodes, I of N (from 0): on
+    /// other machines or as a cluster's job array; `eval merge` puts the
+    /// shards' folders together.
+    #[arg(long, value_name = "I/N")]
+    shard: Option<Shard>,
     /// Folder of cached adapters.
     #[arg(long, env = "PHYSICAL_AGENT_DATA", default_value = "data")]
     data: PathBuf,
@@ -121,6 +136,13 @@ pub fn run(command: EvalCommand) -> Result<()> {
         EvalCommand::Exp1(args) => experiment(args, Experiment::One),
         EvalCommand::Exp2(args) => experiment(args, Experiment::Two),
         EvalCommand::FirstAttempt(args) => experiment(args, Experiment::FirstAttempt),
+        EvalCommand::Merge { out, shards } => {
+            let started = std::time::Instant::now();
+            let (config, results) = pa_eval::sweep::merge(&shards)?;
+            std::fs::create_dir_all(&out)?;
+            ShardManifest::new(&config, Shard::WHOLE, &config.grid()).write(&out)?;
+            finish(&config, &out, &results, started)
+        }
     }
 }
 
@@ -179,7 +201,7 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
     if episodes == 0 || tasks.is_empty() || methods.is_empty() {
         bail!("nothing to run: give at least one task, method and episode");
     }
-    let mut models = BTreeMap::new();
+    let mut cells = BTreeMap::new();
     let embodiments = match &args.embodiments {
         Some(e) => list(e),
         None => vec![pa_sim::ur3::NAME.to_string()],
@@ -190,35 +212,46 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
             let cached = args
                 .keypoints
                 .adapter(&args.data, &e, &view, args.adapter_samples)?;
-            models.insert(
+            cells.insert(
                 (name.clone(), view.clone()),
-                (
-                    e.clone(),
-                    Arc::new(cached.model),
-                    cached.model_path,
-                    cached.source,
-                ),
+                Cell {
+                    embodiment: e.clone(),
+                    model: Arc::new(cached.model),
+                    adapter_path: cached.model_path,
+                    keypoints: cached.source,
+                },
             );
         }
     }
-    let mut plan = Vec::new();
-    for method in &methods {
-        for (name, view) in models.keys() {
-            for task in &tasks {
-                for k in 0..episodes {
-                    plan.push((
-                        method.clone(),
-                        name.clone(),
-                        view.clone(),
-                        *task,
-                        k as u64 + 1,
-                    ));
-                }
-            }
+    let config = SweepConfig {
+        experiment: match which {
+            Experiment::One => "exp1",
+            Experiment::Two => "exp2",
+            Experiment::FirstAttempt => "first-attempt",
         }
-    }
-    let done_dir = args.out.join("episodes");
-    std::fs::create_dir_all(&done_dir)?;
+        .into(),
+        methods: methods.clone(),
+        cells: cells.keys().cloned().collect(),
+        tasks: tasks.iter().map(|t| t.id().to_string()).collect(),
+        episodes,
+        noise: args.noise,
+        latency: LatencyNote {
+            world_model_s: latency.world_model_s,
+            reasoner_s: latency.reasoner_s,
+            real_time: latency.real_time,
+        },
+        settings: BTreeMap::from([
+            ("keypoints".to_string(), args.keypoints.keypoints.clone()),
+            (
+                "adapter_samples".to_string(),
+                args.adapter_samples.to_string(),
+            ),
+        ]),
+    };
+    let shard = args.shard.unwrap_or(Shard::WHOLE);
+    let plan = config.shard(shard)?;
+    std::fs::create_dir_all(&args.out)?;
+    ShardManifest::new(&config, shard, &plan).write(&args.out)?;
     let bar = ProgressBar::new(plan.len() as u64);
     bar.set_style(
         ProgressStyle::with_template("{msg:>10} [{bar:40}] {pos}/{len} ({eta} left)")
@@ -226,98 +259,50 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
             .progress_chars("=> "),
     );
     bar.set_message("episodes");
-    let results: Vec<Result<EpisodeResult>> = plan
-        .par_iter()
-        .map(|(method, name, view, task, seed)| {
-            let key = format!("{method}__{name}__{view}__{}__{seed}", task.id());
-            let done = done_dir.join(format!("{key}.json"));
-            if let Ok(text) = std::fs::read_to_string(&done) {
-                if let Ok(r) = serde_json::from_str::<EpisodeResult>(&text) {
-                    bar.inc(1);
-                    return Ok(r);
-                }
-            }
-            let (e, model, adapter_path, keypoints) = &models[&(name.clone(), view.clone())];
-            let m = parse_method(method)?;
-            let episode = Episode {
-                task: *task,
-                requested: task.id().into(),
-                seed: *seed,
-                noise: m.noise.unwrap_or(args.noise),
-                max_attempts: m.max_attempts,
-                speed_scale: 1.0,
-                view: view.clone(),
-                adapter_path: adapter_path.clone(),
-                models: Default::default(),
-                cancel: Default::default(),
-                candidates: m.candidates,
-                rehearse: m.rehearse,
-                generate_ahead: m.ahead,
-                latency,
-                robot: Default::default(),
-                keypoints: keypoints.clone(),
-            };
-            let runs = args.out.join("runs").join(method).join(name).join(view);
-            let (s, dir) = run_episode(&episode, e, (**model).clone(), &runs, None)?;
-            let r = EpisodeResult {
-                method: method.clone(),
-                task: s.task,
-                embodiment: s.embodiment,
-                view: view.clone(),
-                seed: *seed,
-                success: s.success,
-                attempts: s.attempts,
-                first_attempt_success: s.first_attempt_success,
-                executions: s.executions,
-                wasted_executions: s
-                    .history
-                    .iter()
-                    .filter(|h| h.executed && h.verdict != pa_core::VerdictKind::Continue)
-                    .count(),
-                ahead_dropped: s.ahead_dropped,
-                wall_time_s: s.wall_time_s,
-                run_dir: dir,
-            };
-            // Written last and whole: a stopped run resumes from here.
-            let tmp = done.with_extension("partial");
-            std::fs::write(&tmp, serde_json::to_string_pretty(&r)?)?;
-            std::fs::rename(&tmp, &done)?;
-            bar.inc(1);
-            Ok(r)
-        })
-        .collect();
+    let results = run_sweep(&config, &plan, &cells, &args.out, &|| bar.inc(1))?;
     bar.finish();
-    let results: Vec<EpisodeResult> = results.into_iter().collect::<Result<_>>()?;
-    write_results(&args.out, &results)?;
-    let report = match which {
-        Experiment::One => {
-            plot_exp1(&args.out, &results)?;
-            report_exp1(&results, &|id| {
+    if shard.count > 1 {
+        println!(
+            "shard {shard}: {} episodes in {}; when every shard is done: physical-agent eval merge --out DIR SHARD_DIR...",
+            results.len(),
+            args.out.display()
+        );
+        return Ok(());
+    }
+    finish(&config, &args.out, &results, started)
+}
+
+/// Writes an experiment's results, plots, report and index page, and prints
+/// the report: the same for an unsharded run and for merged shards.
+fn finish(
+    config: &SweepConfig,
+    out: &std::path::Path,
+    results: &[EpisodeResult],
+    started: std::time::Instant,
+) -> Result<()> {
+    write_results(out, results)?;
+    let report = match config.experiment.as_str() {
+        "exp1" => {
+            plot_exp1(out, results)?;
+            report_exp1(results, &|id| {
                 pa_sim::Task::find(id).map(|t| t.info().short.to_string())
             })
         }
-        Experiment::Two => {
-            plot_exp2(&args.out, &results)?;
-            report_exp2(&results)
+        "exp2" => {
+            plot_exp2(out, results)?;
+            report_exp2(results)
         }
-        Experiment::FirstAttempt => {
-            let comparison = compare_methods(&methods, &results);
+        _ => {
+            let comparison = compare_methods(&config.methods, results);
             std::fs::write(
-                args.out.join("comparison.json"),
+                out.join("comparison.json"),
                 serde_json::to_string_pretty(&comparison)?,
             )?;
-            report_first_attempt(
-                &comparison,
-                LatencyNote {
-                    world_model_s: latency.world_model_s,
-                    reasoner_s: latency.reasoner_s,
-                    real_time: latency.real_time,
-                },
-            )
+            report_first_attempt(&comparison, config.latency)
         }
     };
-    std::fs::write(args.out.join("report.md"), &report)?;
-    pa_report::write_eval_report(&args.out, &crate::registry::skeleton)?;
+    std::fs::write(out.join("report.md"), &report)?;
+    pa_report::write_eval_report(out, &crate::registry::skeleton)?;
     print!("{report}");
     let wall = started.elapsed().as_secs_f64();
     println!(
@@ -325,7 +310,7 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
         results.len(),
         wall,
         results.len() as f64 / wall,
-        args.out.display()
+        out.display()
     );
     Ok(())
 }

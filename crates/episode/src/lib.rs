@@ -3,10 +3,12 @@
 //! models), the robot ([`RobotChoice`]: the simulated one, or a driver with
 //! the simulated world as its twin), the adapter, the verifier, the loop's
 //! settings and the run record with its report page. `run` and the
-//! experiments both run episodes through [`run_episode`].
+//! experiments both run episodes through [`run_episode`]; [`sweep`] runs an
+//! experiment's grid (or one shard of it) in parallel, resumably.
 
 mod episode;
 mod robot;
+pub mod sweep;
 
 pub use episode::{run_episode, Episode, EpisodeError};
 pub use pa_record::Latency;

@@ -8,3 +8,4 @@ pub mod paper;
 pub mod plots;
 pub mod published;
 pub mod stats;
+pub mod sweep;

@@ -1,0 +1,176 @@
+//! Running an experiment's episodes (a grid, or one shard of it) in the
+//! embedded world: in parallel, each result written whole as it finishes,
+//! so that a stopped run, run again, only runs what is missing.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use pa_adapter::source::KeypointSource;
+use pa_adapter::AdapterModel;
+use pa_core::{Embodiment, VerdictKind};
+use pa_eval::experiment::{parse_method, EpisodeResult, ExperimentError};
+use pa_eval::sweep::{finished, EpisodeKey, SweepConfig, EPISODES_DIR};
+use pa_record::{Latency, RunSummary};
+use rayon::prelude::*;
+
+use crate::{run_episode, Episode, EpisodeError};
+
+/// What the episodes of one (embodiment, view) cell share.
+pub struct Cell {
+    /// The embodiment.
+    pub embodiment: Embodiment,
+    /// The trained adapter.
+    pub model: Arc<AdapterModel>,
+    /// Where it was read from, for the record.
+    pub adapter_path: PathBuf,
+    /// Where its keypoints come from.
+    pub keypoints: KeypointSource,
+}
+
+/// Why an experiment's episodes could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum SweepRunError {
+    /// An episode could not run.
+    #[error("episode {id}: {source}")]
+    Episode {
+        /// The episode.
+        id: String,
+        /// Why.
+        source: EpisodeError,
+    },
+    /// A method name that does not parse.
+    #[error(transparent)]
+    Method(#[from] ExperimentError),
+    /// A task id the simulator does not know.
+    #[error("unknown task {0}")]
+    UnknownTask(String),
+    /// No adapter was prepared for a cell of the grid.
+    #[error("no adapter for {0} from the {1} view")]
+    NoCell(String, String),
+    /// A result could not be written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What happened.
+        source: std::io::Error,
+    },
+}
+
+/// Runs `keys` of `config` into `out` (run folders under `out/runs/`, one
+/// result per episode under `out/episodes/`), calling `progress` as each
+/// finishes; episodes already finished there are read, not run. Results in
+/// the order of `keys`.
+pub fn run_sweep(
+    config: &SweepConfig,
+    keys: &[EpisodeKey],
+    cells: &BTreeMap<(String, String), Cell>,
+    out: &Path,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Vec<EpisodeResult>, SweepRunError> {
+    let done_dir = out.join(EPISODES_DIR);
+    std::fs::create_dir_all(&done_dir).map_err(|source| SweepRunError::Io {
+        path: done_dir.clone(),
+        source,
+    })?;
+    let latency = Latency {
+        world_model_s: config.latency.world_model_s,
+        reasoner_s: config.latency.reasoner_s,
+        real_time: config.latency.real_time,
+    };
+    keys.par_iter()
+        .map(|key| {
+            if let Some(r) = finished(out, key) {
+                progress();
+                return Ok(r);
+            }
+            let r = run_one(config, key, cells, out, latency)?;
+            // Written last and whole: a stopped run resumes from here.
+            let done = done_dir.join(format!("{}.json", key.id()));
+            let tmp = done.with_extension("partial");
+            let io = |source| SweepRunError::Io {
+                path: done.clone(),
+                source,
+            };
+            let json = serde_json::to_string_pretty(&r).map_err(|e| io(e.into()))?;
+            std::fs::write(&tmp, json).map_err(io)?;
+            std::fs::rename(&tmp, &done).map_err(io)?;
+            progress();
+            Ok(r)
+        })
+        .collect()
+}
+
+fn run_one(
+    config: &SweepConfig,
+    key: &EpisodeKey,
+    cells: &BTreeMap<(String, String), Cell>,
+    out: &Path,
+    latency: Latency,
+) -> Result<EpisodeResult, SweepRunError> {
+    let task = pa_sim::Task::find(&key.task)
+        .ok_or_else(|| SweepRunError::UnknownTask(key.task.clone()))?;
+    let cell = cells
+        .get(&(key.embodiment.clone(), key.view.clone()))
+        .ok_or_else(|| SweepRunError::NoCell(key.embodiment.clone(), key.view.clone()))?;
+    let m = parse_method(&key.method)?;
+    let episode = Episode {
+        task,
+        requested: task.id().into(),
+        seed: key.seed,
+        noise: m.noise.unwrap_or(config.noise),
+        max_attempts: m.max_attempts,
+        speed_scale: 1.0,
+        view: key.view.clone(),
+        adapter_path: cell.adapter_path.clone(),
+        models: Default::default(),
+        cancel: Default::default(),
+        candidates: m.candidates,
+        rehearse: m.rehearse,
+        generate_ahead: m.ahead,
+        latency,
+        robot: Default::default(),
+        keypoints: cell.keypoints.clone(),
+    };
+    let runs = out
+        .join("runs")
+        .join(&key.method)
+        .join(&key.embodiment)
+        .join(&key.view);
+    let (summary, dir) = run_episode(
+        &episode,
+        &cell.embodiment,
+        (*cell.model).clone(),
+        &runs,
+        None,
+    )
+    .map_err(|source| SweepRunError::Episode {
+        id: key.id(),
+        source,
+    })?;
+    Ok(result_of(key, summary, dir))
+}
+
+/// The experiment's line for an episode's run.
+fn result_of(key: &EpisodeKey, s: RunSummary, run_dir: PathBuf) -> EpisodeResult {
+    EpisodeResult {
+        method: key.method.clone(),
+        task: s.task,
+        embodiment: s.embodiment,
+        view: key.view.clone(),
+        seed: key.seed,
+        success: s.success,
+        attempts: s.attempts,
+        first_attempt_success: s.first_attempt_success,
+        executions: s.executions,
+        wasted_executions: s
+            .history
+            .iter()
+            .filter(|h| h.executed && h.verdict != VerdictKind::Continue)
+            .count(),
+        ahead_dropped: s.ahead_dropped,
+        wall_time_s: s.wall_time_s,
+        run_dir,
+    }
+}
