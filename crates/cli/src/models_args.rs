@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{anyhow, Result};
+use anyhow::Result;
 use clap::Args;
 use pa_models::{ModelsConfig, ReasonerProvider, WorldModelProvider};
 
@@ -44,7 +44,7 @@ impl ModelArgs {
     /// to `data/model-cache`.
     pub fn resolve(&self, data: &Path) -> Result<ModelsConfig> {
         let mut c = match &self.config {
-            Some(path) => ModelsConfig::load(path).map_err(|e| anyhow!(e))?,
+            Some(path) => ModelsConfig::load(path)?,
             None => ModelsConfig::default(),
         };
         let r = &mut c.reasoner;

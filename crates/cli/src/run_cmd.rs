@@ -131,9 +131,7 @@ pub fn run(args: RunArgs) -> Result<()> {
     }
     // Keys, prompt files and workflows are checked before any work starts.
     let models = args.models.resolve(&args.data)?;
-    models
-        .check(&pa_models::config::process_env)
-        .map_err(|e| anyhow::anyhow!(e))?;
+    models.check(&pa_models::config::process_env)?;
     let cancel = stop_on_ctrl_c();
     let CachedAdapter {
         model,

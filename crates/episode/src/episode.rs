@@ -32,8 +32,8 @@ pub enum EpisodeError {
     #[error(transparent)]
     Stage(#[from] pa_core::Error),
     /// The reasoner or world model named could not be built.
-    #[error("{0}")]
-    Models(String),
+    #[error(transparent)]
+    Models(#[from] pa_models::config::ConfigError),
     /// The oracle judges the simulated scene, which a remote world model
     /// on a real robot does not imagine in.
     #[error("the oracle reasoner judges the simulated scene; on a real robot with a remote world model, give a real reasoner (--reasoner)")]

@@ -253,6 +253,37 @@ fn world_model_defaults(p: WorldModelProvider) -> Option<Defaults> {
 /// Reads environment variables; tests pass their own.
 pub type Env<'a> = &'a dyn Fn(&str) -> Option<String>;
 
+/// Why a models config cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// A file (the config, a workflow) could not be read or parsed.
+    #[error("{}: {message}", path.display())]
+    File {
+        /// The file.
+        path: PathBuf,
+        /// What was wrong, with the field where the parser names one.
+        message: String,
+    },
+    /// A remote service's key is not in the environment.
+    #[error("the {what} at {base_url} needs an API key: set {var} in the environment{hint}")]
+    MissingKey {
+        /// The stage and provider.
+        what: String,
+        /// The service.
+        base_url: String,
+        /// The variable to set.
+        var: String,
+        /// How to name another variable, where that applies.
+        hint: &'static str,
+    },
+    /// A prompt template folder that cannot be used.
+    #[error("{0}")]
+    Prompts(String),
+    /// A setting out of its range.
+    #[error("{0}")]
+    Invalid(&'static str),
+}
+
 /// The process environment.
 pub fn process_env(name: &str) -> Option<String> {
     std::env::var(name).ok().filter(|v| !v.trim().is_empty())
@@ -267,7 +298,7 @@ fn auth(
     base_url: &str,
     api_key_env: Option<&str>,
     env: Env,
-) -> Result<Vec<(String, Secret)>, String> {
+) -> Result<Vec<(String, Secret)>, ConfigError> {
     let var = api_key_env.or(d.key_env);
     let value = match var {
         Some(var) if api_key_env.is_some() || !is_local(base_url) => env(var),
@@ -278,23 +309,29 @@ fn auth(
             d.auth.0.to_string(),
             Secret::new(format!("{}{}", d.auth.1, key.trim())),
         )]),
-        (None, Some(var)) if !is_local(base_url) => Err(format!(
-            "the {what} at {base_url} needs an API key: set {var} in the environment{}",
-            if api_key_env.is_none() {
+        (None, Some(var)) if !is_local(base_url) => Err(ConfigError::MissingKey {
+            what: what.to_string(),
+            base_url: base_url.to_string(),
+            var: var.to_string(),
+            hint: if api_key_env.is_none() {
                 " (or name another variable with api_key_env)"
             } else {
                 ""
-            }
-        )),
+            },
+        }),
         (None, _) => Ok(Vec::new()),
     }
 }
 
 impl ModelsConfig {
     /// Reads a config file; errors name the file, the field and what was expected.
-    pub fn load(path: &Path) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let file = |message: String| ConfigError::File {
+            path: path.to_path_buf(),
+            message,
+        };
+        let text = std::fs::read_to_string(path).map_err(|e| file(e.to_string()))?;
+        toml::from_str(&text).map_err(|e| file(e.to_string()))
     }
 
     /// The answer cache this config asks for.
@@ -312,7 +349,7 @@ impl ModelsConfig {
     }
 
     /// Checks keys, prompt files and workflows before any work starts.
-    pub fn check(&self, env: Env) -> Result<(), String> {
+    pub fn check(&self, env: Env) -> Result<(), ConfigError> {
         self.reasoner_parts(env)?;
         self.world_model_parts(env)?;
         Ok(())
@@ -329,7 +366,7 @@ impl ModelsConfig {
             Vec<(String, Secret)>,
             PromptTemplates,
         )>,
-        String,
+        ConfigError,
     > {
         let r = &self.reasoner;
         let Some(d) = reasoner_defaults(r.provider) else {
@@ -344,7 +381,8 @@ impl ModelsConfig {
             r.api_key_env.as_deref(),
             env,
         )?;
-        let templates = PromptTemplates::load(r.prompts_dir.as_deref())?;
+        let templates =
+            PromptTemplates::load(r.prompts_dir.as_deref()).map_err(ConfigError::Prompts)?;
         let api: Box<dyn ChatApi> = match r.provider {
             ReasonerProvider::Openai => Box::new(OpenAiChat {
                 base_url: base.clone(),
@@ -371,7 +409,7 @@ impl ModelsConfig {
     fn world_model_parts(
         &self,
         env: Env,
-    ) -> Result<Option<(Box<dyn VideoApi>, String, Vec<(String, Secret)>)>, String> {
+    ) -> Result<Option<(Box<dyn VideoApi>, String, Vec<(String, Secret)>)>, ConfigError> {
         let w = &self.world_model;
         let Some(d) = world_model_defaults(w.provider) else {
             return Ok(None);
@@ -387,13 +425,14 @@ impl ModelsConfig {
         )?;
         let v = &w.video;
         if v.num_frames == 0 || v.fps == 0 {
-            return Err("world_model.video: num_frames and fps must be at least 1".into());
+            return Err(ConfigError::Invalid(
+                "world_model.video: num_frames and fps must be at least 1",
+            ));
         }
         if !(v.poll_interval_s >= 0.0 && v.generation_timeout_s > 0.0) {
-            return Err(
-                "world_model.video: poll_interval_s must be >= 0 and generation_timeout_s > 0"
-                    .into(),
-            );
+            return Err(ConfigError::Invalid(
+                "world_model.video: poll_interval_s must be >= 0 and generation_timeout_s > 0",
+            ));
         }
         let api: Box<dyn VideoApi> = match w.provider {
             WorldModelProvider::Replicate => Box::new(Replicate {
@@ -413,13 +452,16 @@ impl ModelsConfig {
                 model,
             }),
             WorldModelProvider::Comfyui => {
-                let path = w.workflow.as_ref().ok_or(
+                let path = w.workflow.as_ref().ok_or(ConfigError::Invalid(
                     "the comfyui world model needs world_model.workflow: a workflow file in API format",
-                )?;
-                let text = std::fs::read_to_string(path)
-                    .map_err(|e| format!("{}: {e}", path.display()))?;
-                let workflow = serde_json::from_str(&text)
-                    .map_err(|e| format!("{}: not JSON: {e}", path.display()))?;
+                ))?;
+                let file = |message: String| ConfigError::File {
+                    path: path.clone(),
+                    message,
+                };
+                let text = std::fs::read_to_string(path).map_err(|e| file(e.to_string()))?;
+                let workflow =
+                    serde_json::from_str(&text).map_err(|e| file(format!("not JSON: {e}")))?;
                 let comfy = ComfyUi {
                     base_url: base.clone(),
                     workflow,
@@ -428,7 +470,7 @@ impl ModelsConfig {
                 };
                 comfy
                     .check()
-                    .map_err(|e| format!("{} (world_model.comfyui): {e}", path.display()))?;
+                    .map_err(|e| file(format!("(world_model.comfyui) {e}")))?;
                 Box::new(comfy)
             }
             WorldModelProvider::Sim => unreachable!("no defaults for the simulated world model"),
@@ -442,7 +484,7 @@ impl ModelsConfig {
         embodiment: &Embodiment,
         cancel: &Cancel,
         env: Env,
-    ) -> Result<Option<VlmReasoner>, String> {
+    ) -> Result<Option<VlmReasoner>, ConfigError> {
         let Some((api, base, auth, templates)) = self.reasoner_parts(env)? else {
             return Ok(None);
         };
@@ -471,7 +513,7 @@ impl ModelsConfig {
         &self,
         cancel: &Cancel,
         env: Env,
-    ) -> Result<Option<RemoteWorldModel>, String> {
+    ) -> Result<Option<RemoteWorldModel>, ConfigError> {
         let Some((api, base, auth)) = self.world_model_parts(env)? else {
             return Ok(None);
         };
@@ -518,16 +560,16 @@ mod tests {
     fn a_missing_key_is_named_before_any_work_and_local_servers_need_none() {
         let mut c = ModelsConfig::default();
         c.reasoner.provider = ReasonerProvider::Openai;
-        let e = c.check(&env_with(&[])).unwrap_err();
+        let e = c.check(&env_with(&[])).unwrap_err().to_string();
         assert!(e.contains("OPENAI_API_KEY"), "{e}");
         c.check(&env_with(&[("OPENAI_API_KEY", "sk-x")])).unwrap();
         c.reasoner.base_url = Some("http://localhost:11434/v1".into());
         c.check(&env_with(&[])).unwrap();
         c.world_model.provider = WorldModelProvider::Fal;
-        let e = c.check(&env_with(&[])).unwrap_err();
+        let e = c.check(&env_with(&[])).unwrap_err().to_string();
         assert!(e.contains("FAL_KEY"), "{e}");
         c.world_model.api_key_env = Some("MY_FAL".into());
-        let e = c.check(&env_with(&[])).unwrap_err();
+        let e = c.check(&env_with(&[])).unwrap_err().to_string();
         assert!(e.contains("MY_FAL") && !e.contains("api_key_env"), "{e}");
     }
 
@@ -547,10 +589,10 @@ mod tests {
         assert_eq!(c.world_model.video.extra_input["go_fast"], true);
         assert!(c.call_cache().dir().is_none());
         std::fs::write(&path, "[reasoner]\nprovider = \"gpt5\"\n").unwrap();
-        let e = ModelsConfig::load(&path).unwrap_err();
+        let e = ModelsConfig::load(&path).unwrap_err().to_string();
         assert!(e.contains("models.toml") && e.contains("provider"), "{e}");
         std::fs::write(&path, "[world_model]\nmodle = \"x\"\n").unwrap();
-        let e = ModelsConfig::load(&path).unwrap_err();
+        let e = ModelsConfig::load(&path).unwrap_err().to_string();
         assert!(e.contains("modle"), "{e}");
     }
 
@@ -559,7 +601,11 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let mut c = ModelsConfig::default();
         c.world_model.provider = WorldModelProvider::Comfyui;
-        assert!(c.check(&env_with(&[])).unwrap_err().contains("workflow"));
+        assert!(c
+            .check(&env_with(&[]))
+            .unwrap_err()
+            .to_string()
+            .contains("workflow"));
         let wf = dir.path().join("wf.json");
         std::fs::write(
             &wf,
@@ -569,7 +615,7 @@ mod tests {
         c.world_model.workflow = Some(wf);
         c.world_model.comfyui.prompt_node = "6".into();
         c.world_model.comfyui.image_node = "9".into();
-        let e = c.check(&env_with(&[])).unwrap_err();
+        let e = c.check(&env_with(&[])).unwrap_err().to_string();
         assert!(e.contains("\"9\"") && e.contains("52"), "{e}");
         c.world_model.comfyui.image_node = "52".into();
         c.check(&env_with(&[])).unwrap();
