@@ -89,6 +89,11 @@ pub struct ExperimentArgs {
     /// Samples to collect when an adapter must be trained first.
     #[arg(long, default_value_t = 10_000)]
     adapter_samples: usize,
+    /// Episodes in flight at once (by default one per CPU thread): more
+    /// than the cores when episodes mostly wait, on hosted models or with
+    /// injected latencies.
+    #[arg(long, value_name = "N")]
+    concurrency: Option<usize>,
     /// Waits that make the stand-ins as slow as real models and robots.
     #[command(flatten)]
     latency: LatencyArgs,
@@ -198,6 +203,9 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
         Experiment::Two => 1,
         Experiment::FirstAttempt => 10,
     });
+    if args.concurrency == Some(0) {
+        bail!("--concurrency must be at least 1");
+    }
     if episodes == 0 || tasks.is_empty() || methods.is_empty() {
         bail!("nothing to run: give at least one task, method and episode");
     }
@@ -259,7 +267,9 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
             .progress_chars("=> "),
     );
     bar.set_message("episodes");
-    let results = run_sweep(&config, &plan, &cells, &args.out, &|| bar.inc(1))?;
+    let results = run_sweep(&config, &plan, &cells, &args.out, args.concurrency, &|| {
+        bar.inc(1)
+    })?;
     bar.finish();
     if shard.count > 1 {
         println!(

@@ -113,6 +113,20 @@ fn bad_flags_are_refused() {
         .unwrap()
         .contains("--noise must be a non-negative number"));
     let out = bin()
+        .args(["eval", "exp1", "--out", "unused", "--concurrency", "0"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8(out.stderr)
+        .unwrap()
+        .contains("--concurrency must be at least 1"));
+    let out = bin()
+        .args(["eval", "exp1", "--out", "unused", "--shard", "2/2"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8(out.stderr).unwrap().contains("I/N"));
+    let out = bin()
         .args(["run", "--task", "pick the cube", "--seed", "many"])
         .output()
         .unwrap();

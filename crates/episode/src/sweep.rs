@@ -48,6 +48,9 @@ pub enum SweepRunError {
     /// No adapter was prepared for a cell of the grid.
     #[error("no adapter for {0} from the {1} view")]
     NoCell(String, String),
+    /// The threads for the episodes in flight could not be started.
+    #[error("starting the episodes' threads: {0}")]
+    Pool(String),
     /// A result could not be written.
     #[error("{}: {source}", path.display())]
     Io {
@@ -59,10 +62,30 @@ pub enum SweepRunError {
 }
 
 /// Runs `keys` of `config` into `out` (run folders under `out/runs/`, one
-/// result per episode under `out/episodes/`), calling `progress` as each
-/// finishes; episodes already finished there are read, not run. Results in
-/// the order of `keys`.
+/// result per episode under `out/episodes/`), `in_flight` episodes at a
+/// time (`None`: one per CPU thread), calling `progress` as each finishes;
+/// episodes already finished there are read, not run. Results in the order
+/// of `keys`. Episodes that mostly wait (on hosted models, or a robot in
+/// real time) want more in flight than there are cores.
 pub fn run_sweep(
+    config: &SweepConfig,
+    keys: &[EpisodeKey],
+    cells: &BTreeMap<(String, String), Cell>,
+    out: &Path,
+    in_flight: Option<usize>,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Vec<EpisodeResult>, SweepRunError> {
+    match in_flight {
+        Some(n) => rayon::ThreadPoolBuilder::new()
+            .num_threads(n.max(1))
+            .build()
+            .map_err(|e| SweepRunError::Pool(e.to_string()))?
+            .install(|| run_all(config, keys, cells, out, progress)),
+        None => run_all(config, keys, cells, out, progress),
+    }
+}
+
+fn run_all(
     config: &SweepConfig,
     keys: &[EpisodeKey],
     cells: &BTreeMap<(String, String), Cell>,
