@@ -1,7 +1,11 @@
 //! Scripted demonstrations: motion primitives (move the tool, open or close
 //! a gripper, wait) solved with inverse kinematics into a joint-space script,
 //! with noise on targets and timing so imagined videos are imperfect the way
-//! generated videos are.
+//! generated videos are. The primitives are in `builder`, where a gripper
+//! takes an object in `geometry`, and each skill is one function: `pick`
+//! (grasp, lift, with both arms, hand over), `push`, `tools` (sweep, wipe),
+//! `furniture` (open, put in, take out) and `pairs` (a rope's ends, a
+//! tissue's corners, two buttons).
 
 mod builder;
 mod furniture;
