@@ -143,6 +143,18 @@ pub fn run(command: EvalCommand) -> Result<()> {
         EvalCommand::FirstAttempt(args) => experiment(args, Experiment::FirstAttempt),
         EvalCommand::Merge { out, shards } => {
             let started = std::time::Instant::now();
+            // The merged folder gets a manifest of its own: it must not be a shard's.
+            if let Ok(o) = std::fs::canonicalize(&out) {
+                if shards
+                    .iter()
+                    .any(|s| std::fs::canonicalize(s).is_ok_and(|s| s == o))
+                {
+                    bail!(
+                        "--out {} is one of the shards: merge into a folder of its own",
+                        out.display()
+                    );
+                }
+            }
             let (config, results) = pa_eval::sweep::merge(&shards)?;
             std::fs::create_dir_all(&out)?;
             ShardManifest::new(&config, Shard::WHOLE, &config.grid()).write(&out)?;

@@ -93,6 +93,9 @@ fn two_shards_merged_give_the_unsharded_results_and_strays_are_refused() {
     // An episode in two shards: the unsharded run's folder holds all of them.
     let e = refused(&merge(&merged, &[&a, &whole]));
     assert!(e.contains("is in two shards"), "{e}");
+    // Into one of the shards (it would lose its manifest).
+    let e = refused(&merge(&a, &[&a, &b]));
+    assert!(e.contains("is one of the shards"), "{e}");
     // Not an experiment's folder.
     let e = refused(&merge(&merged, &[&data]));
     assert!(e.contains("shard.json"), "{e}");
