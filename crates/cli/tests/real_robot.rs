@@ -199,6 +199,28 @@ fn a_real_robot_run_without_a_terminal_asks_for_confirmation_or_refuses() {
 }
 
 #[test]
+fn a_robot_away_from_its_ready_pose_is_not_moved_and_the_summary_says_not_ready() {
+    let e = ur3();
+    let dir = tempfile::tempdir().unwrap();
+    let mut joints = ready(&e);
+    *joints.get_mut("left_elbow").unwrap() += 0.5;
+    let fake = FakeRos2Control::start(66, topics(&e), joints, None);
+    let config = settings_file(dir.path(), 66);
+    let out = run(dir.path(), &config, &[]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("left_elbow") && err.contains("ready pose"),
+        "{err}"
+    );
+    let summary = json(&run_folder(dir.path()).join("summary.json"));
+    assert_eq!(summary["success"], false);
+    assert_eq!(summary["executions"], 0);
+    assert_eq!(summary["robot_failure"], "not_ready");
+    assert!(fake.received().is_empty(), "nothing was sent");
+}
+
+#[test]
 fn a_robot_that_stops_answering_ends_the_run_with_the_arms_held() {
     let e = ur3();
     let dir = tempfile::tempdir().unwrap();

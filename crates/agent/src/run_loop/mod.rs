@@ -16,7 +16,7 @@ use crate::ahead::Ahead;
 use crate::conditioning::{ConditioningSettings, JointModel};
 use crate::operator::Operator;
 use pa_record::{slug, Ending, RecordError, RunRecord, RunSummary, StepRecord};
-use step::{run_step, Lookahead, StepAt, StepContext, StepOutcome};
+use step::{robot_kind, run_step, Lookahead, StepAt, StepContext, StepOutcome};
 
 /// The stages the loop drives, as trait objects.
 pub struct Stages<'a> {
@@ -117,11 +117,10 @@ pub fn run_task(
     let mut make_plan = |reasoner: &mut dyn Reasoner,
                          robot: &mut dyn Robot,
                          record: &mut RunRecord|
-     -> Result<Result<Plan, String>, RecordError> {
+     -> Result<Result<Plan, pa_core::Error>, RecordError> {
         let plan = robot
             .observe()
-            .and_then(|now| reasoner.plan(instruction, &now))
-            .map_err(|e| e.to_string());
+            .and_then(|now| reasoner.plan(instruction, &now));
         record_calls(record, "plans", reasoner.drain_calls())?;
         if let Ok(p) = &plan {
             plans += 1;
@@ -137,6 +136,7 @@ pub fn run_task(
         Ok(p) => p,
         Err(e) => {
             fatal = Some(format!("planning failed: {e}"));
+            robot_failure = robot_kind(&e);
             Plan::default()
         }
     };
@@ -282,7 +282,10 @@ pub fn run_task(
                 if verdict.kind == VerdictKind::Replan {
                     match make_plan(&mut *stages.reasoner, &mut *stages.robot, record)? {
                         Ok(p) => plan = p,
-                        Err(e) => fatal = Some(format!("replanning failed: {e}")),
+                        Err(e) => {
+                            fatal = Some(format!("replanning failed: {e}"));
+                            robot_failure = robot_kind(&e);
+                        }
                     }
                     next = 0;
                 }

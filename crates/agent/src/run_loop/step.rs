@@ -78,12 +78,14 @@ impl From<RecordError> for Stop {
 }
 
 fn fatal(what: &'static str) -> impl Fn(pa_core::Error) -> Stop {
-    move |e| {
-        let kind = match &e {
-            pa_core::Error::Robot { kind, .. } => Some(*kind),
-            _ => None,
-        };
-        Stop::Fatal(format!("{what} failed: {e}"), kind)
+    move |e| Stop::Fatal(format!("{what} failed: {e}"), robot_kind(&e))
+}
+
+/// How the robot failed, when `e` is the robot's error.
+pub(super) fn robot_kind(e: &pa_core::Error) -> Option<RobotFailure> {
+    match e {
+        pa_core::Error::Robot { kind, .. } => Some(*kind),
+        _ => None,
     }
 }
 
