@@ -270,6 +270,7 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
     };
     let shard = args.shard.unwrap_or(Shard::WHOLE);
     let plan = config.shard(shard)?;
+    pa_eval::sweep::check_resume(&args.out, &config)?;
     std::fs::create_dir_all(&args.out)?;
     ShardManifest::new(&config, shard, &plan).write(&args.out)?;
     let bar = ProgressBar::new(plan.len() as u64);

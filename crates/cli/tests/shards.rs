@@ -100,6 +100,15 @@ fn two_shards_merged_give_the_unsharded_results_and_strays_are_refused() {
     let e = refused(&merge(&merged, &[&data]));
     assert!(e.contains("shard.json"), "{e}");
 
+    // A folder of another configuration is not resumed into (its episodes
+    // would pass for this one's); the same configuration resumes.
+    let e = refused(&eval(&data, &whole, &["--noise", "2"]));
+    assert!(
+        e.contains("configured otherwise") && e.contains("noise"),
+        "{e}"
+    );
+    ok(&eval(&data, &whole, &[]));
+
     ok(&merge(&merged, &[&b, &a]));
     assert_eq!(results(&merged), results(&whole));
     for f in ["results.csv", "report.md", "index.html"] {

@@ -49,6 +49,14 @@ pub enum SweepError {
         /// The configuration's fields that differ.
         fields: String,
     },
+    /// An output folder that holds another configuration's episodes.
+    #[error("{} holds the episodes of an experiment configured otherwise ({fields} differ): give another --out, or remove it to start again", dir.display())]
+    OtherRun {
+        /// The folder.
+        dir: PathBuf,
+        /// The configuration's fields that differ.
+        fields: String,
+    },
     /// The same shard given twice.
     #[error("shard {index}/{count} is given twice: {} and {}", first.display(), second.display())]
     ShardTwice {
@@ -312,6 +320,34 @@ impl ShardManifest {
     }
 }
 
+/// Refuses to run `config` into `dir` when `dir` holds episodes run with
+/// other settings (noise, latencies, keypoint source, adapter samples):
+/// they would be taken as finished episodes of this run. A new folder, a
+/// resumed run, or a grid grown or cut (methods, cells, tasks, episodes)
+/// over the same settings is fine: its finished episodes are still valid.
+pub fn check_resume(dir: &Path, config: &SweepConfig) -> Result<()> {
+    let before = match ShardManifest::read(dir) {
+        Ok(m) => m.config,
+        Err(SweepError::NotAShard { .. }) => return Ok(()),
+        Err(e) => return Err(e),
+    };
+    let same_episodes = before.noise == config.noise
+        && before.latency == config.latency
+        && before.settings == config.settings;
+    if same_episodes {
+        return Ok(());
+    }
+    let fields: Vec<String> = differing_fields(&before, config)
+        .split(", ")
+        .filter(|f| f.starts_with("noise") || f.starts_with("latency") || f.starts_with("settings"))
+        .map(str::to_string)
+        .collect();
+    Err(SweepError::OtherRun {
+        dir: dir.to_path_buf(),
+        fields: fields.join(", "),
+    })
+}
+
 /// The finished episode `key` in the experiment folder `dir`, if there is
 /// one (a file cut short by a stopped run counts as not finished).
 pub fn finished(dir: &Path, key: &EpisodeKey) -> Option<EpisodeResult> {
@@ -493,6 +529,29 @@ mod tests {
             let e = bad.parse::<Shard>().unwrap_err().to_string();
             assert!(e.contains("I/N"), "{bad}: {e}");
         }
+    }
+
+    #[test]
+    fn a_folder_resumes_over_the_same_settings_only() {
+        let dir = tempfile::tempdir().unwrap();
+        let c = config();
+        check_resume(dir.path(), &c).unwrap();
+        ShardManifest::new(&c, Shard::WHOLE, &c.grid())
+            .write(dir.path())
+            .unwrap();
+        // More seeds and another method: the episodes run are still valid.
+        let mut grown = config();
+        grown.episodes = 9;
+        grown.methods.push("iterative+k4".into());
+        check_resume(dir.path(), &grown).unwrap();
+        // Other noise or another keypoint source: they are not.
+        let mut noisier = config();
+        noisier.noise = 2.0;
+        noisier
+            .settings
+            .insert("keypoints".into(), "learned".into());
+        let e = check_resume(dir.path(), &noisier).unwrap_err().to_string();
+        assert!(e.contains("noise, settings.keypoints differ"), "{e}");
     }
 
     #[test]
