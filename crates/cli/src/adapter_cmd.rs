@@ -90,12 +90,9 @@ pub fn record(
     if let Err(err) = ctrlc::set_handler(move || flag.cancel()) {
         tracing::warn!("Ctrl-C will not stop the recording cleanly: {err}");
     }
-    let Some(request) = &robot.driver else {
+    let Some(mut driver) = robot.connect(&e, speed_scale, &cancel)? else {
         anyhow::bail!("recording a collection needs a real robot (--robot); the simulator's is `adapter collect`");
     };
-    let mut driver = request
-        .open(&e, speed_scale, &cancel)
-        .with_context(|| format!("connecting to the robot ({})", request.address.describe()))?;
     let verifier = pa_agent::SafetyVerifier::new(&e, speed_scale);
     let check = |t: &pa_core::Trajectory| -> std::result::Result<(), String> {
         let evidence = pa_core::Evidence {

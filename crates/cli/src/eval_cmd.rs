@@ -315,7 +315,7 @@ fn finish(
             plot_exp2(out, results)?;
             report_exp2(results)
         }
-        _ => {
+        "first-attempt" => {
             let comparison = compare_methods(&config.methods, results);
             std::fs::write(
                 out.join("comparison.json"),
@@ -323,6 +323,7 @@ fn finish(
             )?;
             report_first_attempt(&comparison, config.latency)
         }
+        other => bail!("{}: unknown experiment \"{other}\"", out.display()),
     };
     std::fs::write(out.join("report.md"), &report)?;
     pa_report::write_eval_report(out, &crate::registry::skeleton)?;

@@ -49,6 +49,28 @@ impl RobotChoice {
     }
 }
 
+impl RobotChoice {
+    /// The driver, connected (or set up for its dry run), or `None` for
+    /// the simulated robot.
+    pub fn connect(
+        &self,
+        e: &Embodiment,
+        speed_scale: f64,
+        cancel: &Cancel,
+    ) -> Result<Option<Box<dyn Robot>>, EpisodeError> {
+        let Some(request) = &self.driver else {
+            return Ok(None);
+        };
+        request
+            .open(e, speed_scale, cancel)
+            .map(Some)
+            .map_err(|source| EpisodeError::Connect {
+                address: request.address.describe(),
+                source,
+            })
+    }
+}
+
 /// The loop's robot: `sim` when no driver is chosen; else the driver,
 /// connected (or set up for its dry run), alone or with `sim` as its twin
 /// when the embedded world model imagines in the simulated world.
@@ -60,15 +82,9 @@ pub fn loop_robot(
     speed_scale: f64,
     cancel: &Cancel,
 ) -> Result<Box<dyn Robot>, EpisodeError> {
-    let Some(request) = &choice.driver else {
+    let Some(driver) = choice.connect(e, speed_scale, cancel)? else {
         return Ok(sim);
     };
-    let driver = request
-        .open(e, speed_scale, cancel)
-        .map_err(|source| EpisodeError::Connect {
-            address: request.address.describe(),
-            source,
-        })?;
     Ok(if embedded_world_model {
         Box::new(TwinRobot::new(driver, sim, e))
     } else {

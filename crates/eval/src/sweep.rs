@@ -181,19 +181,15 @@ impl SweepConfig {
     /// same way.
     pub fn shard(&self, shard: Shard) -> Result<Vec<EpisodeKey>> {
         let grid = self.grid();
-        let mut costs = Vec::with_capacity(grid.len());
-        let mut method_cost = BTreeMap::new();
-        for k in &grid {
-            let cost = match method_cost.get(&k.method) {
-                Some(c) => *c,
-                None => {
-                    let c = expected_cost(&k.method)?;
-                    method_cost.insert(k.method.clone(), c);
-                    c
-                }
-            };
-            costs.push(cost);
-        }
+        let method_cost = self
+            .methods
+            .iter()
+            .map(|m| Ok((m.as_str(), expected_cost(m)?)))
+            .collect::<Result<BTreeMap<&str, f64>>>()?;
+        let costs: Vec<f64> = grid
+            .iter()
+            .map(|k| method_cost[k.method.as_str()])
+            .collect();
         let mut order: Vec<usize> = (0..grid.len()).collect();
         order.sort_by(|a, b| costs[*b].total_cmp(&costs[*a]).then(a.cmp(b)));
         let mut load = vec![0.0f64; shard.count];
@@ -337,14 +333,13 @@ pub fn check_resume(dir: &Path, config: &SweepConfig) -> Result<()> {
     if same_episodes {
         return Ok(());
     }
-    let fields: Vec<String> = differing_fields(&before, config)
-        .split(", ")
+    let fields = differing_fields(&before, config)
+        .into_iter()
         .filter(|f| f.starts_with("noise") || f.starts_with("latency") || f.starts_with("settings"))
-        .map(str::to_string)
         .collect();
     Err(SweepError::OtherRun {
         dir: dir.to_path_buf(),
-        fields: fields.join(", "),
+        fields: listed(fields),
     })
 }
 
@@ -367,15 +362,18 @@ pub fn merge(shards: &[PathBuf]) -> Result<(SweepConfig, Vec<EpisodeResult>)> {
             listed: "no shard folder was given".into(),
         });
     };
-    let first = ShardManifest::read(first_dir)?;
+    let manifests = shards
+        .iter()
+        .map(|dir| ShardManifest::read(dir))
+        .collect::<Result<Vec<_>>>()?;
+    let first = &manifests[0];
     let mut seen: BTreeMap<usize, &PathBuf> = BTreeMap::new();
-    for dir in shards {
-        let m = ShardManifest::read(dir)?;
+    for (dir, m) in shards.iter().zip(&manifests) {
         if m.digest != first.digest || m.config != first.config {
             return Err(SweepError::OtherConfiguration {
                 first: first_dir.clone(),
                 other: dir.clone(),
-                fields: differing_fields(&first.config, &m.config),
+                fields: listed(differing_fields(&first.config, &m.config)),
             });
         }
         if m.shard.count == first.shard.count {
@@ -424,11 +422,22 @@ pub fn merge(shards: &[PathBuf]) -> Result<(SweepConfig, Vec<EpisodeResult>)> {
             },
         });
     }
-    Ok((first.config, results))
+    Ok((first.config.clone(), results))
 }
 
-/// The top-level fields in which two configurations differ.
-fn differing_fields(a: &SweepConfig, b: &SweepConfig) -> String {
+/// `fields` for a message: comma-separated, or "the digest" when none is
+/// named (configurations equal field by field, digests not).
+fn listed(fields: Vec<String>) -> String {
+    if fields.is_empty() {
+        "the digest".into()
+    } else {
+        fields.join(", ")
+    }
+}
+
+/// The fields in which two configurations differ (a table's keys as
+/// `table.key`).
+fn differing_fields(a: &SweepConfig, b: &SweepConfig) -> Vec<String> {
     let (a, b) = (
         serde_json::to_value(a).unwrap_or_default(),
         serde_json::to_value(b).unwrap_or_default(),
@@ -453,11 +462,7 @@ fn differing_fields(a: &SweepConfig, b: &SweepConfig) -> String {
             }
         }
     }
-    if fields.is_empty() {
-        "the digest".into()
-    } else {
-        fields.join(", ")
-    }
+    fields
 }
 
 #[cfg(test)]
@@ -560,8 +565,8 @@ mod tests {
         let mut b = config();
         b.settings.insert("keypoints".into(), "learned".into());
         assert_ne!(a.digest(), b.digest());
-        assert_eq!(differing_fields(&a, &b), "settings.keypoints");
+        assert_eq!(differing_fields(&a, &b), ["settings.keypoints"]);
         b.episodes = 6;
-        assert_eq!(differing_fields(&a, &b), "episodes, settings.keypoints");
+        assert_eq!(differing_fields(&a, &b), ["episodes", "settings.keypoints"]);
     }
 }

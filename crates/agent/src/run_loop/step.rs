@@ -298,6 +298,14 @@ pub(super) fn run_step(
         // The next subtask's prompt (written from the predicted frame) and
         // its videos, made in another thread while this step executes.
         let reasoner = std::sync::Mutex::new(&mut **reasoner);
+        // Why an attempt ends before the robot moved, for the reasoner.
+        let tell = |text: &str| -> Result<(), Stop> {
+            reasoner
+                .lock()
+                .map_err(|_| Stop::Fatal("the reasoner panicked".into(), None))?
+                .feedback(subtask, text);
+            Ok(())
+        };
         std::thread::scope(|scope| {
             let pending = next_subtask.map(|next| {
                 let predicted = predicted_observation(&before, video, trajectory);
@@ -388,13 +396,9 @@ pub(super) fn run_step(
                     match decision {
                         Decision::Execute => {}
                         Decision::Reject(reason) => {
-                            reasoner
-                                .lock()
-                                .map_err(|_| Stop::Fatal("the reasoner panicked".into(), None))?
-                                .feedback(
-                                    subtask,
-                                    &format!("a person rejected the last video before execution: {reason}"),
-                                );
+                            tell(&format!(
+                                "a person rejected the last video before execution: {reason}"
+                            ))?;
                             return Err(Stop::Retry(format!(
                                 "rejected by the operator before execution: {reason}"
                             )));
@@ -434,13 +438,9 @@ pub(super) fn run_step(
                             "act",
                             serde_json::json!({"attempt": attempt, "refused": message}),
                         )?;
-                        reasoner
-                            .lock()
-                            .map_err(|_| Stop::Fatal("the reasoner panicked".into(), None))?
-                            .feedback(
-                                subtask,
-                                &format!("the robot refused the last trajectory before moving: {message}"),
-                            );
+                        tell(&format!(
+                            "the robot refused the last trajectory before moving: {message}"
+                        ))?;
                         return Err(Stop::Retry(format!(
                             "the robot refused the trajectory, nothing was sent: {message}"
                         )));
