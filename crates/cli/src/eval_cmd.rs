@@ -221,28 +221,17 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
     if episodes == 0 || tasks.is_empty() || methods.is_empty() {
         bail!("nothing to run: give at least one task, method and episode");
     }
-    let mut cells = BTreeMap::new();
     let embodiments = match &args.embodiments {
         Some(e) => list(e),
         None => vec![pa_sim::ur3::NAME.to_string()],
     };
-    for name in embodiments {
-        let e = registry::embodiment(&name)?;
-        for view in list(&args.views) {
-            let cached = args
-                .keypoints
-                .adapter(&args.data, &e, &view, args.adapter_samples)?;
-            cells.insert(
-                (name.clone(), view.clone()),
-                Cell {
-                    embodiment: e.clone(),
-                    model: Arc::new(cached.model),
-                    adapter_path: cached.model_path,
-                    keypoints: cached.source,
-                },
-            );
-        }
-    }
+    // The (embodiment, view) cells in run order, as the adapters are kept.
+    let cells: Vec<(String, String)> = embodiments
+        .iter()
+        .flat_map(|e| list(&args.views).into_iter().map(move |v| (e.clone(), v)))
+        .collect::<std::collections::BTreeSet<_>>()
+        .into_iter()
+        .collect();
     let config = SweepConfig {
         experiment: match which {
             Experiment::One => "exp1",
@@ -251,7 +240,7 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
         }
         .into(),
         methods: methods.clone(),
-        cells: cells.keys().cloned().collect(),
+        cells,
         tasks: tasks.iter().map(|t| t.id().to_string()).collect(),
         episodes,
         noise: args.noise,
@@ -270,7 +259,24 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
     };
     let shard = args.shard.unwrap_or(Shard::WHOLE);
     let plan = config.shard(shard)?;
+    // Refused before any adapter is trained.
     pa_eval::sweep::check_resume(&args.out, &config)?;
+    let mut cells = BTreeMap::new();
+    for (name, view) in &config.cells {
+        let e = registry::embodiment(name)?;
+        let cached = args
+            .keypoints
+            .adapter(&args.data, &e, view, args.adapter_samples)?;
+        cells.insert(
+            (name.clone(), view.clone()),
+            Cell {
+                embodiment: e,
+                model: Arc::new(cached.model),
+                adapter_path: cached.model_path,
+                keypoints: cached.source,
+            },
+        );
+    }
     std::fs::create_dir_all(&args.out)?;
     ShardManifest::new(&config, shard, &plan).write(&args.out)?;
     let bar = ProgressBar::new(plan.len() as u64);
