@@ -24,7 +24,7 @@ pub(super) struct Shared {
     pub(super) queue: VecDeque<Command>,
     pub(super) last: Command,
     pub(super) mode_machine: u8,
-    pub(super) gains: Gains,
+    gains: Gains,
     pub(super) quit: bool,
     /// Why the sender took the stop path or could not publish; sticks
     /// until the driver reads it.

@@ -18,7 +18,7 @@ pub const SCRIPT_PORT: u16 = 30002;
 
 /// Outputs read every cycle (the follower's echo register and, where the
 /// controller has it, `safety_status` follow).
-pub(super) const OUTPUTS: [&str; 6] = [
+const OUTPUTS: [&str; 6] = [
     "timestamp",
     "actual_q",
     "target_q",
@@ -28,11 +28,11 @@ pub(super) const OUTPUTS: [&str; 6] = [
 ];
 
 /// `robot_mode` in which the arm moves.
-pub(super) const ROBOT_MODE_RUNNING: i32 = 7;
+const ROBOT_MODE_RUNNING: i32 = 7;
 /// `runtime_state` while a program plays.
 pub(super) const RUNTIME_PLAYING: u32 = 2;
 /// `safety_mode` and `safety_status` values in which the arm may move (normal, reduced).
-pub(super) const SAFE_MODES: [i32; 2] = [1, 2];
+const SAFE_MODES: [i32; 2] = [1, 2];
 
 /// How to reach one controller and how to drive it.
 #[derive(Clone, Debug)]
@@ -82,15 +82,15 @@ impl UrConnection {
 pub struct UrArm {
     pub(super) connection: UrConnection,
     /// The embodiment's name of the arm, named in every fault.
-    pub(super) arm: String,
+    arm: String,
     pub(super) rtde: RtdeClient,
-    pub(super) outputs: Recipe,
-    pub(super) inputs: Recipe,
-    pub(super) has_safety_status: bool,
+    outputs: Recipe,
+    inputs: Recipe,
+    has_safety_status: bool,
     /// The last counter written (or seen echoed).
     pub(super) counter: i32,
     /// The last target written.
-    pub(super) last_target: Option<Vec<f64>>,
+    last_target: Option<Vec<f64>>,
     /// Counters written during a motion and not yet echoed, with when.
     pub(super) unechoed: VecDeque<(i32, Instant)>,
 }
@@ -254,7 +254,7 @@ impl UrArm {
     }
 
     /// The next package's state (the stream must be running).
-    pub(super) fn state(&mut self) -> Result<ArmState, RobotError> {
+    fn state(&mut self) -> Result<ArmState, RobotError> {
         let f = self.rtde.read_outputs(&self.outputs)?;
         Ok(ArmState {
             timestamp_s: f[0][0],

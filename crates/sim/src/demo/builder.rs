@@ -20,7 +20,7 @@ pub(super) const STRAIGHT_STEP_M: f64 = 0.01;
 pub(super) struct Builder<'a> {
     pub(super) e: &'a Embodiment,
     pub(super) noise: DemoNoise,
-    pub(super) rng: &'a mut ChaCha8Rng,
+    rng: &'a mut ChaCha8Rng,
     pub(super) q: Vec<f64>,
     pub(super) script: Script,
 }
@@ -52,7 +52,7 @@ impl<'a> Builder<'a> {
             .sample(self.rng)
     }
 
-    pub(super) fn jitter_duration(&mut self, nominal_s: f64) -> f64 {
+    fn jitter_duration(&mut self, nominal_s: f64) -> f64 {
         let n = self.normal(self.noise.timing_sigma());
         (nominal_s * (1.0 + n)).max(0.4 * nominal_s)
     }
@@ -80,7 +80,7 @@ impl<'a> Builder<'a> {
         self.push_path(Vec::new(), duration_s);
     }
 
-    pub(super) fn push_path(&mut self, via: Vec<Vec<f64>>, duration_s: f64) {
+    fn push_path(&mut self, via: Vec<Vec<f64>>, duration_s: f64) {
         let d = self.jitter_duration(duration_s);
         self.script.segments.push(Segment {
             duration_s: d,
@@ -89,7 +89,7 @@ impl<'a> Builder<'a> {
         });
     }
 
-    pub(super) fn set_arm(&mut self, arm: usize, target: &DMat4) -> Result<(), DemoError> {
+    fn set_arm(&mut self, arm: usize, target: &DMat4) -> Result<(), DemoError> {
         // From the current pose first; from the arm's ready pose if that fails
         // (after a fumble the arm can sit where the solver gets stuck).
         let mut ready = self.q.clone();
@@ -163,7 +163,7 @@ impl<'a> Builder<'a> {
         first
     }
 
-    pub(super) fn try_straight(
+    fn try_straight(
         &mut self,
         targets: &[(usize, DMat4)],
         duration_s: f64,
@@ -223,7 +223,7 @@ impl<'a> Builder<'a> {
     }
 
     /// Whether `arm` is more than 0.2 rad from its ready pose in any joint.
-    pub(super) fn away_from_ready(&self, arm: usize) -> bool {
+    fn away_from_ready(&self, arm: usize) -> bool {
         let o = self.e.arm_offset(arm);
         let ready = &self.e.arms[arm].collection_centre_rad;
         ready
@@ -233,7 +233,7 @@ impl<'a> Builder<'a> {
     }
 
     /// Moves `arm` back to its ready pose in joint space, gripper open.
-    pub(super) fn arm_to_ready(&mut self, arm: usize, duration_s: f64) {
+    fn arm_to_ready(&mut self, arm: usize, duration_s: f64) {
         let o = self.e.arm_offset(arm);
         let ready = self.e.arms[arm].collection_centre_rad.clone();
         self.q[o..o + ready.len()].copy_from_slice(&ready);

@@ -25,7 +25,7 @@ pub(super) fn to_pose(t: &DMat4) -> Pose {
 }
 
 /// A cylinder standing along the body's z axis (rapier's stand along y).
-pub(super) fn upright_cylinder(half_height_m: f64, radius_m: f64) -> ColliderBuilder {
+fn upright_cylinder(half_height_m: f64, radius_m: f64) -> ColliderBuilder {
     ColliderBuilder::cylinder(half_height_m as f32, radius_m as f32).rotation(Vec3::new(
         std::f32::consts::FRAC_PI_2,
         0.0,
@@ -34,13 +34,13 @@ pub(super) fn upright_cylinder(half_height_m: f64, radius_m: f64) -> ColliderBui
 }
 
 /// Collision group of the robot's links and fingers.
-pub(super) const ROBOT_GROUP: Group = Group::GROUP_2;
+const ROBOT_GROUP: Group = Group::GROUP_2;
 
-pub(super) fn robot_groups() -> InteractionGroups {
+fn robot_groups() -> InteractionGroups {
     InteractionGroups::new(ROBOT_GROUP, Group::ALL, Default::default())
 }
 
-pub(super) fn shape_collider(shape: &Shape) -> ColliderBuilder {
+fn shape_collider(shape: &Shape) -> ColliderBuilder {
     match *shape {
         Shape::Cuboid { half_extents_m: h } => {
             ColliderBuilder::cuboid(h[0] as f32, h[1] as f32, h[2] as f32)
@@ -55,7 +55,7 @@ pub(super) fn shape_collider(shape: &Shape) -> ColliderBuilder {
 
 /// The colliders of an object: its shape and its parts, the mass shared
 /// by volume; a soft object does not collide with the robot.
-pub(super) fn object_colliders(o: &SceneObject) -> Vec<ColliderBuilder> {
+fn object_colliders(o: &SceneObject) -> Vec<ColliderBuilder> {
     let total: f64 = o.shape.volume_m3() + o.parts.iter().map(|p| p.shape.volume_m3()).sum::<f64>();
     let groups = if o.soft {
         InteractionGroups::new(Group::GROUP_1, Group::ALL ^ ROBOT_GROUP, Default::default())
