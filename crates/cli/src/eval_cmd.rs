@@ -77,15 +77,38 @@ pub struct ExperimentArgs {
     noise: f64,
     /// Output folder (episodes, results, report).
     #[arg(long)]
-    out: PathBuf,
+    pub(crate) out: PathBuf,
     /// Runs one part of the experiment's episodes, I of N (from 0): on
     /// other machines or as a cluster's job array; `eval merge` puts the
     /// shards' folders together.
     #[arg(long, value_name = "I/N")]
     shard: Option<Shard>,
+    /// Runs the experiment's shards as jobs of the Ray cluster whose
+    /// dashboard is at URL (`http://HEAD:8265`), shows their progress and
+    /// merges them into --out; --out and --data must be on storage every
+    /// node sees, and this program at the same path on every node. Run
+    /// again, it finds its jobs and resumes those that did not finish.
+    #[arg(
+        long,
+        value_name = "URL",
+        conflicts_with = "shard",
+        requires = "shards"
+    )]
+    pub(crate) ray: Option<String>,
+    /// How many shards (jobs) --ray cuts the experiment into.
+    #[arg(long, value_name = "N", requires = "ray")]
+    pub(crate) shards: Option<usize>,
+    /// Custom resources each Ray job reserves, `NAME=AMOUNT,...`: the jobs
+    /// go to the nodes that have them (a worker node started with
+    /// `ray start --resources '{"NAME": 4}'`).
+    #[arg(long, value_name = "NAME=AMOUNT,...", requires = "ray")]
+    pub(crate) ray_resources: Option<String>,
+    /// CPUs each Ray job reserves on its node.
+    #[arg(long, value_name = "N", default_value_t = 1.0)]
+    pub(crate) ray_cpus: f64,
     /// Folder of cached adapters.
     #[arg(long, env = "PHYSICAL_AGENT_DATA", default_value = "data")]
-    data: PathBuf,
+    pub(crate) data: PathBuf,
     /// Samples to collect when an adapter must be trained first.
     #[arg(long, default_value_t = 10_000)]
     adapter_samples: usize,
@@ -257,6 +280,9 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
             ),
         ]),
     };
+    if args.shards == Some(0) {
+        bail!("--shards must be at least 1");
+    }
     let shard = args.shard.unwrap_or(Shard::WHOLE);
     let plan = config.shard(shard)?;
     // Refused before any adapter is trained.
@@ -276,6 +302,11 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
                 keypoints: cached.source,
             },
         );
+    }
+    // The adapters are trained (above) before any job starts, so that
+    // shards never train the same one at once.
+    if let (Some(url), Some(count)) = (&args.ray, args.shards) {
+        return crate::ray_cmd::run_on_ray(&args, &config, url, count, started);
     }
     std::fs::create_dir_all(&args.out)?;
     ShardManifest::new(&config, shard, &plan).write(&args.out)?;
@@ -303,7 +334,7 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
 
 /// Writes an experiment's results, plots, report and index page, and prints
 /// the report: the same for an unsharded run and for merged shards.
-fn finish(
+pub(crate) fn finish(
     config: &SweepConfig,
     out: &std::path::Path,
     results: &[EpisodeResult],

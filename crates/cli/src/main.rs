@@ -6,6 +6,7 @@ mod confirm;
 mod eval_cmd;
 mod keypoints_args;
 mod models_args;
+mod ray_cmd;
 mod registry;
 #[cfg(feature = "rerun")]
 mod rerun_export;

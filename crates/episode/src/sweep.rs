@@ -10,7 +10,7 @@ use pa_adapter::source::KeypointSource;
 use pa_adapter::AdapterModel;
 use pa_core::{Embodiment, VerdictKind};
 use pa_eval::experiment::{parse_method, EpisodeResult, ExperimentError};
-use pa_eval::sweep::{finished, EpisodeKey, SweepConfig, EPISODES_DIR};
+use pa_eval::sweep::{episode_path, finished, EpisodeKey, SweepConfig, EPISODES_DIR};
 use pa_record::{Latency, RunSummary};
 use rayon::prelude::*;
 
@@ -110,7 +110,7 @@ fn run_all(
             }
             let r = run_one(config, key, cells, out, latency)?;
             // Written last and whole: a stopped run resumes from here.
-            let done = done_dir.join(format!("{}.json", key.id()));
+            let done = episode_path(out, key);
             let tmp = done.with_extension("partial");
             let io = |source| SweepRunError::Io {
                 path: done.clone(),

@@ -346,9 +346,14 @@ pub fn check_resume(dir: &Path, config: &SweepConfig) -> Result<()> {
 /// The finished episode `key` in the experiment folder `dir`, if there is
 /// one (a file cut short by a stopped run counts as not finished).
 pub fn finished(dir: &Path, key: &EpisodeKey) -> Option<EpisodeResult> {
-    let path = dir.join(EPISODES_DIR).join(format!("{}.json", key.id()));
-    let text = std::fs::read_to_string(path).ok()?;
+    let text = std::fs::read_to_string(episode_path(dir, key)).ok()?;
     serde_json::from_str(&text).ok()
+}
+
+/// Where the finished episode `key` is kept in the experiment folder `dir`
+/// (written whole, by a rename, when the episode ends).
+pub fn episode_path(dir: &Path, key: &EpisodeKey) -> PathBuf {
+    dir.join(EPISODES_DIR).join(format!("{}.json", key.id()))
 }
 
 /// The configuration of `shards` and all their episodes in grid order:

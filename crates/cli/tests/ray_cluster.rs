@@ -1,0 +1,186 @@
+//! `eval exp1 --ray URL --shards N` against a real Ray cluster: Ray's own
+//! `ray.cluster_utils.Cluster` (PyPI `ray[default]`) with a head and a
+//! worker node on this machine, token authentication on (Ray's default
+//! since 2.61). The shards run as Ray jobs on the worker node, and the
+//! merged results equal the unsharded run's; run again, the experiment
+//! finds its finished jobs instead of submitting new ones, and a shard
+//! whose episodes were lost is submitted again.
+//!
+//! Needs `python3` with `ray[default]`; without it the test says so and
+//! passes, unless `PHYSICAL_AGENT_REQUIRE_RAY` is set (CI sets it once the
+//! install worked).
+
+use std::io::{BufRead, BufReader, Read};
+use std::path::Path;
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn ray_available() -> bool {
+    let ok = Command::new("python3")
+        .args(["-c", "import ray.cluster_utils, aiohttp_cors"])
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ok {
+        assert!(
+            std::env::var_os("PHYSICAL_AGENT_REQUIRE_RAY").is_none(),
+            "python3 with ray[default] is required here"
+        );
+        eprintln!("skipped: no python3 with ray (pip install 'ray[default]')");
+    }
+    ok
+}
+
+/// The cluster, shut down when dropped.
+struct Cluster {
+    child: Child,
+    dashboard: String,
+}
+
+impl Cluster {
+    fn start(temp: &Path, token: &str) -> Self {
+        let port = std::net::TcpListener::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port();
+        let mut child = Command::new("python3")
+            .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/peers/ray_cluster.py"))
+            .arg(port.to_string())
+            .arg(temp)
+            .env("RAY_AUTH_MODE", "token")
+            .env("RAY_AUTH_TOKEN", token)
+            .env("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
+            .env("RAY_USAGE_STATS_ENABLED", "0")
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
+        let ready = lines.next().and_then(Result::ok);
+        if ready.as_deref() != Some("ready") {
+            let mut err = String::new();
+            let _ = child.stderr.take().unwrap().read_to_string(&mut err);
+            panic!("the Ray cluster did not start: {ready:?}\n{err}");
+        }
+        Self {
+            child,
+            dashboard: format!("http://127.0.0.1:{port}"),
+        }
+    }
+}
+
+impl Drop for Cluster {
+    fn drop(&mut self) {
+        // Closing its input shuts the cluster down; it is killed if it lingers.
+        drop(self.child.stdin.take());
+        let until = Instant::now() + Duration::from_secs(60);
+        while Instant::now() < until {
+            if let Ok(Some(_)) = self.child.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(200));
+        }
+        let _ = self.child.kill();
+    }
+}
+
+fn eval(data: &Path, out: &Path, extra: &[&str], token: &str) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_physical-agent"))
+        .args(["eval", "exp1", "--tasks", "push_cube,pick_cube"])
+        .args(["--methods", "single,iterative", "--episodes", "2"])
+        .args(["--adapter-samples", "400", "--data"])
+        .arg(data)
+        .arg("--out")
+        .arg(out)
+        .args(extra)
+        .env("RAY_AUTH_TOKEN", token)
+        .output()
+        .unwrap()
+}
+
+fn ok(o: &Output) -> String {
+    assert!(
+        o.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// results.json without wall times and run folders.
+fn results(dir: &Path) -> Vec<serde_json::Value> {
+    let v: Vec<serde_json::Value> =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("results.json")).unwrap()).unwrap();
+    v.into_iter()
+        .map(|mut r| {
+            let o = r.as_object_mut().unwrap();
+            o.remove("wall_time_s");
+            o.remove("run_dir");
+            r
+        })
+        .collect()
+}
+
+#[test]
+fn shards_run_as_ray_jobs_merge_into_the_unsharded_results_and_resume() {
+    if !ray_available() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let (whole, on_ray) = (dir.path().join("whole"), dir.path().join("ray"));
+    let token = "pa-test-token-0123456789abcdef";
+    ok(&eval(&data, &whole, &[], token));
+
+    let temp = dir.path().join("r");
+    let cluster = Cluster::start(&temp, token);
+    let ray = [
+        "--ray",
+        cluster.dashboard.as_str(),
+        "--shards",
+        "2",
+        "--ray-resources",
+        "pa_worker=1",
+    ];
+    let said = ok(&eval(&data, &on_ray, &ray, token));
+    assert_eq!(said.matches(" submitted").count(), 2, "{said}");
+    assert_eq!(results(&on_ray), results(&whole));
+    for shard in ["0", "1"] {
+        let episodes = std::fs::read_dir(on_ray.join("shards").join(shard).join("episodes"))
+            .unwrap()
+            .count();
+        assert!(episodes > 0, "shard {shard} ran nothing");
+    }
+    assert!(on_ray.join("report.md").exists() && on_ray.join("index.html").exists());
+
+    // Run again: both jobs are found finished; nothing is submitted.
+    let said = ok(&eval(&data, &on_ray, &ray, token));
+    assert_eq!(said.matches("already finished").count(), 2, "{said}");
+    assert!(!said.contains(" submitted"), "{said}");
+
+    // A shard whose episodes were lost is submitted again and resumes.
+    let lost = std::fs::read_dir(on_ray.join("shards/1/episodes"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    std::fs::remove_file(&lost).unwrap();
+    let said = ok(&eval(&data, &on_ray, &ray, token));
+    assert!(
+        said.contains("shard 1/2: job") && said.contains("-r1 submitted"),
+        "{said}"
+    );
+    assert!(lost.exists());
+    assert_eq!(results(&on_ray), results(&whole));
+
+    // The wrong token is refused with what to do.
+    let o = eval(&data, &on_ray, &ray, "not-the-token");
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("RAY_AUTH_TOKEN"), "{e}");
+    drop(cluster);
+}
