@@ -272,18 +272,62 @@ fn run_candidates(script: Script, wild: bool, max_attempts: usize, candidates: u
     run_judged(script, wild, max_attempts, candidates, None)
 }
 
-/// Scores candidates in the order it sees them.
-struct FakeJudge(Vec<f64>);
+/// Scores candidates in the order it sees them (0 once its scores run
+/// out), refusing those under its threshold when it has one.
+#[derive(Default)]
+struct FakeJudge {
+    scores: Vec<f64>,
+    threshold: Option<f64>,
+    /// Answers one score too few, as a malformed critic answer would.
+    short: bool,
+    /// How many candidates each call saw, and the prompt it saw.
+    calls: Vec<(usize, String)>,
+}
+
+impl FakeJudge {
+    fn ranking(scores: &[f64]) -> Self {
+        Self {
+            scores: scores.to_vec(),
+            ..Default::default()
+        }
+    }
+
+    fn critic(scores: &[f64], threshold: f64) -> Self {
+        Self {
+            scores: scores.to_vec(),
+            threshold: Some(threshold),
+            ..Default::default()
+        }
+    }
+}
+
 impl CandidateJudge for FakeJudge {
     fn name(&self) -> String {
         "fake judge".into()
     }
-    fn score(&mut self, _s: &Subtask, _v: &Video, _t: &Trajectory) -> Result<f64> {
-        Ok(if self.0.is_empty() {
-            0.0
-        } else {
-            self.0.remove(0)
-        })
+    fn judge(
+        &mut self,
+        at: &JudgeContext<'_>,
+        candidates: &[CandidateView<'_>],
+    ) -> Result<Vec<CandidateScore>> {
+        self.calls.push((candidates.len(), at.prompt.to_string()));
+        let n = candidates.len() - usize::from(self.short);
+        Ok((0..n)
+            .map(|_| {
+                let score = if self.scores.is_empty() {
+                    0.0
+                } else {
+                    self.scores.remove(0)
+                };
+                CandidateScore {
+                    score,
+                    reason: format!("scored {score}"),
+                }
+            })
+            .collect())
+    }
+    fn threshold(&self) -> Option<f64> {
+        self.threshold
     }
 }
 
@@ -578,7 +622,7 @@ fn with_candidates_a_failed_video_is_replaced_by_another_in_the_same_attempt() {
         &std::fs::read_to_string(two.dir.join("attempt_01/step_1_reach/candidates.json")).unwrap(),
     )
     .unwrap();
-    let c = candidates.as_array().unwrap();
+    let c = candidates["rounds"][0]["candidates"].as_array().unwrap();
     assert_eq!(c.len(), 2);
     assert_eq!(c[0]["accepted"], false);
     assert!(c[0]["error"]
@@ -591,7 +635,7 @@ fn with_candidates_a_failed_video_is_replaced_by_another_in_the_same_attempt() {
 
 #[test]
 fn the_judge_picks_the_candidate_it_scores_highest() {
-    let mut judge = FakeJudge(vec![0.1, 0.9, 0.4, 0.2, 0.3, 0.8]);
+    let mut judge = FakeJudge::ranking(&[0.1, 0.9, 0.4, 0.2, 0.3, 0.8]);
     let o = run_judged(Script::default(), false, 10, 3, Some(&mut judge));
     assert!(o.summary.success);
     let journal = std::fs::read_to_string(o.dir.join("journal.jsonl")).unwrap();
@@ -606,7 +650,115 @@ fn the_judge_picks_the_candidate_it_scores_highest() {
         &std::fs::read_to_string(o.dir.join("attempt_01/step_1_reach/candidates.json")).unwrap(),
     )
     .unwrap();
-    assert_eq!(c[1]["score"], 0.9);
+    assert_eq!(c["rounds"][0]["candidates"][1]["score"], 0.9);
+    assert_eq!(
+        c["rounds"].as_array().unwrap().len(),
+        1,
+        "a ranking judge never regenerates"
+    );
+    assert_eq!(o.summary.videos_generated, 6);
+}
+
+fn feedback_of(o: &Outcome) -> Vec<String> {
+    o.script.lock().unwrap().feedback.clone()
+}
+
+#[test]
+fn a_critic_that_refuses_every_candidate_gets_new_ones_from_a_prompt_with_its_reasons() {
+    // Round 0 of "reach": both under 0.8; round 1: the first passes.
+    let mut critic = FakeJudge::critic(&[0.3, 0.5, 0.9, 0.1, 0.85, 0.2], 0.8);
+    let o = run_judged(Script::default(), false, 10, 2, Some(&mut critic));
+    let s = &o.summary;
+    assert!(s.success && s.first_attempt_success, "{:?}", s.history);
+    assert_eq!(
+        s.videos_generated, 6,
+        "2 + 2 regenerated for reach, 2 for grasp"
+    );
+    let feedback = feedback_of(&o);
+    assert_eq!(feedback.len(), 1, "{feedback:?}");
+    assert!(
+        feedback[0].contains("a critic refused every video")
+            && feedback[0].contains("video 1: scored 0.3")
+            && feedback[0].contains("video 2: scored 0.5"),
+        "{feedback:?}"
+    );
+    // The video prompt was written again after the refusal.
+    let prompts: Vec<String> = o
+        .script
+        .lock()
+        .unwrap()
+        .prompted_from
+        .iter()
+        .map(|(n, _)| n.clone())
+        .collect();
+    assert_eq!(prompts, ["reach", "reach", "grasp"]);
+    let c: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(o.dir.join("attempt_01/step_1_reach/candidates.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(c["threshold"], 0.8);
+    let rounds = c["rounds"].as_array().unwrap();
+    assert_eq!(rounds.len(), 2);
+    assert_eq!(rounds[0]["candidates"][0]["refused_by_judge"], true);
+    assert_eq!(rounds[1]["candidates"][0]["refused_by_judge"], false);
+    assert_ne!(
+        rounds[0]["candidates"][0]["seed"], rounds[1]["candidates"][0]["seed"],
+        "regenerated candidates have seeds of their own"
+    );
+    assert_eq!(critic.calls.len(), 3);
+}
+
+#[test]
+fn after_its_rounds_a_refusing_critic_spends_the_attempt_and_the_reasoner_hears_every_reason() {
+    // Everything scores 0: two rounds of regeneration, then a new attempt.
+    let mut critic = FakeJudge::critic(&[], 0.8);
+    let o = run_judged(Script::default(), false, 2, 2, Some(&mut critic));
+    let s = &o.summary;
+    assert!(!s.success);
+    assert_eq!(s.executions, 0, "nothing the critic refused was executed");
+    assert_eq!(s.attempts, 2);
+    assert_eq!(
+        s.videos_generated, 12,
+        "3 rounds of 2 in each of 2 attempts"
+    );
+    let last = feedback_of(&o).last().cloned().unwrap();
+    assert!(
+        last.contains("refused before execution")
+            && last.contains("video 1: the critic refused it: scored 0")
+            && last.contains("video 2: the critic refused it"),
+        "{last}"
+    );
+    assert!(
+        s.history[0].reason.contains("video 2"),
+        "{:?}",
+        s.history[0]
+    );
+}
+
+#[test]
+fn a_critic_answer_that_does_not_fit_is_set_aside_and_the_verifier_ranks() {
+    let mut critic = FakeJudge {
+        short: true,
+        ..FakeJudge::critic(&[0.1], 0.8)
+    };
+    let o = run_judged(Script::default(), false, 10, 2, Some(&mut critic));
+    assert!(o.summary.success && o.summary.first_attempt_success);
+    let journal = std::fs::read_to_string(o.dir.join("journal.jsonl")).unwrap();
+    assert!(journal.contains("\"judge_failed\""), "{journal}");
+    assert!(journal.contains("answered for 1 of 2 candidates"));
+}
+
+#[test]
+fn when_every_candidate_is_refused_the_reasoner_hears_each_ones_findings() {
+    let o = run_candidates(Script::default(), true, 1, 3);
+    let feedback = feedback_of(&o);
+    let first = &feedback[0];
+    for k in 1..=3 {
+        assert!(
+            first.contains(&format!("video {k}: the verifier refused it")),
+            "{first}"
+        );
+    }
 }
 
 fn run_ahead(verdicts: &[VerdictKind], track_executions: bool) -> Outcome {

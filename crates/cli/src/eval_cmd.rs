@@ -9,16 +9,20 @@ use anyhow::{bail, Result};
 use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use pa_eval::experiment::{
-    compare_methods, list, parse_method, plot_exp1, plot_exp2, published_curves, report_exp1,
-    report_exp2, report_first_attempt, write_results, EpisodeResult, LatencyNote,
+    break_even, compare_methods, list, parse_method, plot_critic_accuracy, plot_exp1, plot_exp2,
+    published_curves, report_exp1, report_exp2, report_first_attempt, write_results, EpisodeResult,
+    LatencyNote,
 };
 use pa_eval::plots;
 use pa_eval::sweep::{Shard, ShardManifest, SweepConfig};
 
 use crate::keypoints_args::KeypointArgs;
+use crate::models_args::ModelArgs;
 use crate::registry;
 use crate::run_cmd::LatencyArgs;
-use pa_episode::sweep::{run_sweep, Cell};
+use pa_episode::sweep::{run_sweep, Cell, SweepOptions};
+use pa_record::RecordDetail;
+use pa_report::RunPages;
 
 /// The eval subcommands.
 #[derive(Subcommand)]
@@ -117,12 +121,32 @@ pub struct ExperimentArgs {
     /// injected latencies.
     #[arg(long, value_name = "N")]
     concurrency: Option<usize>,
+    /// How much each episode's run folder keeps: `minimal` (no videos, no
+    /// page; `physical-agent report DIR` builds one when wanted) or `full`
+    /// (videos, overlays and every run's page, linked from index.html).
+    #[arg(long, value_name = "full|minimal", default_value = "minimal")]
+    record: RecordDetail,
     /// Waits that make the stand-ins as slow as real models and robots.
     #[command(flatten)]
     latency: LatencyArgs,
     /// How the adapter finds the robot's keypoints.
     #[command(flatten)]
     keypoints: KeypointArgs,
+    /// The reasoner and world model (the embedded stand-ins by default):
+    /// hosted ones are judged in the embedded world on the same seeds.
+    #[command(flatten)]
+    models: ModelArgs,
+}
+
+impl ExperimentArgs {
+    /// Whether the index page builds every run's page: only when the runs
+    /// kept their videos (a minimal record builds pages on demand).
+    pub(crate) fn run_pages(&self) -> RunPages {
+        match self.record {
+            RecordDetail::Full => RunPages::BuildMissing,
+            RecordDetail::Minimal => RunPages::LinkExisting,
+        }
+    }
 }
 
 /// Runs the eval subcommand.
@@ -181,7 +205,8 @@ pub fn run(command: EvalCommand) -> Result<()> {
             let (config, results) = pa_eval::sweep::merge(&shards)?;
             std::fs::create_dir_all(&out)?;
             ShardManifest::new(&config, Shard::WHOLE, &config.grid()).write(&out)?;
-            finish(&config, &out, &results, started)
+            // Pages are not built for every run here: `report DIR` does.
+            finish(&config, &out, &results, RunPages::LinkExisting, started)
         }
     }
 }
@@ -255,6 +280,33 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
         .collect::<std::collections::BTreeSet<_>>()
         .into_iter()
         .collect();
+    // Keys, prompt files and workflows are checked before any work starts.
+    let models = args.models.resolve(&args.data)?;
+    models.check(&pa_models::config::process_env)?;
+    let vlm_critic = methods.iter().any(|m| {
+        parse_method(m).is_ok_and(|m| m.critic == Some(pa_eval::experiment::CriticChoice::Vlm))
+    });
+    if vlm_critic && models.reasoner.provider == pa_models::ReasonerProvider::Oracle {
+        bail!(pa_episode::EpisodeError::CriticNeedsReasoner);
+    }
+    let mut settings = BTreeMap::from([
+        ("keypoints".to_string(), args.keypoints.keypoints.clone()),
+        (
+            "adapter_samples".to_string(),
+            args.adapter_samples.to_string(),
+        ),
+    ]);
+    // Episodes judged with other models are other episodes (the stand-ins
+    // add nothing, so older folders still resume).
+    if models.reasoner.provider != pa_models::ReasonerProvider::Oracle
+        || models.world_model.provider != pa_models::WorldModelProvider::Sim
+    {
+        settings.insert(
+            "models".to_string(),
+            serde_json::json!({"reasoner": models.reasoner, "world_model": models.world_model})
+                .to_string(),
+        );
+    }
     let config = SweepConfig {
         experiment: match which {
             Experiment::One => "exp1",
@@ -272,13 +324,7 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
             reasoner_s: latency.reasoner_s,
             real_time: latency.real_time,
         },
-        settings: BTreeMap::from([
-            ("keypoints".to_string(), args.keypoints.keypoints.clone()),
-            (
-                "adapter_samples".to_string(),
-                args.adapter_samples.to_string(),
-            ),
-        ]),
+        settings,
     };
     if args.shards == Some(0) {
         bail!("--shards must be at least 1");
@@ -317,9 +363,12 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
             .progress_chars("=> "),
     );
     bar.set_message("episodes");
-    let results = run_sweep(&config, &plan, &cells, &args.out, args.concurrency, &|| {
-        bar.inc(1)
-    })?;
+    let options = SweepOptions {
+        in_flight: args.concurrency,
+        record: args.record,
+        models,
+    };
+    let results = run_sweep(&config, &plan, &cells, &args.out, &options, &|| bar.inc(1))?;
     bar.finish();
     if shard.count > 1 {
         println!(
@@ -329,7 +378,7 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
         );
         return Ok(());
     }
-    finish(&config, &args.out, &results, started)
+    finish(&config, &args.out, &results, args.run_pages(), started)
 }
 
 /// Writes an experiment's results, plots, report and index page, and prints
@@ -338,6 +387,7 @@ pub(crate) fn finish(
     config: &SweepConfig,
     out: &std::path::Path,
     results: &[EpisodeResult],
+    pages: RunPages,
     started: std::time::Instant,
 ) -> Result<()> {
     write_results(out, results)?;
@@ -353,17 +403,25 @@ pub(crate) fn finish(
             report_exp2(results)
         }
         "first-attempt" => {
-            let comparison = compare_methods(&config.methods, results);
+            let comparison =
+                compare_methods(&config.methods, results, config.latency.world_model_s);
             std::fs::write(
                 out.join("comparison.json"),
                 serde_json::to_string_pretty(&comparison)?,
             )?;
+            plot_critic_accuracy(out, &comparison)?;
+            if let Some(b) = break_even(&comparison) {
+                std::fs::write(
+                    out.join("break_even.json"),
+                    serde_json::to_string_pretty(&b)?,
+                )?;
+            }
             report_first_attempt(&comparison, config.latency)
         }
         other => bail!("{}: unknown experiment \"{other}\"", out.display()),
     };
     std::fs::write(out.join("report.md"), &report)?;
-    pa_report::write_eval_report(out, &crate::registry::skeleton)?;
+    pa_report::write_eval_report(out, &crate::registry::skeleton, pages)?;
     print!("{report}");
     let wall = started.elapsed().as_secs_f64();
     println!(

@@ -52,7 +52,7 @@ enum Command {
     },
     /// The paper's experiments and statistics.
     #[command(subcommand)]
-    Eval(eval_cmd::EvalCommand),
+    Eval(Box<eval_cmd::EvalCommand>),
 }
 
 #[derive(Subcommand)]
@@ -168,7 +168,7 @@ enum AdapterCommand {
 
 fn report(dir: &std::path::Path) -> anyhow::Result<()> {
     let path = if dir.join("results.json").exists() {
-        pa_report::write_eval_report(dir, &registry::skeleton)?
+        pa_report::write_eval_report(dir, &registry::skeleton, pa_report::RunPages::BuildMissing)?
     } else {
         let folder = pa_record::RunFolder::open(dir)?;
         let edges = folder
@@ -223,7 +223,7 @@ fn main() -> ExitCode {
         .init();
     let result = match cli.command {
         Command::Run(args) => run_cmd::run(*args),
-        Command::Eval(command) => eval_cmd::run(command),
+        Command::Eval(command) => eval_cmd::run(*command),
         Command::Tasks(args) => tasks_cmd::run(args),
         Command::Prompts { out } => prompts(out.as_deref()),
         Command::Report { dir } => report(&dir),

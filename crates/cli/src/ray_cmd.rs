@@ -137,7 +137,7 @@ pub fn run_on_ray(
     }
     let (config, results) = pa_eval::sweep::merge(&shard_jobs.dirs())?;
     ShardManifest::new(&config, Shard::WHOLE, &config.grid()).write(&out)?;
-    finish(&config, &out, &results, started)
+    finish(&config, &out, &results, args.run_pages(), started)
 }
 
 /// "2 running, 1 pending, 1 done".

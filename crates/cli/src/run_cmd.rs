@@ -10,7 +10,8 @@ use pa_adapter::cache::CachedAdapter;
 use pa_agent::RunSummary;
 use pa_core::Cancel;
 pub use pa_episode::Latency;
-use pa_episode::{run_episode, Episode};
+use pa_episode::{run_episode, CriticChoice, Episode};
+use pa_record::RecordDetail;
 use pa_sim::Task;
 
 use crate::keypoints_args::KeypointArgs;
@@ -24,6 +25,11 @@ pub struct RunArgs {
     /// The instruction, or a task id (see `physical-agent tasks`).
     #[arg(long)]
     task: String,
+    /// How much the run folder keeps: `full` (the videos, their keypoint
+    /// overlays and the report page) or `minimal` (no videos; `physical-agent
+    /// report DIR` builds the page later).
+    #[arg(long, value_name = "full|minimal", default_value = "full")]
+    record: RecordDetail,
     /// Seed of the scene and of the imagined videos.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -58,8 +64,26 @@ pub struct RunArgs {
     candidates: u32,
     /// Rank candidates by rehearsing each in a clone of the simulated world
     /// (simulation only; with --candidates 2 or more).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "critic")]
     rehearse: bool,
+    /// Judge candidates by a video critic, which refuses those it scores
+    /// under --critic-threshold and has new ones made from a prompt with
+    /// its reasons: `vlm` (the configured reasoner watches them) or, in the
+    /// embedded world, `standin@P` (right with probability P).
+    #[arg(long, value_name = "vlm|standin@P")]
+    critic: Option<CriticChoice>,
+    /// The critic's score (0 to 100) a candidate needs.
+    #[arg(
+        long,
+        value_name = "SCORE",
+        default_value_t = 80.0,
+        requires = "critic"
+    )]
+    critic_threshold: f64,
+    /// Rounds of new candidates when the critic refused them all, before
+    /// the attempt is spent.
+    #[arg(long, value_name = "N", default_value_t = 2, requires = "critic")]
+    regeneration_rounds: usize,
     /// Generate the next subtask's videos while the robot executes and the
     /// reasoner judges the current one.
     #[arg(long)]
@@ -102,6 +126,12 @@ pub fn run(args: RunArgs) -> Result<()> {
     if args.max_attempts == 0 {
         bail!("--max-attempts must be at least 1");
     }
+    if !(0.0..=100.0).contains(&args.critic_threshold) {
+        bail!(
+            "--critic-threshold is a score from 0 to 100, got {}",
+            args.critic_threshold
+        );
+    }
     let latency = args.latency.resolve()?;
     // A source this build lacks, or that names nothing, is refused first.
     args.keypoints.choice()?;
@@ -132,6 +162,11 @@ pub fn run(args: RunArgs) -> Result<()> {
     // Keys, prompt files and workflows are checked before any work starts.
     let models = args.models.resolve(&args.data)?;
     models.check(&pa_models::config::process_env)?;
+    if args.critic == Some(CriticChoice::Vlm)
+        && models.reasoner.provider == pa_models::ReasonerProvider::Oracle
+    {
+        bail!(pa_episode::EpisodeError::CriticNeedsReasoner);
+    }
     let cancel = stop_on_ctrl_c();
     let CachedAdapter {
         model,
@@ -158,10 +193,14 @@ pub fn run(args: RunArgs) -> Result<()> {
             cancel: cancel.clone(),
             candidates: args.candidates as usize,
             rehearse: args.rehearse,
+            critic: args.critic,
+            critic_threshold: args.critic_threshold / 100.0,
+            regeneration_rounds: args.regeneration_rounds,
             generate_ahead: args.generate_ahead,
             latency,
             robot: robot.clone(),
             keypoints: keypoints.clone(),
+            record: args.record,
         };
         eprintln!(
             "running \"{}\" (seed {}) ...",
@@ -191,7 +230,14 @@ pub fn run(args: RunArgs) -> Result<()> {
                 rrd.display()
             );
         }
-        println!("report: {}", dir.join("report.html").display());
+        match args.record {
+            RecordDetail::Full => println!("report: {}", dir.join("report.html").display()),
+            RecordDetail::Minimal => println!(
+                "run folder: {} (its page: physical-agent report {})",
+                dir.display(),
+                dir.display()
+            ),
+        }
         outcomes.push((*task, summary, dir));
     }
     if outcomes.len() > 1 {

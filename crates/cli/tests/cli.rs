@@ -127,6 +127,50 @@ fn bad_flags_are_refused() {
     assert!(!out.status.success());
     assert!(String::from_utf8(out.stderr).unwrap().contains("I/N"));
     let out = bin()
+        .args(["eval", "exp1", "--out", "unused", "--record", "some"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8(out.stderr)
+        .unwrap()
+        .contains("full or minimal"));
+    // A VLM critic needs a VLM; refused before any adapter is trained.
+    for args in [
+        &["run", "--task", "pick_cube", "--critic", "vlm"][..],
+        &[
+            "eval",
+            "first-attempt",
+            "--out",
+            "unused",
+            "--methods",
+            "iterative+k4+critic",
+        ][..],
+    ] {
+        let out = bin().args(args).output().unwrap();
+        assert!(!out.status.success());
+        assert!(String::from_utf8(out.stderr)
+            .unwrap()
+            .contains("the oracle has no eyes"));
+    }
+    let out = bin()
+        .args(["run", "--task", "pick_cube", "--critic", "standin@2"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8(out.stderr)
+        .unwrap()
+        .contains("from 0 to 1"));
+    // --shards belongs to --ray, and --ray to --shards.
+    for flags in [&["--shards", "2"][..], &["--ray", "http://127.0.0.1:1"][..]] {
+        let out = bin()
+            .args(["eval", "exp1", "--out", "unused"])
+            .args(flags)
+            .output()
+            .unwrap();
+        assert!(!out.status.success());
+        assert!(String::from_utf8(out.stderr).unwrap().contains("required"));
+    }
+    let out = bin()
         .args(["run", "--task", "pick the cube", "--seed", "many"])
         .output()
         .unwrap();
@@ -244,6 +288,55 @@ fn run_trains_the_adapter_once_and_leaves_a_complete_run_folder() {
     let (_, stderr) = run("3");
     assert!(!stderr.contains("collecting"), "{stderr}");
 
+    // Two candidates judged by the stand-in critic, recorded as such.
+    let out = bin()
+        .args(["run", "--task", "push the cube", "--seed", "1"])
+        .args([
+            "--max-attempts",
+            "3",
+            "--candidates",
+            "2",
+            "--critic",
+            "standin@1.0",
+        ])
+        .args(["--record", "minimal", "--data"])
+        .arg(&data)
+        .arg("--out")
+        .arg(&runs)
+        .output()
+        .unwrap();
+    assert_succeeded(&out);
+    let stdout = String::from_utf8(out.stdout).unwrap();
+    assert!(stdout.contains("physical-agent report"), "{stdout}");
+    let judged: Vec<serde_json::Value> = walk_files(&runs)
+        .into_iter()
+        .filter(|f| f.ends_with("candidates.json"))
+        .map(|f| serde_json::from_str(&std::fs::read_to_string(&f).unwrap()).unwrap())
+        .collect();
+    assert!(!judged.is_empty(), "no step with candidates");
+    for c in &judged {
+        assert!(
+            c["judge"]
+                .as_str()
+                .unwrap()
+                .contains("stand-in critic of accuracy 1"),
+            "{c}"
+        );
+        assert_eq!(c["threshold"], 0.8);
+    }
+    // Candidates the verifier accepted carry the critic's reason.
+    let reasons: Vec<&str> = judged
+        .iter()
+        .flat_map(|c| c["rounds"].as_array().unwrap())
+        .flat_map(|r| r["candidates"].as_array().unwrap())
+        .filter(|k| k["accepted"] == true)
+        .map(|k| k["reason"].as_str().unwrap())
+        .collect();
+    assert!(
+        !reasons.is_empty() && reasons.iter().all(|r| r.contains("rehearsal")),
+        "{judged:?}"
+    );
+
     // Experiment 2 on one task, twice: the same results (timings aside), and
     // the second time every episode is taken from what the first left.
     let eval_dir = dir.path().join("exp2");
@@ -291,9 +384,30 @@ fn run_trains_the_adapter_once_and_leaves_a_complete_run_folder() {
     let (_, second) = exp2();
     assert_eq!(strip(&first), strip(&second));
     assert_eq!(run_dirs(), before, "the second run re-ran episodes");
-    // The evaluation's index page links every episode's run page.
+    // Experiments record minimally: no videos, no run pages; the index
+    // links each run's folder until `report` builds the pages.
+    let index = std::fs::read_to_string(eval_dir.join("index.html")).unwrap();
+    assert_eq!(index.matches("\">folder</a>").count(), 4, "{index}");
+    let files = walk_files(&eval_dir.join("runs"));
+    assert!(files.iter().any(|f| f.ends_with("keypoints.json")));
+    assert!(
+        !files
+            .iter()
+            .any(|f| f.ends_with(".mp4") || f.ends_with("report.html")),
+        "{files:?}"
+    );
+    let rebuilt = bin().arg("report").arg(&eval_dir).output().unwrap();
+    assert_succeeded(&rebuilt);
     let index = std::fs::read_to_string(eval_dir.join("index.html")).unwrap();
     assert_eq!(index.matches("report.html\">report</a>").count(), 4);
+    let page = std::fs::read_to_string(
+        walk_files(&eval_dir.join("runs"))
+            .into_iter()
+            .find(|f| f.ends_with("report.html"))
+            .unwrap(),
+    )
+    .unwrap();
+    assert!(page.contains("--record minimal"));
 
     // K = 1 against K = 4 candidates on the same seeds.
     let fa_dir = dir.path().join("first-attempt");
@@ -368,6 +482,20 @@ fn walk_count(dir: &Path) -> usize {
         }
     }
     n
+}
+
+/// Every file under `dir`.
+fn walk_files(dir: &Path) -> Vec<std::path::PathBuf> {
+    let mut files = Vec::new();
+    for entry in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        let p = entry.path();
+        if p.is_dir() {
+            files.extend(walk_files(&p));
+        } else {
+            files.push(p);
+        }
+    }
+    files
 }
 
 #[test]

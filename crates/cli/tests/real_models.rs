@@ -326,3 +326,99 @@ fn a_vlm_plans_and_judges_against_the_simulated_world() {
         .iter()
         .all(|r| r.header("authorization").is_none()));
 }
+
+#[test]
+fn an_experiment_with_a_hosted_world_model_keeps_to_its_rate_across_episodes_in_flight() {
+    let dir = tempfile::tempdir().unwrap();
+    let (video, _) = imagined_mp4(dir.path());
+    let arrivals = Arc::new(Mutex::new(Vec::new()));
+    let seen = arrivals.clone();
+    let base = Arc::new(Mutex::new(String::new()));
+    let b2 = base.clone();
+    let replicate = FakeServer::start(move |r, i| {
+        seen.lock().unwrap().push(std::time::Instant::now());
+        let url = b2.lock().unwrap().clone();
+        match (r.method.as_str(), r.route()) {
+            ("POST", p) if p.ends_with("/predictions") => Reply::json(
+                201,
+                json!({"id": format!("p{i}"), "status": "starting", "urls": {"get": format!("{url}/v1/predictions/p{i}")}}),
+            ),
+            ("GET", p) if p.starts_with("/v1/predictions/") => Reply::json(
+                200,
+                json!({"id": p.rsplit('/').next(), "status": "succeeded", "output": format!("{url}/files/video.mp4")}),
+            ),
+            ("GET", "/files/video.mp4") => Reply::bytes(200, "video/mp4", video.clone()),
+            _ => Reply::json(404, json!({"detail": "Not found."})),
+        }
+    });
+    *base.lock().unwrap() = replicate.url();
+    let config = dir.path().join("models.toml");
+    // 600 requests a minute: one every 0.1 s for all episodes together.
+    std::fs::write(
+        &config,
+        format!(
+            "[world_model]\nprovider = \"replicate\"\nbase_url = \"{}\"\napi_key_env = \"TEST_REPLICATE_KEY\"\nrequests_per_minute = 600\n[world_model.video]\npoll_interval_s = 0.05\n",
+            replicate.url()
+        ),
+    )
+    .unwrap();
+    let eval_dir = dir.path().join("exp");
+    let out = Command::new(env!("CARGO_BIN_EXE_physical-agent"))
+        .args([
+            "eval",
+            "exp1",
+            "--tasks",
+            "pick_cube",
+            "--methods",
+            "single",
+        ])
+        .args(["--episodes", "4", "--concurrency", "4"])
+        .args(["--adapter-samples", "400", "--data"])
+        .arg(dir.path().join("data"))
+        .arg("--out")
+        .arg(&eval_dir)
+        .arg("--config")
+        .arg(&config)
+        .env("TEST_REPLICATE_KEY", REPLICATE_KEY)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let results: Vec<Value> =
+        serde_json::from_str(&std::fs::read_to_string(eval_dir.join("results.json")).unwrap())
+            .unwrap();
+    assert_eq!(results.len(), 4);
+    for r in &results {
+        let config: Value = serde_json::from_str(
+            &std::fs::read_to_string(Path::new(r["run_dir"].as_str().unwrap()).join("config.json"))
+                .unwrap(),
+        )
+        .unwrap();
+        assert_eq!(
+            config["world_model"],
+            "replicate:wan-video/wan-2.2-i2v-fast"
+        );
+    }
+    let t = arrivals.lock().unwrap().clone();
+    // Each episode submits, polls and downloads at least once.
+    assert!(t.len() >= 12, "{} requests", t.len());
+    for pair in t.windows(2) {
+        let gap = pair[1] - pair[0];
+        assert!(
+            gap >= std::time::Duration::from_millis(80),
+            "requests {gap:?} apart"
+        );
+    }
+    // Episodes with another world model are other episodes: a folder run
+    // with the stand-ins is not resumed with this one.
+    let manifest: Value =
+        serde_json::from_str(&std::fs::read_to_string(eval_dir.join("shard.json")).unwrap())
+            .unwrap();
+    assert!(manifest["config"]["settings"]["models"]
+        .as_str()
+        .unwrap()
+        .contains("replicate"));
+}

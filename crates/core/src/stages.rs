@@ -176,14 +176,61 @@ pub trait Verifier: Send {
     fn check(&self, trajectory: &Trajectory, evidence: &Evidence) -> VerificationReport;
 }
 
-/// Scores a candidate (its video and the trajectory read from it) for how
-/// likely it is to achieve its subtask, to pick the best of several: a VLM
-/// watching the video, or a rehearsal in a simulator where there is one.
+/// What a candidate judge knows of the step its candidates are for.
+#[derive(Clone, Copy, Debug)]
+pub struct JudgeContext<'a> {
+    /// The overall instruction.
+    pub instruction: &'a str,
+    /// The subtask.
+    pub subtask: &'a Subtask,
+    /// The video prompt the candidates were made from (its constraints).
+    pub prompt: &'a str,
+    /// What the robot saw before the step.
+    pub before: &'a Observation,
+}
+
+/// One candidate as a judge sees it: the imagined video and the trajectory
+/// the adapter read from it.
+#[derive(Clone, Copy, Debug)]
+pub struct CandidateView<'a> {
+    /// The imagined video.
+    pub video: &'a Video,
+    /// The trajectory read from it, conditioned for the robot.
+    pub trajectory: &'a Trajectory,
+}
+
+/// A judge's opinion of one candidate.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CandidateScore {
+    /// From 0 (will fail) to 1 (will achieve its subtask).
+    pub score: f64,
+    /// Why, in a sentence (what a critic saw; it steers a regeneration).
+    pub reason: String,
+}
+
+/// Scores candidates (their videos and the trajectories read from them) for
+/// how likely each is to achieve its subtask, to pick the best of several
+/// and, for a judge with a threshold, to refuse them all: a VLM critic
+/// watching the videos, or a rehearsal in a simulator where there is one.
 pub trait CandidateJudge: Send {
     /// A short name for records.
     fn name(&self) -> String;
-    /// A score from 0 (will fail) to 1 (will succeed).
-    fn score(&mut self, subtask: &Subtask, video: &Video, trajectory: &Trajectory) -> Result<f64>;
+    /// One score per candidate, in order (a VLM critic sees them all in one
+    /// request).
+    fn judge(
+        &mut self,
+        at: &JudgeContext<'_>,
+        candidates: &[CandidateView<'_>],
+    ) -> Result<Vec<CandidateScore>>;
+    /// The score a candidate needs to be executed; `None` for a judge that
+    /// only ranks (the best is executed whatever its score).
+    fn threshold(&self) -> Option<f64> {
+        None
+    }
+    /// The model calls made since the last time this was asked, for the record.
+    fn drain_calls(&mut self) -> Vec<ModelCall> {
+        Vec::new()
+    }
 }
 
 /// What happened when the robot ran a trajectory.

@@ -8,13 +8,14 @@ use pa_agent::{
     run_task, ConditioningSettings, LoopSettings, Operator, RecordError, RunContext, RunRecord,
     RunSummary, SafetyVerifier, Stages,
 };
-use pa_core::{Cancel, Embodiment, Reasoner, Robot, WorldModel};
+use pa_core::{Cancel, CandidateJudge, Embodiment, Reasoner, Robot, WorldModel};
+use pa_eval::experiment::CriticChoice;
 use pa_models::ModelsConfig;
-use pa_record::{Latency, RunConfig};
+use pa_record::{Latency, RecordDetail, RunConfig};
 use pa_robots::RobotError;
 use pa_sim::render::RenderOptions;
 use pa_sim::robot::lock;
-use pa_sim::{DemoNoise, ImaginationWorldModel, OracleReasoner, SimRobot, Task};
+use pa_sim::{DemoNoise, ImaginationWorldModel, OracleReasoner, SimRobot, StandInCritic, Task};
 
 use crate::robot::{loop_robot, RobotChoice};
 
@@ -46,6 +47,9 @@ pub enum EpisodeError {
         /// What the driver said.
         source: RobotError,
     },
+    /// A VLM critic was asked for without a VLM to ask.
+    #[error("the VLM critic asks the configured reasoner, and the oracle has no eyes: give a real reasoner (--reasoner), or in the embedded world the stand-in (--critic standin@P)")]
+    CriticNeedsReasoner,
     /// The run folder could not be written.
     #[error(transparent)]
     Record(#[from] RecordError),
@@ -81,6 +85,14 @@ pub struct Episode {
     pub candidates: usize,
     /// Rank candidates by rehearsal in the simulator.
     pub rehearse: bool,
+    /// Judge candidates by a critic, which refuses those under
+    /// `critic_threshold` (instead of rehearsal).
+    pub critic: Option<CriticChoice>,
+    /// The score (0 to 1) a critic's candidate needs.
+    pub critic_threshold: f64,
+    /// New candidates made when a critic refused them all, before the
+    /// attempt is spent.
+    pub regeneration_rounds: usize,
     /// Generate the next subtask's videos during execution and judging.
     pub generate_ahead: bool,
     /// Waits injected to make the stand-ins as slow as real models and robots.
@@ -89,11 +101,14 @@ pub struct Episode {
     pub robot: RobotChoice,
     /// Where the adapter's keypoints come from (markers drawn or not).
     pub keypoints: KeypointSource,
+    /// How much the run folder keeps (without videos, no report page either).
+    pub record: RecordDetail,
 }
 
 /// Runs `episode` on embodiment `e` with the adapter `model`, writing its
 /// run folder (and report page) under `out`; `operator`, when given,
-/// confirms each execution. Returns the summary and the folder.
+/// confirms each execution. Returns the summary and the folder (with its
+/// `report.html` when the record is full).
 pub fn run_episode(
     episode: &Episode,
     e: &Embodiment,
@@ -176,9 +191,22 @@ pub fn run_episode(
         episode.speed_scale,
         &episode.cancel,
     )?;
-    let mut rehearsal = episode
-        .rehearse
-        .then(|| pa_sim::Rehearsal::new(world.clone(), task));
+    let mut judge: Option<Box<dyn CandidateJudge>> = match (episode.rehearse, episode.critic) {
+        (true, _) => Some(Box::new(pa_sim::Rehearsal::new(world.clone(), task))),
+        (false, None) => None,
+        (false, Some(CriticChoice::StandIn { accuracy })) => Some(Box::new(StandInCritic::new(
+            world.clone(),
+            task,
+            accuracy,
+            episode.critic_threshold,
+            episode.seed,
+        ))),
+        (false, Some(CriticChoice::Vlm)) => Some(Box::new(
+            models
+                .build_critic(e, &episode.cancel, &env, episode.critic_threshold)?
+                .ok_or(EpisodeError::CriticNeedsReasoner)?,
+        )),
+    };
     let verifier =
         SafetyVerifier::new(e, episode.speed_scale).with_workspace(pa_sim::scene::workspace());
     let settings = LoopSettings {
@@ -191,8 +219,9 @@ pub fn run_episode(
         cancel: episode.cancel.clone(),
         candidates: episode.candidates,
         generate_ahead: episode.generate_ahead,
+        regeneration_rounds: episode.regeneration_rounds,
     };
-    let mut record = RunRecord::create(out, task.id())?;
+    let mut record = RunRecord::create(out, task.id())?.with_detail(episode.record);
     record.write_config(&RunConfig {
         format_version: pa_record::FORMAT_VERSION,
         task: task.id().to_string(),
@@ -210,17 +239,15 @@ pub fn run_episode(
         world_model: world_model.name(),
         models: serde_json::to_value(models)?,
         candidates: episode.candidates,
-        candidate_judge: if episode.rehearse {
-            "rehearsal in the simulator"
-        } else {
-            "verifier"
-        }
-        .to_string(),
+        candidate_judge: judge
+            .as_ref()
+            .map_or_else(|| "verifier".to_string(), |j| j.name()),
         generate_ahead: episode.generate_ahead,
         latency,
         robot: robot.name(),
         adapter: episode.adapter_path.clone(),
         keypoint_detector: detector_name,
+        record: episode.record,
     })?;
     let success_world = world.clone();
     let success = move || {
@@ -239,9 +266,9 @@ pub fn run_episode(
             adapter: &adapter,
             verifier: &verifier,
             robot: robot.as_mut(),
-            candidate_judge: rehearsal
+            candidate_judge: judge
                 .as_mut()
-                .map(|r| r as &mut dyn pa_core::CandidateJudge),
+                .map(|j| j.as_mut() as &mut dyn CandidateJudge),
             operator: operator.map(|o| o as &mut dyn Operator),
         },
         &settings,
@@ -253,9 +280,11 @@ pub fn run_episode(
         &instruction,
         &mut record,
     )?;
-    let skeleton = e.skeleton_edges();
-    if let Err(err) = pa_report::write_run_report(record.dir(), Some(&skeleton)) {
-        tracing::warn!("the run's report page could not be written: {err}");
+    if episode.record == RecordDetail::Full {
+        let skeleton = e.skeleton_edges();
+        if let Err(err) = pa_report::write_run_report(record.dir(), Some(&skeleton)) {
+            tracing::warn!("the run's report page could not be written: {err}");
+        }
     }
     Ok((summary, record.dir().to_path_buf()))
 }

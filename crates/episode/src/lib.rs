@@ -11,5 +11,12 @@ mod robot;
 pub mod sweep;
 
 pub use episode::{run_episode, Episode, EpisodeError};
+pub use pa_eval::experiment::CriticChoice;
+
+/// The score (0 to 1) a critic's candidate needs by default: the paper's
+/// lab accepts a video at 80 of 100.
+pub const DEFAULT_CRITIC_THRESHOLD: f64 = 0.8;
+/// Rounds of new candidates after a critic refused them all, by default.
+pub const DEFAULT_REGENERATION_ROUNDS: usize = 2;
 pub use pa_record::Latency;
 pub use robot::{loop_robot, RobotChoice};

@@ -11,10 +11,13 @@ use pa_adapter::AdapterModel;
 use pa_core::{Embodiment, VerdictKind};
 use pa_eval::experiment::{parse_method, EpisodeResult, ExperimentError};
 use pa_eval::sweep::{episode_path, finished, EpisodeKey, SweepConfig, EPISODES_DIR};
-use pa_record::{Latency, RunSummary};
+use pa_models::ModelsConfig;
+use pa_record::{Latency, RecordDetail, RunSummary};
 use rayon::prelude::*;
 
-use crate::{run_episode, Episode, EpisodeError};
+use crate::{
+    run_episode, Episode, EpisodeError, DEFAULT_CRITIC_THRESHOLD, DEFAULT_REGENERATION_ROUNDS,
+};
 
 /// What the episodes of one (embodiment, view) cell share.
 pub struct Cell {
@@ -26,6 +29,19 @@ pub struct Cell {
     pub adapter_path: PathBuf,
     /// Where its keypoints come from.
     pub keypoints: KeypointSource,
+}
+
+/// How an experiment's episodes run, beside what they are.
+#[derive(Clone, Debug, Default)]
+pub struct SweepOptions {
+    /// Episodes in flight at once (`None`: one per CPU thread). Episodes
+    /// that mostly wait (on hosted models, or a robot in real time) want
+    /// more than there are cores.
+    pub in_flight: Option<usize>,
+    /// How much each run folder keeps.
+    pub record: RecordDetail,
+    /// The reasoner and world model (the embedded stand-ins by default).
+    pub models: ModelsConfig,
 }
 
 /// Why an experiment's episodes could not run.
@@ -62,26 +78,25 @@ pub enum SweepRunError {
 }
 
 /// Runs `keys` of `config` into `out` (run folders under `out/runs/`, one
-/// result per episode under `out/episodes/`), `in_flight` episodes at a
-/// time (`None`: one per CPU thread), calling `progress` as each finishes;
-/// episodes already finished there are read, not run. Results in the order
-/// of `keys`. Episodes that mostly wait (on hosted models, or a robot in
-/// real time) want more in flight than there are cores.
+/// result per episode under `out/episodes/`) as `options` say, calling
+/// `progress` as each finishes; episodes already finished there are read,
+/// not run. Results in the order of `keys`.
 pub fn run_sweep(
     config: &SweepConfig,
     keys: &[EpisodeKey],
     cells: &BTreeMap<(String, String), Cell>,
     out: &Path,
-    in_flight: Option<usize>,
+    options: &SweepOptions,
     progress: &(dyn Fn() + Sync),
 ) -> Result<Vec<EpisodeResult>, SweepRunError> {
-    match in_flight {
+    let run = || run_all(config, keys, cells, out, options, progress);
+    match options.in_flight {
         Some(n) => rayon::ThreadPoolBuilder::new()
             .num_threads(n.max(1))
             .build()
             .map_err(|e| SweepRunError::Pool(e.to_string()))?
-            .install(|| run_all(config, keys, cells, out, progress)),
-        None => run_all(config, keys, cells, out, progress),
+            .install(run),
+        None => run(),
     }
 }
 
@@ -90,6 +105,7 @@ fn run_all(
     keys: &[EpisodeKey],
     cells: &BTreeMap<(String, String), Cell>,
     out: &Path,
+    options: &SweepOptions,
     progress: &(dyn Fn() + Sync),
 ) -> Result<Vec<EpisodeResult>, SweepRunError> {
     let done_dir = out.join(EPISODES_DIR);
@@ -108,7 +124,7 @@ fn run_all(
                 progress();
                 return Ok(r);
             }
-            let r = run_one(config, key, cells, out, latency)?;
+            let r = run_one(config, key, cells, out, latency, options)?;
             // Written last and whole: a stopped run resumes from here.
             let done = episode_path(out, key);
             let tmp = done.with_extension("partial");
@@ -131,6 +147,7 @@ fn run_one(
     cells: &BTreeMap<(String, String), Cell>,
     out: &Path,
     latency: Latency,
+    options: &SweepOptions,
 ) -> Result<EpisodeResult, SweepRunError> {
     let task = pa_sim::Task::find(&key.task)
         .ok_or_else(|| SweepRunError::UnknownTask(key.task.clone()))?;
@@ -147,14 +164,18 @@ fn run_one(
         speed_scale: 1.0,
         view: key.view.clone(),
         adapter_path: cell.adapter_path.clone(),
-        models: Default::default(),
+        models: options.models.clone(),
         cancel: Default::default(),
         candidates: m.candidates,
         rehearse: m.rehearse,
+        critic: m.critic,
+        critic_threshold: DEFAULT_CRITIC_THRESHOLD,
+        regeneration_rounds: DEFAULT_REGENERATION_ROUNDS,
         generate_ahead: m.ahead,
         latency,
         robot: Default::default(),
         keypoints: cell.keypoints.clone(),
+        record: options.record,
     };
     let runs = out
         .join("runs")
@@ -193,6 +214,7 @@ fn result_of(key: &EpisodeKey, s: RunSummary, run_dir: PathBuf) -> EpisodeResult
             .filter(|h| h.executed && h.verdict != VerdictKind::Continue)
             .count(),
         ahead_dropped: s.ahead_dropped,
+        videos_generated: s.videos_generated,
         wall_time_s: s.wall_time_s,
         run_dir,
     }

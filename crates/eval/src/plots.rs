@@ -300,6 +300,82 @@ fn draw_survival_curves<DB: DrawingBackend>(
     Ok(())
 }
 
+/// A measured quantity (percent, with its 95% interval) against the
+/// accuracy of a critic, with reference methods as horizontal lines.
+pub fn against_accuracy(
+    stem: &Path,
+    title: &str,
+    y_desc: &str,
+    points: &[(f64, Interval)],
+    references: &[(String, f64)],
+) -> Result<(), PlotError> {
+    png_and_svg!(
+        stem,
+        draw_against_accuracy(title, y_desc, points, references)
+    )
+}
+
+fn draw_against_accuracy<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    y_desc: &str,
+    points: &[(f64, Interval)],
+    references: &[(String, f64)],
+) -> Result<(), String> {
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 22))
+        .margin(20)
+        .x_label_area_size(50)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.45f64..1.05f64, 0f64..105f64)
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_desc("critic accuracy (probability it reports what rehearsal would)")
+        .y_desc(y_desc)
+        .label_style(("sans-serif", 16))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    let color = COLORS[0];
+    chart
+        .draw_series(LineSeries::new(
+            points.iter().map(|(x, i)| (*x, i.estimate)),
+            color.stroke_width(3),
+        ))
+        .map_err(|e| e.to_string())?
+        .label("K = 4 with a critic of this accuracy")
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3)));
+    for (x, i) in points {
+        chart
+            .draw_series(std::iter::once(ErrorBar::new_vertical(
+                *x,
+                i.lower.clamp(0.0, 100.0),
+                i.estimate.clamp(0.0, 100.0),
+                i.upper.clamp(0.0, 100.0),
+                color.stroke_width(2),
+                10,
+            )))
+            .map_err(|e| e.to_string())?;
+    }
+    for (k, (name, y)) in references.iter().enumerate() {
+        let c = COLORS[(k + 1) % COLORS.len()];
+        chart
+            .draw_series(LineSeries::new([(0.45, *y), (1.05, *y)], c.stroke_width(2)))
+            .map_err(|e| e.to_string())?
+            .label(name.clone())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 16))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

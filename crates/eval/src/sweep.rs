@@ -212,11 +212,20 @@ impl SweepConfig {
 
 /// Expected work of one episode of `method`, in videos: attempts expected
 /// (at most 3; most episodes end sooner) times candidates per step, a
-/// rehearsal counting as another video each.
+/// rehearsal counting as another video each, a critic as half a round more.
 fn expected_cost(method: &str) -> Result<f64> {
     let m = parse_method(method)?;
     let attempts = m.max_attempts.clamp(1, 3) as f64;
-    let per_step = m.candidates.max(1) as f64 * if m.rehearse { 2.0 } else { 1.0 };
+    // A rehearsal costs about a video; a critic's regenerations about half
+    // a round more on average.
+    let judged = if m.rehearse {
+        2.0
+    } else if m.critic.is_some() {
+        1.5
+    } else {
+        1.0
+    };
+    let per_step = m.candidates.max(1) as f64 * judged;
     Ok(attempts * per_step)
 }
 

@@ -159,6 +159,81 @@ pub fn parse_verdict(text: &str) -> Result<Verdict, String> {
     Ok(Verdict::new(kind, reason))
 }
 
+/// A critic's scores (0 to 100) and reasons for `count` candidates, from
+/// `{"candidates": [{"candidate": 1, "score": 85, "reason": "..."}]}` (or
+/// `scores`, `results`, a bare list; `index` or `id` for the number, in
+/// order where none is given; a score as a string or out of 100 as "85%").
+/// Refused when an entry has no usable score, a score is outside 0 to 100,
+/// or the answer does not cover exactly `count` candidates.
+pub fn parse_critique(text: &str, count: usize) -> Result<Vec<(f64, String)>, String> {
+    let v = extract_json(text)?;
+    let items = match &v {
+        Value::Array(items) => items.clone(),
+        Value::Object(_) => ["candidates", "scores", "results", "videos"]
+            .iter()
+            .find_map(|k| v.get(*k).and_then(Value::as_array))
+            .cloned()
+            .ok_or_else(|| format!("the object has no \"candidates\" list: {}", excerpt(&v)))?,
+        _ => unreachable!("extract_json gives objects and arrays"),
+    };
+    if items.len() != count {
+        return Err(format!(
+            "there are {count} candidates, the answer scores {}",
+            items.len()
+        ));
+    }
+    let mut scored: Vec<Option<(f64, String)>> = vec![None; count];
+    for (position, item) in items.iter().enumerate() {
+        let number = ["candidate", "index", "id", "video"]
+            .iter()
+            .find_map(|k| item.get(*k).and_then(number_of))
+            .map(|n| n.round() as i64);
+        let slot = match number {
+            Some(n) if n >= 1 && n as usize <= count => n as usize - 1,
+            Some(n) => return Err(format!("candidate {n} does not exist (1 to {count})")),
+            None => position,
+        };
+        let score = ["score", "rating", "value"]
+            .iter()
+            .find_map(|k| item.get(*k).and_then(number_of))
+            .or_else(|| number_of(item))
+            .ok_or_else(|| format!("candidate {} has no score: {}", slot + 1, excerpt(item)))?;
+        if !(0.0..=100.0).contains(&score) {
+            return Err(format!(
+                "candidate {}: the score {score} is outside 0 to 100",
+                slot + 1
+            ));
+        }
+        let reason = ["reason", "explanation", "rationale", "why"]
+            .iter()
+            .find_map(|k| item.get(*k).and_then(Value::as_str))
+            .map(|s| s.trim().to_string())
+            .filter(|s| !s.is_empty())
+            .unwrap_or_else(|| "no reason given".to_string());
+        if scored[slot].replace((score, reason)).is_some() {
+            return Err(format!("candidate {} is scored twice", slot + 1));
+        }
+    }
+    Ok(scored.into_iter().flatten().collect())
+}
+
+/// A number, or a string holding one ("85", "85%", "85/100").
+fn number_of(v: &Value) -> Option<f64> {
+    match v {
+        Value::Number(n) => n.as_f64(),
+        Value::String(s) => {
+            let s = s.trim();
+            let s = s
+                .strip_suffix('%')
+                .or_else(|| s.strip_suffix("/100"))
+                .unwrap_or(s);
+            s.trim().parse().ok()
+        }
+        _ => None,
+    }
+    .filter(|x: &f64| x.is_finite())
+}
+
 /// One of the four verdicts from a model's word for it.
 pub fn verdict_word(word: &str) -> Result<VerdictKind, String> {
     let w: String = word

@@ -11,7 +11,7 @@ use crate::http::{is_local, Client, HttpSettings, Secret};
 use crate::media::ImageFormat;
 use crate::prompts::PromptTemplates;
 use crate::reasoner::{
-    describe_embodiment, AnthropicMessages, ChatApi, GeminiGenerateContent, OpenAiChat,
+    describe_embodiment, AnthropicMessages, ChatApi, GeminiGenerateContent, OpenAiChat, VlmCritic,
     VlmReasoner, VlmSettings,
 };
 use crate::world_model::{
@@ -110,6 +110,9 @@ pub struct ReasonerConfig {
     pub max_tokens: u32,
     /// The robot in words for the prompts (by default from the embodiment).
     pub embodiment_description: Option<String>,
+    /// Most requests a minute to the provider, shared by every episode in
+    /// flight in this process (none by default).
+    pub requests_per_minute: Option<f64>,
 }
 
 impl Default for ReasonerConfig {
@@ -124,6 +127,7 @@ impl Default for ReasonerConfig {
             json_mode: true,
             max_tokens: 1024,
             embodiment_description: None,
+            requests_per_minute: None,
         }
     }
 }
@@ -146,6 +150,9 @@ pub struct WorldModelConfig {
     pub comfyui: ComfyUiNodes,
     /// What each generation asks for.
     pub video: VideoSettings,
+    /// Most requests a minute to the service (submissions, polls and
+    /// downloads alike), shared by every episode in flight in this process.
+    pub requests_per_minute: Option<f64>,
 }
 
 /// The `[cache]` table.
@@ -179,6 +186,14 @@ pub struct ModelsConfig {
     pub http: HttpSettings,
     /// The answer cache.
     pub cache: CacheConfig,
+}
+
+/// Refuses a rate that is not a positive number of requests a minute.
+fn check_rate(rate: Option<f64>, refusal: &'static str) -> Result<(), ConfigError> {
+    match rate {
+        Some(r) if !(r > 0.0 && r.is_finite()) => Err(ConfigError::Invalid(refusal)),
+        _ => Ok(()),
+    }
 }
 
 /// A provider's defaults.
@@ -381,6 +396,10 @@ impl ModelsConfig {
             r.api_key_env.as_deref(),
             env,
         )?;
+        check_rate(
+            r.requests_per_minute,
+            "reasoner.requests_per_minute must be a positive number of requests a minute",
+        )?;
         let templates =
             PromptTemplates::load(r.prompts_dir.as_deref()).map_err(ConfigError::Prompts)?;
         let api: Box<dyn ChatApi> = match r.provider {
@@ -422,6 +441,10 @@ impl ModelsConfig {
             &base,
             w.api_key_env.as_deref(),
             env,
+        )?;
+        check_rate(
+            w.requests_per_minute,
+            "world_model.requests_per_minute must be a positive number of requests a minute",
         )?;
         let v = &w.video;
         if v.num_frames == 0 || v.fps == 0 {
@@ -494,7 +517,8 @@ impl ModelsConfig {
             auth,
             self.http.clone(),
             cancel.clone(),
-        );
+        )
+        .with_rate_limit(self.reasoner.requests_per_minute);
         let settings = VlmSettings {
             templates,
             image_format: self.reasoner.image_format,
@@ -506,6 +530,21 @@ impl ModelsConfig {
             cache: self.call_cache(),
         };
         Ok(Some(VlmReasoner::new(api, client, settings)))
+    }
+
+    /// A VLM critic over the reasoner's API (a client of its own, sharing
+    /// the provider's rate limit), accepting scores of `threshold` (0 to 1)
+    /// and more, or `None` for the oracle, which has no eyes to judge a video.
+    pub fn build_critic(
+        &self,
+        embodiment: &Embodiment,
+        cancel: &Cancel,
+        env: Env,
+        threshold: f64,
+    ) -> Result<Option<VlmCritic>, ConfigError> {
+        Ok(self
+            .build_reasoner(embodiment, cancel, env)?
+            .map(|r| VlmCritic::new(r, threshold)))
     }
 
     /// The remote world model, or `None` for the simulated one.
@@ -523,7 +562,8 @@ impl ModelsConfig {
             auth,
             self.http.clone(),
             cancel.clone(),
-        );
+        )
+        .with_rate_limit(self.world_model.requests_per_minute);
         Ok(Some(RemoteWorldModel::new(
             api,
             client,

@@ -156,6 +156,7 @@ pub struct Client {
     auth: Vec<(String, Secret)>,
     settings: HttpSettings,
     cancel: Cancel,
+    rate_limit: Option<std::sync::Arc<crate::rate_limit::RateLimit>>,
 }
 
 /// Largest body read into memory (a long video is well below this).
@@ -186,7 +187,16 @@ impl Client {
             auth,
             settings,
             cancel,
+            rate_limit: None,
         }
+    }
+
+    /// The same client keeping to at most `per_minute` requests a minute to
+    /// its provider, a limit shared with every other client of the same
+    /// origin in this process (`None`: no limit).
+    pub fn with_rate_limit(mut self, per_minute: Option<f64>) -> Self {
+        self.rate_limit = per_minute.map(|r| crate::rate_limit::shared(&self.origin, r));
+        self
     }
 
     /// The provider's name.
@@ -224,6 +234,19 @@ impl Client {
             if self.cancel.is_cancelled() {
                 return Err(self.error("cancelled"));
             }
+            if let Some(limit) = &self.rate_limit {
+                let wait = limit.reserve();
+                if !wait.is_zero() {
+                    tracing::debug!(
+                        "{}: {:.2} s to keep to the rate limit",
+                        self.provider,
+                        wait.as_secs_f64()
+                    );
+                    if self.cancel.sleep(wait.as_secs_f64()) {
+                        return Err(self.error("cancelled"));
+                    }
+                }
+            }
             let (error, wait) = match self.once(call) {
                 Ok(Outcome::Done(answer)) => return Ok(answer),
                 Ok(Outcome::Failed(error)) => return Err(error),
@@ -238,9 +261,12 @@ impl Client {
                 return Err(error);
             }
             let backoff = self.backoff(tries);
-            let wait = wait
-                .map(|w| w.min(self.settings.retry_after_max_s))
-                .unwrap_or(backoff);
+            let wait = wait.map(|w| w.min(self.settings.retry_after_max_s));
+            if let (Some(limit), Some(asked)) = (&self.rate_limit, wait) {
+                // The provider asked every request to wait, not only this one.
+                limit.hold_off(Duration::from_secs_f64(asked));
+            }
+            let wait = wait.unwrap_or(backoff);
             tracing::warn!(
                 "{}: {}; retrying in {wait:.1} s",
                 self.provider,

@@ -15,6 +15,7 @@ pub mod config;
 pub mod http;
 pub mod media;
 pub mod prompts;
+pub mod rate_limit;
 pub mod reasoner;
 pub mod world_model;
 
@@ -22,7 +23,7 @@ pub use cache::CallCache;
 pub use config::{ModelsConfig, ReasonerProvider, WorldModelProvider};
 pub use http::{HttpSettings, ModelError, Secret};
 pub use prompts::PromptTemplates;
-pub use reasoner::VlmReasoner;
+pub use reasoner::{VlmCritic, VlmReasoner};
 pub use world_model::RemoteWorldModel;
 
 /// The current time as RFC 3339 UTC with microseconds.

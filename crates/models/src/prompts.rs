@@ -1,5 +1,6 @@
 //! The paper's three prompts (task decomposition, constraint-aware video
-//! prompt, monitoring), plus the system message and the corrective re-ask,
+//! prompt, monitoring), plus the system message, the corrective re-ask and
+//! the video critic's,
 //! kept as Markdown files a user can read and override. `{{name}}` marks a
 //! value filled in at run time.
 
@@ -40,6 +41,8 @@ pub struct PromptTemplates {
     pub monitor: Template,
     /// Asks again after an unusable answer, quoting the error.
     pub reask: Template,
+    /// The before frame and K candidate videos -> a score and reason each.
+    pub critic: Template,
 }
 
 const SUBTASK_KEYS: &[&str] = &[
@@ -80,6 +83,19 @@ impl Default for PromptTemplates {
                 include_str!("../prompts/reask.md"),
                 &["error", "shape"],
             ),
+            critic: t(
+                "critic.md",
+                include_str!("../prompts/critic.md"),
+                &[
+                    "embodiment",
+                    "instruction",
+                    "plan",
+                    "subtask",
+                    "subtask_description",
+                    "prompt",
+                    "count",
+                ],
+            ),
         }
     }
 }
@@ -119,13 +135,14 @@ impl PromptTemplates {
             .collect()
     }
 
-    fn each_mut(&mut self) -> [&mut Template; 5] {
+    fn each_mut(&mut self) -> [&mut Template; 6] {
         [
             &mut self.system,
             &mut self.decompose,
             &mut self.video_prompt,
             &mut self.monitor,
             &mut self.reask,
+            &mut self.critic,
         ]
     }
 }
@@ -186,6 +203,7 @@ mod tests {
         assert!(e.contains("decompose.md") && e.contains("{{task}}"), "{e}");
         assert!(PromptTemplates::load(Some(&dir.path().join("nope"))).is_err());
         let written = PromptTemplates::write_defaults(&dir.path().join("d")).unwrap();
-        assert_eq!(written.len(), 5);
+        assert_eq!(written.len(), 6);
+        assert!(written.iter().any(|p| p.ends_with("critic.md")));
     }
 }

@@ -64,6 +64,44 @@ pub struct Latency {
     pub real_time: bool,
 }
 
+/// How much of a run its folder keeps.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RecordDetail {
+    /// Everything: the imagined videos, their keypoint overlays, every
+    /// candidate's video, and the report page.
+    #[default]
+    Full,
+    /// What the results and a later report need, without the videos (whose
+    /// encoding costs as much as imagining them in the embedded world): the
+    /// plan, prompts, keypoints, trajectories, verdicts, frames and
+    /// journal. `physical-agent report DIR` builds the page when wanted.
+    Minimal,
+}
+
+impl std::str::FromStr for RecordDetail {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "full" => Ok(Self::Full),
+            "minimal" => Ok(Self::Minimal),
+            other => Err(format!(
+                "\"{other}\" is not a record detail: full or minimal"
+            )),
+        }
+    }
+}
+
+impl std::fmt::Display for RecordDetail {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Full => "full",
+            Self::Minimal => "minimal",
+        })
+    }
+}
+
 /// What `config.json` holds: everything that chose how the run went.
 /// Fields added later have defaults, so older folders still load.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -125,6 +163,9 @@ pub struct RunConfig {
     /// The keypoint detector's description.
     #[serde(default)]
     pub keypoint_detector: String,
+    /// How much the folder keeps (older folders kept everything).
+    #[serde(default)]
+    pub record: RecordDetail,
 }
 
 fn first_format() -> u32 {
@@ -239,4 +280,8 @@ pub struct RunSummary {
     /// not judged done, or the robot was not where it was predicted).
     #[serde(default)]
     pub ahead_dropped: usize,
+    /// Videos generated in all (every candidate, regeneration and video made
+    /// ahead); 0 in folders from before it was recorded.
+    #[serde(default)]
+    pub videos_generated: usize,
 }

@@ -227,7 +227,7 @@ fn sorted_dirs(dir: &Path, prefix: &str) -> Vec<PathBuf> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{Ending, RunRecord};
+    use crate::{Ending, RecordDetail, RunRecord};
 
     fn config() -> RunConfig {
         serde_json::from_value(serde_json::json!({
@@ -259,6 +259,7 @@ mod tests {
             history: Vec::new(),
             wall_time_s: 1.5,
             ahead_dropped: 0,
+            videos_generated: 1,
         };
         r.write_summary(&summary).unwrap();
         let f = RunFolder::open(r.dir()).unwrap();
@@ -266,6 +267,30 @@ mod tests {
         assert_eq!(f.config().unwrap().seed, 3);
         assert_eq!(f.summary(), Some(&summary));
         assert!(f.plans().unwrap().is_empty());
+    }
+
+    #[test]
+    fn a_minimal_record_keeps_no_videos_and_says_so() {
+        let root = tempfile::tempdir().unwrap();
+        let r = RunRecord::create(root.path(), "pick")
+            .unwrap()
+            .with_detail(RecordDetail::Minimal);
+        assert!(!r.keeps_videos());
+        r.write_config(&config()).unwrap();
+        let frame = pa_core::Image::filled(8, 8, [0, 0, 0]);
+        let video = pa_core::Video {
+            frames: vec![frame.clone(), frame],
+            fps: 8.0,
+        };
+        r.write_video("step_01/video.mp4", &video).unwrap();
+        r.write_keypoints("step_01", &vec![vec![Some([1.0, 2.0])]; 2])
+            .unwrap();
+        assert!(!r.dir().join("step_01/video.mp4").exists());
+        assert!(r.dir().join("step_01/keypoints.json").exists());
+        let f = RunFolder::open(r.dir()).unwrap();
+        assert_eq!(f.config().unwrap().record, RecordDetail::Minimal);
+        // A folder written before the field existed kept everything.
+        assert_eq!(config().record, RecordDetail::Full);
     }
 
     #[test]

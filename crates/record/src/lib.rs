@@ -10,7 +10,8 @@ pub mod folder;
 pub mod writer;
 
 pub use files::{
-    Ending, Keypoints, Latency, ModelCallLine, RunConfig, RunSummary, StepRecord, StepTrajectory,
+    Ending, Keypoints, Latency, ModelCallLine, RecordDetail, RunConfig, RunSummary, StepRecord,
+    StepTrajectory,
 };
 pub use folder::{RunFolder, StepFolder};
 pub use writer::{slug, RunRecord};

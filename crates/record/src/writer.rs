@@ -9,7 +9,9 @@ use std::path::{Path, PathBuf};
 use pa_core::{ExecutionReport, Image, Plan, Verdict, VerificationReport, Video};
 use serde::Serialize;
 
-use crate::files::{self, step, Keypoints, ModelCallLine, RunConfig, RunSummary, StepTrajectory};
+use crate::files::{
+    self, step, Keypoints, ModelCallLine, RecordDetail, RunConfig, RunSummary, StepTrajectory,
+};
 use crate::{RecordError, FORMAT_VERSION};
 
 /// An open run folder.
@@ -17,6 +19,7 @@ pub struct RunRecord {
     dir: PathBuf,
     journal: File,
     started: std::time::Instant,
+    detail: RecordDetail,
 }
 
 /// A name safe for a folder: lowercase letters, digits and underscores.
@@ -52,7 +55,20 @@ impl RunRecord {
             dir,
             journal,
             started: std::time::Instant::now(),
+            detail: RecordDetail::Full,
         })
+    }
+
+    /// The same record keeping `detail` (everything by default).
+    pub fn with_detail(mut self, detail: RecordDetail) -> Self {
+        self.detail = detail;
+        self
+    }
+
+    /// Whether videos are kept: a caller that makes one only to record it
+    /// (an overlay) asks first.
+    pub fn keeps_videos(&self) -> bool {
+        self.detail == RecordDetail::Full
     }
 
     /// The run folder.
@@ -81,10 +97,12 @@ impl RunRecord {
         Ok(p)
     }
 
-    /// Writes `config.json`, stamped with this build's format version.
+    /// Writes `config.json`, stamped with this build's format version and
+    /// the record's detail.
     pub fn write_config(&self, config: &RunConfig) -> Result<(), RecordError> {
         let config = RunConfig {
             format_version: FORMAT_VERSION,
+            record: self.detail,
             ..config.clone()
         };
         self.write_json(files::CONFIG_FILE, &config)
@@ -175,8 +193,12 @@ impl RunRecord {
         .map_err(|e| RecordError::Media(e.to_string()))
     }
 
-    /// Writes a video as H.264 MP4 to `rel`.
+    /// Writes a video as H.264 MP4 to `rel`; nothing when the record keeps
+    /// no videos.
     pub fn write_video(&self, rel: &str, video: &Video) -> Result<(), RecordError> {
+        if !self.keeps_videos() {
+            return Ok(());
+        }
         pa_video::write_mp4(video, &self.path(rel)?).map_err(|e| RecordError::Media(e.to_string()))
     }
 }

@@ -13,9 +13,24 @@ use crate::ReportError;
 /// Gives the skeleton edges of an embodiment by name, for overlays.
 pub type SkeletonOf<'a> = &'a dyn Fn(&str) -> Option<Vec<(usize, usize)>>;
 
+/// Whether the index page builds the run pages that are missing.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RunPages {
+    /// Each episode's missing page is built first (from what its folder
+    /// kept), and linked.
+    BuildMissing,
+    /// Pages already built are linked, other runs link to their folder:
+    /// an experiment recorded minimally builds none until asked.
+    LinkExisting,
+}
+
 /// Writes `index.html` into the evaluation folder `dir` (one that holds
-/// `results.json`), writing each episode's missing run page first.
-pub fn write_eval_report(dir: &Path, skeleton_of: SkeletonOf) -> Result<PathBuf, ReportError> {
+/// `results.json`), with each episode's run page as `pages` says.
+pub fn write_eval_report(
+    dir: &Path,
+    skeleton_of: SkeletonOf,
+    pages: RunPages,
+) -> Result<PathBuf, ReportError> {
     let results_path = dir.join("results.json");
     let text = std::fs::read_to_string(&results_path)
         .map_err(|_| ReportError::NotAnEvaluation(dir.to_path_buf()))?;
@@ -74,12 +89,20 @@ pub fn write_eval_report(dir: &Path, skeleton_of: SkeletonOf) -> Result<PathBuf,
     for r in &results {
         let link = match locate(dir, &r.run_dir) {
             Some(run) => {
-                if !run.join("report.html").exists() {
+                if !run.join("report.html").exists() && pages == RunPages::BuildMissing {
                     let edges = skeleton_of(&r.embodiment);
                     write_run_report(&run, edges.as_deref())?;
                 }
-                let rel = relative(dir, &run.join("report.html"));
-                format!("<a href=\"{}\">report</a>", esc(&rel))
+                if run.join("report.html").exists() {
+                    let rel = relative(dir, &run.join("report.html"));
+                    format!("<a href=\"{}\">report</a>", esc(&rel))
+                } else {
+                    format!(
+                        "<a href=\"{}\" title=\"physical-agent report {} builds its page\">folder</a>",
+                        esc(&relative(dir, &run)),
+                        esc(&run.display().to_string())
+                    )
+                }
             }
             _ => "<span class=\"muted\">missing</span>".to_string(),
         };

@@ -10,7 +10,7 @@ pub mod html;
 pub mod run_page;
 pub mod svg;
 
-pub use eval_page::write_eval_report;
+pub use eval_page::{write_eval_report, RunPages};
 pub use run_page::{run_page, write_run_report};
 
 use std::path::{Path, PathBuf};

@@ -159,7 +159,7 @@ fn configuration(b: &mut String, c: &RunConfig) {
     b.push_str(
         "<section data-section=\"configuration\"><h2>Configuration</h2><table class=\"kv\">",
     );
-    let rows: [(&str, String); 11] = [
+    let rows: [(&str, String); 12] = [
         ("task", c.task.clone()),
         ("seed", c.seed.to_string()),
         ("embodiment", c.embodiment.clone()),
@@ -171,13 +171,18 @@ fn configuration(b: &mut String, c: &RunConfig) {
         ("max attempts", c.max_attempts.to_string()),
         ("speed scale", c.speed_scale.to_string()),
         ("adapter", c.adapter.display().to_string()),
+        ("record", c.record.to_string()),
     ];
     for (key, shown) in rows {
         if !shown.is_empty() {
             let _ = write!(b, "<tr><td>{}</td><td>{}</td></tr>", esc(key), esc(&shown));
         }
     }
-    b.push_str("</table></section>");
+    b.push_str("</table>");
+    if c.record == pa_record::RecordDetail::Minimal {
+        b.push_str("<p class=\"muted\">Recorded with <code>--record minimal</code>: the imagined videos and their overlays were not kept; frames, keypoints, trajectories and verdicts were.</p>");
+    }
+    b.push_str("</section>");
 }
 
 fn plans(b: &mut String, plans: &[Plan]) {

@@ -79,7 +79,7 @@ fn a_folder_that_is_not_a_run_is_refused() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("not a run folder"), "{e}");
-    let e = pa_report::write_eval_report(root.path(), &|_| None)
+    let e = pa_report::write_eval_report(root.path(), &|_| None, pa_report::RunPages::BuildMissing)
         .unwrap_err()
         .to_string();
     assert!(e.contains("results.json"), "{e}");
@@ -136,9 +136,11 @@ fn an_evaluation_index_links_every_episode_and_writes_missing_pages() {
         "# Experiment\n\n| a | b |\n|---|---|\n| 1 | 2 |\n",
     )
     .unwrap();
-    let index = pa_report::write_eval_report(&eval, &|name| {
-        (name == "ur3-bimanual").then(|| vec![(0, 1)])
-    })
+    let index = pa_report::write_eval_report(
+        &eval,
+        &|name| (name == "ur3-bimanual").then(|| vec![(0, 1)]),
+        pa_report::RunPages::BuildMissing,
+    )
     .unwrap();
     let html = std::fs::read_to_string(index).unwrap();
     assert!(

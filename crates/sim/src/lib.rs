@@ -8,6 +8,7 @@
 //! [`pa_core::Robot`]; [`collection`] samples adapter training data.
 
 pub mod collection;
+pub mod critic;
 pub mod demo;
 pub mod ik;
 pub mod imagination;
@@ -20,6 +21,7 @@ pub mod tasks;
 pub mod ur3;
 pub mod world;
 
+pub use critic::StandInCritic;
 pub use demo::DemoNoise;
 pub use imagination::ImaginationWorldModel;
 pub use oracle::OracleReasoner;

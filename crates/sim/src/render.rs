@@ -196,9 +196,18 @@ impl Pipeline for Flat {
     }
 
     fn frag(&self, c: &Self::VsOut) -> Self::Pixel {
-        let q = |x: f32| (x.clamp(0.0, 1.0) * 255.0).round() as u32;
+        let q = |x: f32| round_non_negative(x.clamp(0.0, 1.0) * 255.0);
         (q(c.0) << 16) | (q(c.1) << 8) | q(c.2)
     }
+}
+
+/// `x.round()` for `x` in [0, 2^23), exactly, without the libm call that
+/// `f32::round` is on x86-64 (a tenth of all rendering time): the
+/// difference from the truncation is exact there, so comparing it with
+/// one half rounds halves away from zero as `round` does.
+fn round_non_negative(x: f32) -> u32 {
+    let whole = x as u32;
+    whole + u32::from(x - whole as f32 >= 0.5)
 }
 
 /// Colours of the scene's surfaces.
@@ -398,5 +407,32 @@ pub fn render(
         width: w as u32,
         height: h as u32,
         rgb,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rounding_matches_f32_round_on_every_channel_value() {
+        // The floats on both sides of every half and whole from 0 to 255.
+        for k in 0..=510u32 {
+            let centre = k as f32 / 2.0;
+            let mut up = centre;
+            let mut down = centre;
+            for _ in 0..64 {
+                assert_eq!(round_non_negative(up), up.round() as u32, "{up}");
+                up = f32::from_bits(up.to_bits() + 1);
+                if down > 0.0 {
+                    down = f32::from_bits(down.to_bits() - 1);
+                    assert_eq!(round_non_negative(down), down.round() as u32, "{down}");
+                }
+            }
+        }
+        for i in 0..=1_000_000u32 {
+            let x = i as f32 / 1_000_000.0 * 255.0;
+            assert_eq!(round_non_negative(x), x.round() as u32, "{x}");
+        }
     }
 }

@@ -335,8 +335,9 @@ fn a_vlm_s_own_words_for_a_subtask_are_understood() {
 }
 
 #[test]
-fn rehearsal_scores_a_working_grasp_above_a_still_arm() {
-    use pa_core::{CandidateJudge, Subtask, Trajectory, Video};
+fn rehearsal_scores_a_working_grasp_above_a_still_arm_and_a_stand_in_critic_reports_it_with_its_accuracy(
+) {
+    use pa_core::{CandidateJudge, CandidateView, JudgeContext, Subtask, Trajectory, Video};
     use std::sync::{Arc, Mutex};
     let w = world(Task::PickCube, 4);
     let e = w.embodiment().clone();
@@ -365,10 +366,63 @@ fn rehearsal_scores_a_working_grasp_above_a_still_arm() {
         frames: vec![],
         fps: 16.0,
     };
-    assert_eq!(judge.score(&subtask, &video, &grasp).unwrap(), 1.0);
-    assert!(judge.score(&subtask, &video, &still).unwrap() < 0.5);
+    let before = pa_core::Observation {
+        image: pa_core::Image::filled(4, 4, [0, 0, 0]),
+        joints: pa_core::JointState {
+            names: e.joint_names(),
+            positions: scene.joints.clone(),
+        },
+    };
+    let at = JudgeContext {
+        instruction: "pick the cube",
+        subtask: &subtask,
+        prompt: "",
+        before: &before,
+    };
+    let views = [
+        CandidateView {
+            video: &video,
+            trajectory: &grasp,
+        },
+        CandidateView {
+            video: &video,
+            trajectory: &still,
+        },
+    ];
+    let scores = judge.judge(&at, &views).unwrap();
+    assert_eq!(scores[0].score, 1.0);
+    assert!(scores[1].score < 0.5);
+    assert!(scores[1].reason.contains("not done"), "{:?}", scores[1]);
+    assert_eq!(judge.threshold(), None, "rehearsal only ranks");
     // Rehearsing changes nothing in the world itself.
     assert_eq!(shared.lock().unwrap().snapshot(), scene);
+
+    // A stand-in critic reports rehearsal truly with its accuracy.
+    let says_done = |accuracy: f64, seed: u64, calls: usize| -> Vec<bool> {
+        let mut critic =
+            pa_sim::StandInCritic::new(shared.clone(), Task::PickCube, accuracy, 0.8, seed);
+        assert_eq!(critic.threshold(), Some(0.8));
+        (0..calls)
+            .flat_map(|_| critic.judge(&at, &views).unwrap())
+            .map(|s| s.score >= 0.8)
+            .collect()
+    };
+    assert_eq!(says_done(1.0, 1, 1), [true, false]);
+    assert_eq!(says_done(0.0, 1, 1), [false, true]);
+    let said = says_done(0.7, 3, 100);
+    // Truthful: the grasp (even places) said done, the still arm not.
+    let truthful = said
+        .iter()
+        .enumerate()
+        .filter(|(i, d)| **d == (i % 2 == 0))
+        .count() as f64
+        / said.len() as f64;
+    assert!((truthful - 0.7).abs() < 0.08, "{truthful}");
+    assert_eq!(
+        says_done(0.7, 3, 100),
+        said,
+        "the same seed makes the same mistakes"
+    );
 }
 
 /// Fraction of pixels that differ between two frames of the same size.

@@ -2,16 +2,21 @@
 //! generated now or ahead), each read by the adapter, conditioned and
 //! checked, and the best accepted one chosen.
 
-use pa_core::{Adapter, Evidence, Subtask, Trajectory, Verifier, VideoRequest};
+use pa_core::{
+    Adapter, CandidateJudge, CandidateView, Evidence, JudgeContext, Subtask, Trajectory, Verifier,
+    VideoRequest,
+};
 
 use super::LoopSettings;
 use crate::conditioning::{condition, JointModel};
 
-/// The video requests of `subtask`'s candidates in `attempt`: the same seeds
-/// whether they are generated now or ahead.
+/// The video requests of `subtask`'s candidates in `attempt` (and its
+/// `round` of regeneration, from 0): the same seeds whether they are
+/// generated now or ahead.
 pub(super) fn candidate_requests(
     settings: &LoopSettings,
     attempt: usize,
+    round: usize,
     subtask: &Subtask,
     prompt: &str,
     first_frame: &pa_core::Image,
@@ -20,7 +25,8 @@ pub(super) fn candidate_requests(
     let base_seed = settings
         .seed
         .wrapping_mul(1_000_003)
-        .wrapping_add(record_seed(attempt, subtask));
+        .wrapping_add(record_seed(attempt, subtask))
+        .wrapping_add((round as u64).wrapping_mul(0xd1b5_4a32_d192_ed03));
     (0..settings.candidates.max(1))
         .map(|c| VideoRequest {
             prompt: prompt.to_string(),
@@ -38,6 +44,10 @@ pub(super) struct Candidate {
     pub(super) outcome: CandidateOutcome,
     /// The candidate judge's score, when there is a judge.
     pub(super) score: Option<f64>,
+    /// Why the judge scored it so.
+    pub(super) reason: Option<String>,
+    /// Whether the judge refused it (its score under the judge's threshold).
+    pub(super) refused_by_judge: bool,
 }
 
 pub(super) enum CandidateOutcome {
@@ -68,6 +78,8 @@ impl Candidate {
                 "findings": c.report.findings,
                 "missing_keypoints": missing_fraction(&c.read),
                 "score": self.score,
+                "reason": self.reason,
+                "refused_by_judge": self.refused_by_judge,
             }),
         }
     }
@@ -117,21 +129,109 @@ pub(super) fn evaluate_candidate(
         seed,
         outcome,
         score: None,
+        reason: None,
+        refused_by_judge: false,
     }
+}
+
+/// Has `judge` score the candidates the verifier accepted (in one call),
+/// and marks those under its threshold as refused.
+pub(super) fn judge_candidates(
+    judge: &mut dyn CandidateJudge,
+    at: &JudgeContext<'_>,
+    candidates: &mut [Candidate],
+) -> Result<(), String> {
+    let accepted: Vec<usize> = (0..candidates.len())
+        .filter(
+            |i| matches!(&candidates[*i].outcome, CandidateOutcome::Read(r) if r.report.accepted),
+        )
+        .collect();
+    if accepted.is_empty() {
+        return Ok(());
+    }
+    let scores = {
+        let views: Vec<CandidateView> = accepted
+            .iter()
+            .filter_map(|i| match &candidates[*i].outcome {
+                CandidateOutcome::Read(r) => Some(CandidateView {
+                    video: &r.video,
+                    trajectory: &r.trajectory,
+                }),
+                CandidateOutcome::Failed(_) => None,
+            })
+            .collect();
+        judge.judge(at, &views).map_err(|e| e.to_string())?
+    };
+    if scores.len() != accepted.len() {
+        return Err(format!(
+            "{} answered for {} of {} candidates",
+            judge.name(),
+            scores.len(),
+            accepted.len()
+        ));
+    }
+    let threshold = judge.threshold();
+    for (i, s) in accepted.into_iter().zip(scores) {
+        let c = &mut candidates[i];
+        c.refused_by_judge = threshold.is_some_and(|t| s.score < t);
+        c.score = Some(s.score);
+        c.reason = Some(s.reason);
+    }
+    Ok(())
+}
+
+/// The judge's reasons for the candidates it refused, for a new prompt.
+pub(super) fn judge_reasons(candidates: &[Candidate]) -> String {
+    candidates
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| c.refused_by_judge)
+        .map(|(i, c)| {
+            format!(
+                "video {}: {}",
+                i + 1,
+                c.reason.as_deref().unwrap_or("no reason")
+            )
+        })
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+/// Why each candidate could not be executed, for the reasoner.
+pub(super) fn unusable_reasons(candidates: &[Candidate]) -> String {
+    candidates
+        .iter()
+        .enumerate()
+        .map(|(i, c)| {
+            let why = match &c.outcome {
+                CandidateOutcome::Failed(e) => e.clone(),
+                CandidateOutcome::Read(r) if !r.report.accepted => {
+                    format!("the verifier refused it: {}", r.report.findings.join("; "))
+                }
+                CandidateOutcome::Read(_) => format!(
+                    "the critic refused it: {}",
+                    c.reason.as_deref().unwrap_or("no reason")
+                ),
+            };
+            format!("video {}: {why}", i + 1)
+        })
+        .collect::<Vec<_>>()
+        .join("; ")
 }
 
 fn missing_fraction(read: &pa_core::AdapterOutput) -> f64 {
     crate::verifier::video::missing_fraction(&read.keypoints_px)
 }
 
-/// The accepted candidate the judge scored highest, then the one the
-/// adapter read most completely (the first on a tie), or none.
+/// The accepted candidate (by the verifier, and by the judge where it has a
+/// threshold) the judge scored highest, then the one the adapter read most
+/// completely (the first on a tie), or none.
 pub(super) fn best_candidate(candidates: &[Candidate]) -> Option<usize> {
     candidates
         .iter()
         .enumerate()
         .filter_map(|(i, c)| match &c.outcome {
-            CandidateOutcome::Read(r) if r.report.accepted => {
+            CandidateOutcome::Read(r) if r.report.accepted && !c.refused_by_judge => {
                 Some((i, c.score.unwrap_or(0.0), missing_fraction(&r.read)))
             }
             _ => None,

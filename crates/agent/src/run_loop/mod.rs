@@ -59,6 +59,15 @@ pub struct LoopSettings {
     /// current one and it is judged (see [`crate::ahead`]).
     #[serde(default)]
     pub generate_ahead: bool,
+    /// When a critic refuses every candidate of a step, how many times new
+    /// ones are made from a prompt with its reasons before the attempt is
+    /// spent.
+    #[serde(default = "two")]
+    pub regeneration_rounds: usize,
+}
+
+fn two() -> usize {
+    2
 }
 
 impl Default for LoopSettings {
@@ -70,6 +79,7 @@ impl Default for LoopSettings {
             cancel: Cancel::new(),
             candidates: 1,
             generate_ahead: false,
+            regeneration_rounds: 2,
         }
     }
 }
@@ -147,6 +157,7 @@ pub fn run_task(
     let mut robot_faulted = false;
     let mut ahead: Option<Ahead> = None;
     let mut ahead_dropped = 0;
+    let mut videos_generated = 0;
     while fatal.is_none() {
         if settings.cancel.is_cancelled() {
             ending = Ending::Cancelled;
@@ -178,6 +189,7 @@ pub fn run_task(
                 instruction,
                 record,
                 edited_prompt: &mut edited_prompt,
+                videos_generated: &mut videos_generated,
             },
             StepAt {
                 subtask: &subtask,
@@ -193,6 +205,9 @@ pub fn run_task(
         )?;
         let mut calls = stages.reasoner.drain_calls();
         calls.extend(stages.world_model.drain_calls());
+        if let Some(judge) = stages.candidate_judge.as_deref_mut() {
+            calls.extend(judge.drain_calls());
+        }
         calls.sort_by(|a, b| a.started_utc.cmp(&b.started_utc));
         record_calls(record, &folder, calls)?;
         let (verdict, executed, from_ahead) = match outcome {
@@ -313,6 +328,7 @@ pub fn run_task(
         history,
         wall_time_s: started.elapsed().as_secs_f64(),
         ahead_dropped,
+        videos_generated,
     };
     record.write_summary(&summary)?;
     record.event(

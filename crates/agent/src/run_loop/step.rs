@@ -2,12 +2,13 @@
 //! -> read and check -> confirm -> Act -> judge.
 
 use pa_core::{
-    JointState, Observation, RobotFailure, Subtask, Trajectory, Verdict, VerdictKind, Video,
+    JointState, JudgeContext, Observation, RobotFailure, Subtask, Trajectory, Verdict, VerdictKind,
+    Video,
 };
 
 use super::candidates::{
-    best_candidate, candidate_requests, evaluate_candidate, Candidate, CandidateOutcome,
-    ReadCandidate,
+    best_candidate, candidate_requests, evaluate_candidate, judge_candidates, judge_reasons,
+    unusable_reasons, Candidate, CandidateOutcome, ReadCandidate,
 };
 use super::{LoopSettings, Stages};
 use crate::ahead::Ahead;
@@ -32,6 +33,9 @@ pub(super) struct StepContext<'c, 's> {
     /// (subtask, prompt) the operator wrote: used instead of the reasoner's
     /// at the subtask's next attempt.
     pub(super) edited_prompt: &'c mut Option<(String, String)>,
+    /// Videos generated in the run so far (candidates, regenerations and
+    /// those made ahead, used or not).
+    pub(super) videos_generated: &'c mut usize,
 }
 
 /// Which step of the run this is.
@@ -138,6 +142,7 @@ pub(super) fn run_step(
         instruction,
         record,
         edited_prompt,
+        videos_generated,
     } = ctx;
     let Stages {
         reasoner,
@@ -177,8 +182,12 @@ pub(super) fn run_step(
         // Videos generated ahead are used if the robot stands where they start.
         let usable = match previous.take() {
             Some(a) => match a.mismatch(subtask, &before.joints.positions, model) {
-                None => Some(a),
+                None => {
+                    *videos_generated += a.videos.len();
+                    Some(a)
+                }
                 Some(why) => {
+                    *videos_generated += a.videos.len();
                     *dropped += 1;
                     record.event(
                         "ahead_dropped",
@@ -213,77 +222,160 @@ pub(super) fn run_step(
                 };
                 lap("prompt");
                 let requests =
-                    candidate_requests(settings, attempt, subtask, &prompt, &before.image, None);
+                    candidate_requests(settings, attempt, 0, subtask, &prompt, &before.image, None);
                 let videos = if k == 1 {
                     vec![world_model.generate(&requests[0])]
                 } else {
                     world_model.generate_batch(&requests)
                 };
+                *videos_generated += videos.len();
                 lap("generate");
                 (prompt, requests, videos)
             }
         };
-        record.write_text(&format!("{folder}/prompt.txt"), &prompt)?;
         record.event(
             "prompt",
             serde_json::json!({"attempt": attempt, "prompt": prompt, "generated_ahead": from_ahead}),
         )?;
         // Each candidate through the adapter, the conditioning and the verifier.
-        let mut candidates: Vec<Candidate> = videos
-            .into_iter()
-            .zip(&requests)
-            .map(|(video, request)| {
-                evaluate_candidate(
-                    video,
-                    request.seed,
-                    adapter,
-                    verifier,
-                    &before.joints.positions,
-                    model,
-                    settings,
-                )
-            })
-            .collect();
+        let evaluate = |videos: Vec<pa_core::Result<Video>>, requests: &[pa_core::VideoRequest]| {
+            videos
+                .into_iter()
+                .zip(requests)
+                .map(|(video, request)| {
+                    evaluate_candidate(
+                        video,
+                        request.seed,
+                        adapter,
+                        verifier,
+                        &before.joints.positions,
+                        model,
+                        settings,
+                    )
+                })
+                .collect::<Vec<Candidate>>()
+        };
+        let mut candidates = evaluate(videos, &requests);
         lap("adapter and verify");
-        if k > 1 {
-            if let Some(judge) = candidate_judge.as_deref_mut() {
-                for c in candidates.iter_mut() {
-                    if let CandidateOutcome::Read(r) = &c.outcome {
-                        if r.report.accepted {
-                            c.score = judge.score(subtask, &r.video, &r.trajectory).ok();
-                        }
-                    }
+        // The judge scores the accepted candidates; a judge with a threshold
+        // (a critic) refuses those under it, and when it refused every one,
+        // its reasons go into a new prompt and K new candidates are made, up
+        // to the settings' rounds, before the attempt is spent.
+        let mut prompt = prompt;
+        let mut rounds: Vec<serde_json::Value> = Vec::new();
+        let judge_info = candidate_judge
+            .as_deref()
+            .map(|j| (j.name(), j.threshold()));
+        let judged = k > 1 || judge_info.as_ref().is_some_and(|(_, t)| t.is_some());
+        let mut round = 0;
+        loop {
+            if let (true, Some(judge)) = (judged, candidate_judge.as_deref_mut()) {
+                let at = JudgeContext {
+                    instruction,
+                    subtask,
+                    prompt: &prompt,
+                    before: &before,
+                };
+                if let Err(why) = judge_candidates(judge, &at, &mut candidates) {
+                    tracing::warn!("the candidate judge failed ({why}); ranking by the verifier");
+                    record.event(
+                        "judge_failed",
+                        serde_json::json!({"attempt": attempt, "round": round, "error": why}),
+                    )?;
                 }
                 lap("judge candidates");
             }
-            record.write_json(
-                &format!("{folder}/candidates.json"),
-                &candidates
-                    .iter()
-                    .map(Candidate::summary)
-                    .collect::<Vec<_>>(),
+            rounds.push(serde_json::json!({
+                "round": round,
+                "prompt": prompt,
+                "candidates": candidates.iter().map(Candidate::summary).collect::<Vec<_>>(),
+            }));
+            if judged {
+                record.write_json(
+                    &format!("{folder}/candidates.json"),
+                    &serde_json::json!({
+                        "judge": judge_info.as_ref().map(|(n, _)| n.clone()).unwrap_or_else(|| "verifier".into()),
+                        "threshold": judge_info.as_ref().and_then(|(_, t)| *t),
+                        "rounds": rounds,
+                    }),
+                )?;
+            }
+            let all_refused_by_judge = best_candidate(&candidates).is_none()
+                && candidates.iter().any(|c| c.refused_by_judge);
+            if !all_refused_by_judge || round >= settings.regeneration_rounds {
+                break;
+            }
+            round += 1;
+            let reasons = judge_reasons(&candidates);
+            reasoner.feedback(
+                subtask,
+                &format!("a critic refused every video made from the last prompt: {reasons}"),
+            );
+            prompt = reasoner
+                .video_prompt(instruction, subtask, &before)
+                .map_err(fatal("writing the video prompt"))?;
+            record.event(
+                "regenerate",
+                serde_json::json!({"attempt": attempt, "round": round, "prompt": prompt, "reasons": reasons}),
             )?;
+            lap("prompt");
+            let requests = candidate_requests(
+                settings,
+                attempt,
+                round,
+                subtask,
+                &prompt,
+                &before.image,
+                None,
+            );
+            let videos = if k == 1 {
+                vec![world_model.generate(&requests[0])]
+            } else {
+                world_model.generate_batch(&requests)
+            };
+            *videos_generated += videos.len();
+            lap("generate");
+            candidates = evaluate(videos, &requests);
+            lap("adapter and verify");
         }
+        record.write_text(&format!("{folder}/prompt.txt"), &prompt)?;
         let Some(best) = best_candidate(&candidates) else {
-            // Nothing usable: the first failure says why.
-            return Err(match &candidates[0].outcome {
-                CandidateOutcome::Failed(reason) => Stop::Retry(reason.clone()),
-                CandidateOutcome::Read(c) => {
-                    let findings = c.report.findings.join("; ");
-                    reasoner.feedback(
-                        subtask,
-                        &format!("the last video was refused before execution: {findings}"),
-                    );
-                    record.write_video(&format!("{folder}/video.mp4"), &c.video)?;
-                    record.write_keypoints(folder, &c.read.keypoints_px)?;
-                    record.write_verifier(folder, &c.report)?;
-                    record.event(
-                        "verify",
-                        serde_json::to_value(&c.report).map_err(RecordError::from)?,
-                    )?;
-                    Stop::Retry(format!("the verifier refused the trajectory: {findings}"))
+            // Nothing usable. One candidate: why it failed; several: every
+            // one's reason, so the reasoner hears them all.
+            let why = if candidates.len() == 1 {
+                match &candidates[0].outcome {
+                    CandidateOutcome::Failed(reason) => return Err(Stop::Retry(reason.clone())),
+                    CandidateOutcome::Read(_) if candidates[0].refused_by_judge => format!(
+                        "the critic refused it: {}",
+                        candidates[0].reason.clone().unwrap_or_default()
+                    ),
+                    CandidateOutcome::Read(c) => {
+                        format!(
+                            "the verifier refused the trajectory: {}",
+                            c.report.findings.join("; ")
+                        )
+                    }
                 }
-            });
+            } else {
+                unusable_reasons(&candidates)
+            };
+            reasoner.feedback(
+                subtask,
+                &format!("the last video was refused before execution: {why}"),
+            );
+            if let Some(c) = candidates.iter().find_map(|c| match &c.outcome {
+                CandidateOutcome::Read(r) => Some(r),
+                CandidateOutcome::Failed(_) => None,
+            }) {
+                record.write_video(&format!("{folder}/video.mp4"), &c.video)?;
+                record.write_keypoints(folder, &c.read.keypoints_px)?;
+                record.write_verifier(folder, &c.report)?;
+                record.event(
+                    "verify",
+                    serde_json::to_value(&c.report).map_err(RecordError::from)?,
+                )?;
+            }
+            return Err(Stop::Retry(why));
         };
         let CandidateOutcome::Read(chosen) = &candidates[best].outcome else {
             unreachable!("the best candidate was read");
@@ -323,6 +415,7 @@ pub(super) fn run_step(
                     let requests = candidate_requests(
                         settings,
                         attempt,
+                        0,
                         next,
                         &prompt,
                         &predicted.image,
@@ -346,16 +439,18 @@ pub(super) fn run_step(
                     serde_json::json!({"attempt": attempt, "frames": video.frames.len(), "fps": video.fps, "candidate": best, "candidates": k}),
                 )?;
                 record.write_keypoints(folder, &read.keypoints_px)?;
-                let overlay = pa_video::overlay::overlay_video(
-                    video,
-                    &[pa_video::overlay::Layer {
-                        keypoints_px: &read.keypoints_px,
-                        edges: skeleton,
-                        colour: pa_video::overlay::DETECTED,
-                        mark: pa_video::overlay::Mark::Ring,
-                    }],
-                );
-                record.write_video(&format!("{folder}/overlay.mp4"), &overlay)?;
+                if record.keeps_videos() {
+                    let overlay = pa_video::overlay::overlay_video(
+                        video,
+                        &[pa_video::overlay::Layer {
+                            keypoints_px: &read.keypoints_px,
+                            edges: skeleton,
+                            colour: pa_video::overlay::DETECTED,
+                            mark: pa_video::overlay::Mark::Ring,
+                        }],
+                    );
+                    record.write_video(&format!("{folder}/overlay.mp4"), &overlay)?;
+                }
                 record.write_trajectory(
                     folder,
                     &StepTrajectory {

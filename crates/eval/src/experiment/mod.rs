@@ -15,7 +15,10 @@ use crate::plots;
 mod first_attempt;
 mod reports;
 
-pub use first_attempt::{compare_methods, report_first_attempt, LatencyNote, MethodComparison};
+pub use first_attempt::{
+    break_even, compare_methods, plot_critic_accuracy, report_first_attempt, BreakEven,
+    LatencyNote, MethodComparison,
+};
 pub use reports::{plot_exp1, plot_exp2, published_curves, report_exp1, report_exp2};
 
 /// Why an experiment's outputs could not be made.
@@ -73,15 +76,66 @@ pub struct EpisodeResult {
     /// Batches of videos generated ahead and not used.
     #[serde(default)]
     pub ahead_dropped: usize,
+    /// Videos generated (candidates, regenerations, made ahead); 0 in
+    /// results from before it was recorded.
+    #[serde(default)]
+    pub videos_generated: usize,
     /// Wall time, seconds.
     pub wall_time_s: f64,
     /// The episode's run folder.
     pub run_dir: PathBuf,
 }
 
-/// A method: an attempt budget, optionally candidates per step, rehearsal,
-/// generating ahead and its own world-model noise (`single`, `iterative`,
-/// `iterative+k4+rehearsal+ahead`, `single@2`).
+/// Which critic judges a method's candidates (`+critic`, `+critic@P`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum CriticChoice {
+    /// A VLM critic over the configured reasoner.
+    Vlm,
+    /// The embedded world's stand-in, right with probability `accuracy`.
+    StandIn {
+        /// Probability that it reports what rehearsal would say.
+        accuracy: f64,
+    },
+}
+
+impl std::fmt::Display for CriticChoice {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Vlm => f.write_str("vlm"),
+            Self::StandIn { accuracy } => write!(f, "standin@{accuracy}"),
+        }
+    }
+}
+
+impl std::str::FromStr for CriticChoice {
+    type Err = ExperimentError;
+
+    /// `vlm`, or `standin@P` with P from 0 to 1.
+    fn from_str(s: &str) -> Result<Self> {
+        match s.split_once('@') {
+            None if s == "vlm" => Ok(Self::Vlm),
+            Some(("standin", p)) => Ok(Self::StandIn {
+                accuracy: accuracy(p).ok_or_else(|| {
+                    ExperimentError::Method(format!(
+                        "critic \"{s}\": the accuracy \"{p}\" is not a number from 0 to 1"
+                    ))
+                })?,
+            }),
+            _ => Err(ExperimentError::Method(format!(
+                "critic \"{s}\": vlm or standin@P (P, the accuracy, from 0 to 1)"
+            ))),
+        }
+    }
+}
+
+fn accuracy(text: &str) -> Option<f64> {
+    text.parse().ok().filter(|p: &f64| (0.0..=1.0).contains(p))
+}
+
+/// A method: an attempt budget, optionally candidates per step, rehearsal
+/// or a critic, generating ahead and its own world-model noise (`single`,
+/// `iterative`, `iterative+k4+rehearsal+ahead`, `iterative+k4+critic@0.8`,
+/// `single@2`).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Method {
     /// Most attempts per episode.
@@ -92,53 +146,94 @@ pub struct Method {
     pub candidates: usize,
     /// Candidates ranked by rehearsal (`+rehearsal`).
     pub rehearse: bool,
+    /// Candidates judged by a critic (`+critic`: a VLM; `+critic@P`: the
+    /// stand-in of accuracy P), which refuses those under its threshold.
+    pub critic: Option<CriticChoice>,
     /// Next step's videos generated ahead (`+ahead`).
     pub ahead: bool,
 }
 
-/// Parses a method name (`single`, `iterative+k4+rehearsal`, `single@2`).
+/// Parses a method name (`single`, `iterative+k4+rehearsal`, `single@2`,
+/// `iterative+k4+critic@0.8`). An `@` after `critic` is its accuracy; any
+/// other `@` (after the base or a modifier) is the method's noise.
 pub fn parse_method(name: &str) -> Result<Method> {
-    let (base, noise) = match name.split_once('@') {
-        Some((b, n)) => {
-            let level: f64 = n
-                .parse()
-                .ok()
-                .filter(|v: &f64| v.is_finite() && *v >= 0.0)
-                .ok_or_else(|| {
-                    ExperimentError::Method(format!(
-                        "method \"{name}\": noise \"{n}\" is not a non-negative number"
-                    ))
-                })?;
-            (b, Some(level))
+    let bad = |what: String| ExperimentError::Method(format!("method \"{name}\": {what}"));
+    let mut noise: Option<f64> = None;
+    let mut set_noise = |n: &str| -> Result<()> {
+        let level: f64 = n
+            .parse()
+            .ok()
+            .filter(|v: &f64| v.is_finite() && *v >= 0.0)
+            .ok_or_else(|| bad(format!("noise \"{n}\" is not a non-negative number")))?;
+        if noise.replace(level).is_some() {
+            return Err(bad("the noise is given twice".into()));
         }
-        None => (name, None),
+        Ok(())
     };
-    let mut parts = base.split('+');
-    let base = parts.next().unwrap_or("");
-    let (mut candidates, mut rehearse, mut ahead) = (1, false, false);
-    for modifier in parts {
+    let mut parts = name.split('+');
+    let base = match parts.next().unwrap_or("").split_once('@') {
+        Some((b, n)) => {
+            set_noise(n)?;
+            b
+        }
+        None => name.split('+').next().unwrap_or(""),
+    };
+    let (mut candidates, mut rehearse, mut ahead, mut critic) = (1, false, false, None);
+    for part in parts {
+        if let Some(rest) = part.strip_prefix("critic") {
+            let mut at = rest.split('@');
+            if at.next() != Some("") {
+                return Err(bad(format!("unknown modifier \"+{part}\"")));
+            }
+            critic = Some(match at.next() {
+                None => CriticChoice::Vlm,
+                Some(p) => CriticChoice::StandIn {
+                    accuracy: accuracy(p).ok_or_else(|| {
+                        bad(format!(
+                            "the critic's accuracy \"{p}\" is not a number from 0 to 1"
+                        ))
+                    })?,
+                },
+            });
+            if let Some(n) = at.next() {
+                set_noise(n)?;
+            }
+            continue;
+        }
+        let modifier = match part.split_once('@') {
+            Some((m, n)) => {
+                set_noise(n)?;
+                m
+            }
+            None => part,
+        };
         match modifier.strip_prefix('k') {
             Some(k) => {
                 candidates = k.parse().ok().filter(|k| *k >= 1).ok_or_else(|| {
-                    ExperimentError::Method(format!(
-                        "method \"{name}\": \"+k{k}\" needs a whole number of candidates, at least 1"
+                    bad(format!(
+                        "\"+k{k}\" needs a whole number of candidates, at least 1"
                     ))
                 })?
             }
             None if modifier == "rehearsal" => rehearse = true,
             None if modifier == "ahead" => ahead = true,
             None => {
-                return Err(ExperimentError::Method(format!(
-                "method \"{name}\": unknown modifier \"+{modifier}\" (known: +kN, +rehearsal, +ahead)"
-            )))
+                return Err(bad(format!(
+                    "unknown modifier \"+{modifier}\" (known: +kN, +rehearsal, +critic, +critic@P, +ahead)"
+                )))
             }
         }
+    }
+    if rehearse && critic.is_some() {
+        return Err(bad(
+            "+rehearsal and +critic both judge the candidates: choose one".into(),
+        ));
     }
     let max_attempts = match base {
         "single" => 1,
         "iterative" => 10,
         other => {
-            return Err(ExperimentError::Method(format!("unknown method \"{other}\"; known: single, iterative (each optionally +kCANDIDATES, +rehearsal, +ahead and @NOISE)")))
+            return Err(ExperimentError::Method(format!("unknown method \"{other}\"; known: single, iterative (each optionally +kCANDIDATES, +rehearsal or +critic[@P], +ahead and @NOISE)")))
         }
     };
     Ok(Method {
@@ -146,6 +241,7 @@ pub fn parse_method(name: &str) -> Result<Method> {
         noise,
         candidates,
         rehearse,
+        critic,
         ahead,
     })
 }
@@ -236,6 +332,7 @@ mod tests {
             executions: 1,
             wasted_executions: 0,
             ahead_dropped: 0,
+            videos_generated: 1,
             wall_time_s: 1.0,
             run_dir: PathBuf::from("x"),
         };
@@ -300,5 +397,24 @@ mod tests {
         assert!(parse_method("single+kx").is_err());
         assert!(parse_method("single@-1").is_err());
         assert!(parse_method("greedy").is_err());
+        // The critic's accuracy is its own; a noise may still follow.
+        let m = parse_method("iterative+k4+critic@0.8").unwrap();
+        assert_eq!(m.critic, Some(CriticChoice::StandIn { accuracy: 0.8 }));
+        assert_eq!(m.noise, None);
+        let m = parse_method("iterative+k4+critic@0.8@2").unwrap();
+        assert_eq!(m.noise, Some(2.0));
+        assert_eq!(
+            parse_method("iterative+k4+critic").unwrap().critic,
+            Some(CriticChoice::Vlm)
+        );
+        assert!(parse_method("iterative+k4+critic@1.5").is_err());
+        assert!(parse_method("iterative+k4+critical").is_err());
+        assert!(parse_method("iterative+k4+rehearsal+critic@0.5").is_err());
+        assert!(parse_method("iterative@1+k4@2").is_err(), "noise twice");
+        assert_eq!(
+            "standin@0.6".parse::<CriticChoice>().unwrap(),
+            CriticChoice::StandIn { accuracy: 0.6 }
+        );
+        assert!("standin".parse::<CriticChoice>().is_err());
     }
 }

@@ -3,10 +3,12 @@
 //! API, with a corrective re-ask when an answer cannot be used.
 
 mod anthropic;
+mod critic;
 mod gemini;
 mod openai;
 
 pub use anthropic::AnthropicMessages;
+pub use critic::{key_frame_grid, VlmCritic};
 pub use gemini::GeminiGenerateContent;
 pub use openai::OpenAiChat;
 
@@ -118,7 +120,7 @@ impl VlmReasoner {
         purpose: &str,
         parts: Vec<Part>,
         shape: &str,
-        parse: fn(&str) -> std::result::Result<T, String>,
+        parse: &dyn Fn(&str) -> std::result::Result<T, String>,
     ) -> Result<T> {
         let mut turns = vec![Turn {
             role: Role::User,
@@ -236,7 +238,7 @@ impl Reasoner for VlmReasoner {
             ("embodiment", &self.settings.embodiment),
         ]);
         let parts = vec![self.image(now)?, Part::Text(text)];
-        let subtasks = self.ask("plan", parts, PLAN_SHAPE, answer::parse_plan)?;
+        let subtasks = self.ask("plan", parts, PLAN_SHAPE, &answer::parse_plan)?;
         let plan = Plan {
             instruction: instruction.to_string(),
             subtasks,
@@ -276,7 +278,7 @@ impl Reasoner for VlmReasoner {
             "video_prompt",
             parts,
             PROMPT_SHAPE,
-            answer::parse_video_prompt,
+            &answer::parse_video_prompt,
         )
     }
 
@@ -303,7 +305,7 @@ impl Reasoner for VlmReasoner {
             self.image(after)?,
             Part::Text(text),
         ];
-        self.ask("judge", parts, VERDICT_SHAPE, answer::parse_verdict)
+        self.ask("judge", parts, VERDICT_SHAPE, &answer::parse_verdict)
     }
 
     fn drain_calls(&mut self) -> Vec<ModelCall> {
