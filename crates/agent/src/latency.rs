@@ -158,4 +158,8 @@ impl Robot for RealTime {
             self.inner.execute(trajectory)
         })
     }
+
+    fn take_execution_video(&mut self) -> Option<pa_core::Video> {
+        self.inner.take_execution_video()
+    }
 }

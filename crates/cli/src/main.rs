@@ -4,6 +4,7 @@
 mod adapter_cmd;
 mod confirm;
 mod eval_cmd;
+mod export_cmd;
 mod keypoints_args;
 mod models_args;
 mod ray_cmd;
@@ -53,6 +54,9 @@ enum Command {
     /// The paper's experiments and statistics.
     #[command(subcommand)]
     Eval(Box<eval_cmd::EvalCommand>),
+    /// Runs as datasets for other tools (LeRobot).
+    #[command(subcommand)]
+    Export(export_cmd::ExportCommand),
 }
 
 #[derive(Subcommand)]
@@ -224,6 +228,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Run(args) => run_cmd::run(*args),
         Command::Eval(command) => eval_cmd::run(*command),
+        Command::Export(command) => export_cmd::run(command),
         Command::Tasks(args) => tasks_cmd::run(args),
         Command::Prompts { out } => prompts(out.as_deref()),
         Command::Report { dir } => report(&dir),

@@ -570,6 +570,23 @@ fn rerun_without_the_feature_says_how_to_get_it() {
 }
 
 #[test]
+fn export_without_the_feature_says_how_to_get_it() {
+    if cfg!(feature = "lerobot") {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let out = bin()
+        .args(["export", "lerobot"])
+        .arg(dir.path())
+        .arg("--out")
+        .arg(dir.path().join("d"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--features lerobot"));
+}
+
+#[test]
 fn confirm_asks_before_each_execution_on_standard_input() {
     // Reject the first video, write a new prompt for the second, execute
     // the third, then abort at the next step.

@@ -281,4 +281,10 @@ pub trait Robot: Send {
     fn observe(&mut self) -> Result<Observation>;
     /// Runs `trajectory` (already checked) to its end.
     fn execute(&mut self, trajectory: &Trajectory) -> Result<ExecutionReport>;
+    /// What the robot's own camera saw during its last execution, for a
+    /// robot that films its executions (the simulated one can); taken, so
+    /// a second call gives `None`.
+    fn take_execution_video(&mut self) -> Option<Video> {
+        None
+    }
 }

@@ -133,8 +133,12 @@ pub fn run_episode(
         .map(|w| task.instruction_in(&w.snapshot()))
         .unwrap_or_else(|_| task.instruction().to_string());
     lock(&world)?.settle(30);
-    let mut sim_robot: Box<dyn Robot> =
-        Box::new(SimRobot::new(world.clone(), camera.clone(), render_options));
+    let mut sim = SimRobot::new(world.clone(), camera.clone(), render_options);
+    if episode.record == RecordDetail::Full {
+        // What the camera saw while executing: the dataset export's frames.
+        sim = sim.filming(pa_sim::imagination::VIDEO_FPS);
+    }
+    let mut sim_robot: Box<dyn Robot> = Box::new(sim);
     let latency = episode.latency;
     if latency.real_time && !episode.robot.is_real() {
         sim_robot = Box::new(pa_agent::RealTime::new(sim_robot, episode.cancel.clone()));

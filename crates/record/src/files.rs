@@ -48,6 +48,9 @@ pub mod step {
     pub const BEFORE: &str = "before.png";
     /// The camera frame after execution.
     pub const AFTER: &str = "after.png";
+    /// What the robot's camera saw while executing (a full record of a
+    /// robot that films, such as the simulated one).
+    pub const EXECUTED_VIDEO: &str = "executed.mp4";
 }
 
 /// Detected keypoints: per frame, per keypoint, a pixel position or none.

@@ -5,7 +5,7 @@ use std::sync::{Arc, Mutex, MutexGuard};
 
 use pa_core::embodiment::NamedCamera;
 use pa_core::{
-    Error, ExecutionReport, JointState, Observation, Result, Robot, RobotFailure, Trajectory,
+    Error, ExecutionReport, JointState, Observation, Result, Robot, RobotFailure, Trajectory, Video,
 };
 
 use crate::render::{render, RenderOptions};
@@ -34,6 +34,9 @@ pub struct SimRobot {
     world: SharedWorld,
     camera: NamedCamera,
     render_options: RenderOptions,
+    /// Frames per second its camera films each execution at, if it does.
+    film_fps: Option<f64>,
+    filmed: Option<Video>,
 }
 
 impl SimRobot {
@@ -43,7 +46,16 @@ impl SimRobot {
             world,
             camera,
             render_options,
+            film_fps: None,
+            filmed: None,
         }
+    }
+
+    /// The same robot filming each execution with its camera at `fps`
+    /// (rendering costs about as much as imagining a video).
+    pub fn filming(mut self, fps: f64) -> Self {
+        self.film_fps = Some(fps);
+        self
     }
 }
 
@@ -95,8 +107,44 @@ impl Robot for SimRobot {
             ));
         }
         let mut w = lock(&self.world)?;
-        let report = play(&mut w, trajectory)?;
+        let film = self
+            .film_fps
+            .map(|fps| Film::new(&self.camera, self.render_options, fps));
+        let (report, video) = play_filmed(&mut w, trajectory, film)?;
+        self.filmed = video;
         follow_check(w.embodiment(), trajectory, report)
+    }
+
+    fn take_execution_video(&mut self) -> Option<Video> {
+        self.filmed.take()
+    }
+}
+
+/// A camera filming an execution.
+pub struct Film<'a> {
+    camera: &'a NamedCamera,
+    options: RenderOptions,
+    fps: f64,
+}
+
+impl<'a> Film<'a> {
+    /// `camera` filming at `fps`.
+    pub fn new(camera: &'a NamedCamera, options: RenderOptions, fps: f64) -> Self {
+        Self {
+            camera,
+            options,
+            fps,
+        }
+    }
+
+    fn frame(&self, w: &SimWorld) -> pa_core::Image {
+        let scene = w.snapshot();
+        render(
+            w.embodiment(),
+            &scene,
+            &w.embodiment().place_camera(self.camera, &scene.joints),
+            self.options,
+        )
     }
 }
 
@@ -155,6 +203,16 @@ fn follow_check(
 /// Runs `trajectory` on `w` to its end (plus a short settling time) and
 /// reports the measured joints and grasp events.
 pub fn play(w: &mut SimWorld, trajectory: &Trajectory) -> Result<ExecutionReport> {
+    play_filmed(w, trajectory, None).map(|(report, _)| report)
+}
+
+/// [`play`], with `film` (when given) rendering the camera at its rate
+/// from the first instant on: the video of what was executed.
+pub fn play_filmed(
+    w: &mut SimWorld,
+    trajectory: &Trajectory,
+    film: Option<Film<'_>>,
+) -> Result<(ExecutionReport, Option<Video>)> {
     let names = w.embodiment().joint_names();
     if trajectory.joint_names != names {
         return Err(Error::robot(
@@ -174,10 +232,17 @@ pub fn play(w: &mut SimWorld, trajectory: &Trajectory) -> Result<ExecutionReport
         ..Default::default()
     };
     let mut events = Vec::new();
+    let mut frames = Vec::new();
     for k in 0..=steps {
         if k % record_every == 0 {
             executed.times_s.push(k as f64 * STEP_S);
             executed.positions.push(w.joints().to_vec());
+        }
+        if let Some(f) = &film {
+            // A frame for every 1/fps that has begun.
+            if (frames.len() as f64) / f.fps <= k as f64 * STEP_S + 1e-9 {
+                frames.push(f.frame(w));
+            }
         }
         let command = trajectory.sample(t0 + k as f64 * STEP_S);
         let t = w.time_s();
@@ -187,5 +252,6 @@ pub fn play(w: &mut SimWorld, trajectory: &Trajectory) -> Result<ExecutionReport
                 .map(|e| format!("t={t:.2}s {e}")),
         );
     }
-    Ok(ExecutionReport::completed(executed, events))
+    let video = film.map(|f| Video { frames, fps: f.fps });
+    Ok((ExecutionReport::completed(executed, events), video))
 }

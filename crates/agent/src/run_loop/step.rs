@@ -544,6 +544,12 @@ pub(super) fn run_step(
                 };
                 lap("execute");
                 record.write_executed(folder, &execution)?;
+                if let Some(film) = robot.take_execution_video() {
+                    record.write_video(
+                        &format!("{folder}/{}", pa_record::files::step::EXECUTED_VIDEO),
+                        &film,
+                    )?;
+                }
                 record.event(
                     "act",
                     serde_json::json!({"attempt": attempt, "events": execution.events, "duration_s": execution.executed.duration_s()}),

@@ -1,0 +1,209 @@
+//! `export lerobot` on an experiment's runs, read back by pyarrow (and
+//! PyAV for the videos), which share no code with the writer: columns,
+//! shapes, frame counts, fps and the episode index agree.
+//!
+//! Needs the `lerobot` feature, and `python3` with `pyarrow` (and `av`);
+//! without them the test says so and passes, unless
+//! `PHYSICAL_AGENT_REQUIRE_PYARROW` is set (CI sets it once the install
+//! worked).
+#![cfg(feature = "lerobot")]
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+
+fn reader_available() -> bool {
+    let ok = Command::new("python3")
+        .args(["-c", "import pyarrow.parquet, av"])
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ok {
+        assert!(
+            std::env::var_os("PHYSICAL_AGENT_REQUIRE_PYARROW").is_none(),
+            "python3 with pyarrow and av is required here"
+        );
+        eprintln!("skipped: no python3 with pyarrow and av (pip install pyarrow av)");
+    }
+    ok
+}
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_physical-agent"))
+}
+
+fn ok(o: &std::process::Output) -> String {
+    assert!(
+        o.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn read(dataset: &Path) -> serde_json::Value {
+    let out = Command::new("python3")
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/peers/read_lerobot.py"))
+        .arg(dataset)
+        .output()
+        .unwrap();
+    serde_json::from_str(&ok(&out)).unwrap()
+}
+
+#[test]
+fn an_experiments_runs_export_as_a_dataset_that_pyarrow_and_pyav_read_back() {
+    if !reader_available() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let exp = dir.path().join("exp");
+    ok(&bin()
+        .args(["eval", "exp1", "--tasks", "push_cube,pick_cube"])
+        .args([
+            "--methods",
+            "iterative",
+            "--episodes",
+            "8",
+            "--record",
+            "full",
+        ])
+        .args(["--adapter-samples", "400", "--data"])
+        .arg(dir.path().join("data"))
+        .arg("--out")
+        .arg(&exp)
+        .output()
+        .unwrap());
+    let results: Vec<serde_json::Value> =
+        serde_json::from_str(&std::fs::read_to_string(exp.join("results.json")).unwrap()).unwrap();
+    let executed = results
+        .iter()
+        .filter(|r| r["executions"].as_u64().unwrap() > 0)
+        .count();
+    let successes = results.iter().filter(|r| r["success"] == true).count();
+
+    let dataset = dir.path().join("dataset");
+    let said = ok(&bin()
+        .args(["export", "lerobot"])
+        .arg(&exp)
+        .arg("--out")
+        .arg(&dataset)
+        .output()
+        .unwrap());
+    assert!(said.contains(&format!("{executed} episodes")), "{said}");
+    let d = read(&dataset);
+    assert_eq!(d["codebase_version"], "v3.0");
+    assert_eq!(d["fps"], 16);
+    let episodes = d["total_episodes"].as_u64().unwrap() as usize;
+    assert_eq!(episodes, executed);
+    assert!(episodes >= 10, "{episodes} episodes");
+    assert_eq!(
+        d["data_columns"],
+        serde_json::json!([
+            "observation.state",
+            "action",
+            "timestamp",
+            "frame_index",
+            "episode_index",
+            "index",
+            "task_index"
+        ])
+    );
+    assert_eq!(d["data_types"]["observation.state"], "list<element: float>");
+    assert_eq!(d["data_types"]["index"], "int64");
+    // The UR3 pair: 14 joints (6 and a gripper per arm), named.
+    assert_eq!(d["state_lengths"], serde_json::json!([14]));
+    assert_eq!(d["action_lengths"], serde_json::json!([14]));
+    assert_eq!(d["state_names"].as_array().unwrap().len(), 14);
+    assert_eq!(d["rows"], d["total_frames"]);
+    assert_eq!(d["frames_per_episode"], d["episode_lengths"]);
+    assert_eq!(d["timestamps_ok"], true);
+    assert_eq!(d["index_ok"], true);
+    // Each episode's rows are where the episode table says.
+    let mut from = 0;
+    for k in 0..episodes {
+        let range = &d["episode_ranges"][k.to_string()];
+        let length = d["episode_lengths"][k.to_string()].as_u64().unwrap();
+        assert_eq!(range[0], from);
+        assert_eq!(range[1].as_u64().unwrap(), from + length);
+        from += length;
+    }
+    let tasks = d["tasks"]["task"].as_array().unwrap();
+    assert_eq!(tasks.len(), 2);
+    assert!(tasks.contains(&serde_json::json!("push the cube")));
+    // Every episode's video has as many frames as its rows, at the rate.
+    let key = d["video_keys"][0].as_str().unwrap();
+    assert_eq!(key, "observation.images.third_person");
+    // The UR3 pair's third-person camera: 384 x 384 pixels.
+    assert_eq!(d["video_shapes"][0], serde_json::json!([384, 384, 3]));
+    for k in 0..episodes {
+        let v = &d["videos"][k.to_string()];
+        assert_eq!(
+            v["frames"],
+            d["episode_lengths"][k.to_string()],
+            "episode {k}"
+        );
+        assert_eq!(
+            (v["width"].as_u64(), v["height"].as_u64()),
+            (Some(384), Some(384))
+        );
+        assert_eq!(v["fps"], 16.0);
+    }
+    for k in ["observation.state", "action", key] {
+        assert!(d["stats_keys"]
+            .as_array()
+            .unwrap()
+            .contains(&serde_json::json!(k)));
+    }
+
+    // Only the successful runs, and at another rate.
+    let only = dir.path().join("successful");
+    let said = ok(&bin()
+        .args(["export", "lerobot"])
+        .arg(&exp)
+        .args(["--successful-only", "--fps", "8", "--out"])
+        .arg(&only)
+        .output()
+        .unwrap());
+    assert!(said.contains(&format!("{successes} episodes")), "{said}");
+    let s = read(&only);
+    assert_eq!(s["fps"], 8);
+    assert_eq!(s["total_episodes"].as_u64().unwrap() as usize, successes);
+
+    // A dataset folder is never written over; runs without the camera
+    // during execution (a minimal record) are named, not exported.
+    let again = bin()
+        .args(["export", "lerobot"])
+        .arg(&exp)
+        .arg("--out")
+        .arg(&dataset)
+        .output()
+        .unwrap();
+    assert!(!again.status.success());
+    assert!(String::from_utf8_lossy(&again.stderr).contains("already holds a dataset"));
+    let minimal = dir.path().join("minimal");
+    ok(&bin()
+        .args([
+            "eval",
+            "exp1",
+            "--tasks",
+            "push_cube",
+            "--methods",
+            "single",
+        ])
+        .args(["--episodes", "1", "--adapter-samples", "400", "--data"])
+        .arg(dir.path().join("data"))
+        .arg("--out")
+        .arg(&minimal)
+        .output()
+        .unwrap());
+    let refused = bin()
+        .args(["export", "lerobot"])
+        .arg(&minimal)
+        .arg("--out")
+        .arg(dir.path().join("none"))
+        .output()
+        .unwrap();
+    assert!(!refused.status.success());
+    let e = String::from_utf8_lossy(&refused.stderr);
+    assert!(e.contains("--record full"), "{e}");
+}
