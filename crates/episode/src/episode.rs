@@ -47,6 +47,14 @@ pub enum EpisodeError {
         /// What the driver said.
         source: RobotError,
     },
+    /// The policy server could not be asked.
+    #[error(transparent)]
+    Policy(#[from] pa_policy::PolicyError),
+    /// A policy address's option that is not known or not a positive number.
+    #[error(
+        "policy option \"{0}\": known are chunks, period_s and timeout_s, each a positive number"
+    )]
+    PolicyOption(String),
     /// A VLM critic was asked for without a VLM to ask.
     #[error("the VLM critic asks the configured reasoner, and the oracle has no eyes: give a real reasoner (--reasoner), or in the embedded world the stand-in (--critic standin@P)")]
     CriticNeedsReasoner,

@@ -7,6 +7,7 @@
 //! experiment's grid (or one shard of it) in parallel, resumably.
 
 mod episode;
+pub mod policy;
 mod robot;
 pub mod sweep;
 

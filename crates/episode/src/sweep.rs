@@ -9,12 +9,13 @@ use std::sync::Arc;
 use pa_adapter::source::KeypointSource;
 use pa_adapter::AdapterModel;
 use pa_core::{Embodiment, VerdictKind};
-use pa_eval::experiment::{parse_method, EpisodeResult, ExperimentError};
+use pa_eval::experiment::{parse_method, policy_address, EpisodeResult, ExperimentError};
 use pa_eval::sweep::{episode_path, finished, EpisodeKey, SweepConfig, EPISODES_DIR};
 use pa_models::ModelsConfig;
 use pa_record::{Latency, RecordDetail, RunSummary};
 use rayon::prelude::*;
 
+use crate::policy::{run_policy_episode, PolicyEpisode};
 use crate::{
     run_episode, Episode, EpisodeError, DEFAULT_CRITIC_THRESHOLD, DEFAULT_REGENERATION_ROUNDS,
 };
@@ -155,6 +156,26 @@ fn run_one(
         .get(&(key.embodiment.clone(), key.view.clone()))
         .ok_or_else(|| SweepRunError::NoCell(key.embodiment.clone(), key.view.clone()))?;
     let m = parse_method(&key.method)?;
+    if let Some(address) = policy_address(&key.method).filter(|_| m.policy) {
+        let runs = out
+            .join("runs")
+            .join(pa_record::slug(&key.method))
+            .join(&key.embodiment)
+            .join(&key.view);
+        let episode = PolicyEpisode::new(task, key.seed, &key.view, address, options.record)
+            .map_err(|source| SweepRunError::Episode {
+                id: key.id(),
+                source,
+            })?;
+        let (summary, dir) =
+            run_policy_episode(&episode, &cell.embodiment, &runs).map_err(|source| {
+                SweepRunError::Episode {
+                    id: key.id(),
+                    source,
+                }
+            })?;
+        return Ok(result_of(key, summary, dir));
+    }
     let episode = Episode {
         task,
         requested: task.id().into(),

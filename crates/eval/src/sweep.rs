@@ -112,11 +112,16 @@ pub struct EpisodeKey {
 }
 
 impl EpisodeKey {
-    /// The episode's file stem under `episodes/`.
+    /// The episode's file stem under `episodes/` (a policy's address in
+    /// the method name loses its slashes and colons).
     pub fn id(&self) -> String {
         format!(
             "{}__{}__{}__{}__{}",
-            self.method, self.embodiment, self.view, self.task, self.seed
+            self.method.replace(['/', ':', '\\'], "_"),
+            self.embodiment,
+            self.view,
+            self.task,
+            self.seed
         )
     }
 }

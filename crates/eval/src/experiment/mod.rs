@@ -151,12 +151,37 @@ pub struct Method {
     pub critic: Option<CriticChoice>,
     /// Next step's videos generated ahead (`+ahead`).
     pub ahead: bool,
+    /// Another policy acting instead of the agent (`policy@ws://HOST:PORT`,
+    /// an openpi policy server; its address is [`policy_address`]).
+    pub policy: bool,
+}
+
+/// The policy server's address of a `policy@ws://HOST:PORT` method.
+pub fn policy_address(method: &str) -> Option<&str> {
+    method
+        .strip_prefix("policy@")
+        .filter(|a| a.starts_with("ws://"))
 }
 
 /// Parses a method name (`single`, `iterative+k4+rehearsal`, `single@2`,
 /// `iterative+k4+critic@0.8`). An `@` after `critic` is its accuracy; any
 /// other `@` (after the base or a modifier) is the method's noise.
 pub fn parse_method(name: &str) -> Result<Method> {
+    if name.starts_with("policy@") {
+        return match policy_address(name) {
+            // One attempt: the policy acts until the task is done or its
+            // chunks run out.
+            Some(_) => Ok(Method {
+                max_attempts: 1,
+                candidates: 1,
+                policy: true,
+                ..Default::default()
+            }),
+            None => Err(ExperimentError::Method(format!(
+                "method \"{name}\": a policy is policy@ws://HOST:PORT"
+            ))),
+        };
+    }
     let bad = |what: String| ExperimentError::Method(format!("method \"{name}\": {what}"));
     let mut noise: Option<f64> = None;
     let mut set_noise = |n: &str| -> Result<()> {
@@ -243,6 +268,7 @@ pub fn parse_method(name: &str) -> Result<Method> {
         rehearse,
         critic,
         ahead,
+        policy: false,
     })
 }
 
@@ -416,5 +442,12 @@ mod tests {
             CriticChoice::StandIn { accuracy: 0.6 }
         );
         assert!("standin".parse::<CriticChoice>().is_err());
+        let p = parse_method("policy@ws://127.0.0.1:8000").unwrap();
+        assert!(p.policy && p.max_attempts == 1);
+        assert_eq!(
+            policy_address("policy@ws://127.0.0.1:8000"),
+            Some("ws://127.0.0.1:8000")
+        );
+        assert!(parse_method("policy@http://x").is_err());
     }
 }

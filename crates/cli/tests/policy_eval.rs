@@ -1,0 +1,93 @@
+//! `eval exp1 --methods iterative,policy@ws://...`: a policy served over
+//! the openpi protocol (openpi-client's own codec, in Python) runs the
+//! same tasks and seeds as the agent, and `report.md` puts both in one
+//! table with the same intervals and ANOVA.
+//!
+//! Needs `python3` with `openpi-client`; skipped without it unless
+//! `PHYSICAL_AGENT_REQUIRE_OPENPI` is set.
+
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Command, Stdio};
+
+#[test]
+fn a_served_policy_is_evaluated_beside_the_agent() {
+    let ok = Command::new("python3")
+        .args([
+            "-c",
+            "import openpi_client.msgpack_numpy, websockets.sync.server",
+        ])
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ok {
+        assert!(std::env::var_os("PHYSICAL_AGENT_REQUIRE_OPENPI").is_none());
+        eprintln!("skipped: no python3 with openpi-client");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let script =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../episode/tests/peers/openpi_policy.py");
+    let mut server = Command::new("python3")
+        .arg(script)
+        .arg("follow")
+        .arg(dir.path().join("seen.json"))
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let line = BufReader::new(server.stdout.take().unwrap())
+        .lines()
+        .next()
+        .unwrap()
+        .unwrap();
+    let port = line.strip_prefix("ready ").unwrap();
+    let policy = format!("policy@ws://127.0.0.1:{port}?chunks=4");
+    let out = Command::new(env!("CARGO_BIN_EXE_physical-agent"))
+        .args(["eval", "exp1", "--tasks", "push_cube,pick_cube,lift_ball"])
+        .args(["--episodes", "2", "--methods"])
+        .arg(format!("iterative,{policy}"))
+        .args(["--adapter-samples", "400", "--data"])
+        .arg(dir.path().join("data"))
+        .arg("--out")
+        .arg(dir.path().join("exp"))
+        .output()
+        .unwrap();
+    drop(server.stdin.take());
+    let _ = server.wait();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let results: Vec<serde_json::Value> = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("exp/results.json")).unwrap(),
+    )
+    .unwrap();
+    let by = |m: &str| results.iter().filter(|r| r["method"] == m).count();
+    assert_eq!(by("iterative"), 6);
+    assert_eq!(by(&policy), 6);
+    // The same seeds for both.
+    let seeds = |m: &str| {
+        let mut s: Vec<(String, u64)> = results
+            .iter()
+            .filter(|r| r["method"] == m)
+            .map(|r| {
+                (
+                    r["task"].as_str().unwrap().to_string(),
+                    r["seed"].as_u64().unwrap(),
+                )
+            })
+            .collect();
+        s.sort();
+        s
+    };
+    assert_eq!(seeds("iterative"), seeds(&policy));
+    let report = std::fs::read_to_string(dir.path().join("exp/report.md")).unwrap();
+    assert!(
+        report.contains(&policy) && report.contains("iterative"),
+        "{report}"
+    );
+    assert!(report.contains("ANOVA"), "{report}");
+    println!("{report}");
+}
