@@ -9,22 +9,14 @@
 #![cfg(feature = "lerobot")]
 
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Command;
 
 fn reader_available() -> bool {
-    let ok = Command::new("python3")
-        .args(["-c", "import pyarrow.parquet, av"])
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success());
-    if !ok {
-        assert!(
-            std::env::var_os("PHYSICAL_AGENT_REQUIRE_PYARROW").is_none(),
-            "python3 with pyarrow and av is required here"
-        );
-        eprintln!("skipped: no python3 with pyarrow and av (pip install pyarrow av)");
-    }
-    ok
+    pa_testkit::python::python_can_import(
+        "pyarrow.parquet, av",
+        "PHYSICAL_AGENT_REQUIRE_PYARROW",
+        "pip install pyarrow av",
+    )
 }
 
 fn bin() -> Command {

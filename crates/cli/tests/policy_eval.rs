@@ -12,17 +12,11 @@ use std::process::{Command, Stdio};
 
 #[test]
 fn a_served_policy_is_evaluated_beside_the_agent() {
-    let ok = Command::new("python3")
-        .args([
-            "-c",
-            "import openpi_client.msgpack_numpy, websockets.sync.server",
-        ])
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success());
-    if !ok {
-        assert!(std::env::var_os("PHYSICAL_AGENT_REQUIRE_OPENPI").is_none());
-        eprintln!("skipped: no python3 with openpi-client");
+    if !pa_testkit::python::python_can_import(
+        "openpi_client.msgpack_numpy, websockets.sync.server",
+        "PHYSICAL_AGENT_REQUIRE_OPENPI",
+        "pip install --no-deps openpi-client; pip install msgpack websockets numpy",
+    ) {
         return;
     }
     let dir = tempfile::tempdir().unwrap();

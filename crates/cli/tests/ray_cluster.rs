@@ -16,19 +16,11 @@ use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 fn ray_available() -> bool {
-    let ok = Command::new("python3")
-        .args(["-c", "import ray.cluster_utils, aiohttp_cors"])
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success());
-    if !ok {
-        assert!(
-            std::env::var_os("PHYSICAL_AGENT_REQUIRE_RAY").is_none(),
-            "python3 with ray[default] is required here"
-        );
-        eprintln!("skipped: no python3 with ray (pip install 'ray[default]')");
-    }
-    ok
+    pa_testkit::python::python_can_import(
+        "ray.cluster_utils, aiohttp_cors",
+        "PHYSICAL_AGENT_REQUIRE_RAY",
+        "pip install 'ray[default]'",
+    )
 }
 
 /// The cluster, shut down when dropped.

@@ -19,22 +19,11 @@ use pa_record::RecordDetail;
 use pa_sim::Task;
 
 fn server_available() -> bool {
-    let ok = Command::new("python3")
-        .args([
-            "-c",
-            "import openpi_client.msgpack_numpy, websockets.sync.server, numpy",
-        ])
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success());
-    if !ok {
-        assert!(
-            std::env::var_os("PHYSICAL_AGENT_REQUIRE_OPENPI").is_none(),
-            "python3 with openpi-client is required here"
-        );
-        eprintln!("skipped: no python3 with openpi-client (pip install openpi-client)");
-    }
-    ok
+    pa_testkit::python::python_can_import(
+        "openpi_client.msgpack_numpy, websockets.sync.server, numpy",
+        "PHYSICAL_AGENT_REQUIRE_OPENPI",
+        "pip install --no-deps openpi-client; pip install msgpack websockets numpy",
+    )
 }
 
 struct Server {
