@@ -181,6 +181,10 @@ pub fn run_policy_episode(
             }
         };
         record.write_verdict(&folder, &verdict)?;
+        record.event(
+            "policy_chunk",
+            serde_json::json!({"chunk": chunk, "executed": executed, "verdict": verdict}),
+        )?;
         history.push(StepRecord {
             attempt: 1,
             subtask: format!("chunk {chunk}"),

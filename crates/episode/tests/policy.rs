@@ -118,6 +118,8 @@ fn a_served_policy_acts_and_broken_servers_end_the_episode_clearly() {
         .unwrap()
         .contains("policy server ws://127.0.0.1"));
     assert!(run.join("attempt_01/step_1_chunk/executed.json").exists());
+    let journal = std::fs::read_to_string(run.join("journal.jsonl")).unwrap();
+    assert_eq!(journal.matches("\"policy_chunk\"").count(), 3);
 
     for (mode, said) in [
         ("disconnect", "closed the connection"),
