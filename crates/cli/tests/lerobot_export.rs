@@ -11,6 +11,9 @@
 use std::path::Path;
 use std::process::Command;
 
+mod common;
+use common::ok;
+
 fn reader_available() -> bool {
     pa_testkit::python::python_can_import(
         "pyarrow.parquet, av",
@@ -21,16 +24,6 @@ fn reader_available() -> bool {
 
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_physical-agent"))
-}
-
-fn ok(o: &std::process::Output) -> String {
-    assert!(
-        o.status.success(),
-        "{}\n{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8_lossy(&o.stdout).into_owned()
 }
 
 fn read(dataset: &Path) -> serde_json::Value {

@@ -15,6 +15,9 @@ use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
+mod common;
+use common::{ok, results};
+
 fn ray_available() -> bool {
     pa_testkit::python::python_can_import(
         "ray.cluster_utils, aiohttp_cors",
@@ -90,30 +93,6 @@ fn eval(data: &Path, out: &Path, extra: &[&str], token: &str) -> Output {
         .env("RAY_AUTH_TOKEN", token)
         .output()
         .unwrap()
-}
-
-fn ok(o: &Output) -> String {
-    assert!(
-        o.status.success(),
-        "{}\n{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-/// results.json without wall times and run folders.
-fn results(dir: &Path) -> Vec<serde_json::Value> {
-    let v: Vec<serde_json::Value> =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("results.json")).unwrap()).unwrap();
-    v.into_iter()
-        .map(|mut r| {
-            let o = r.as_object_mut().unwrap();
-            o.remove("wall_time_s");
-            o.remove("run_dir");
-            r
-        })
-        .collect()
 }
 
 #[test]

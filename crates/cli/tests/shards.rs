@@ -5,6 +5,9 @@
 use std::path::Path;
 use std::process::{Command, Output};
 
+mod common;
+use common::{ok, results};
+
 fn eval(data: &Path, out: &Path, extra: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_physical-agent"))
         .args(["eval", "exp1", "--tasks", "push_cube,pick_cube"])
@@ -27,28 +30,9 @@ fn merge(out: &Path, shards: &[&Path]) -> Output {
         .unwrap()
 }
 
-fn ok(o: &Output) {
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-}
-
 fn refused(o: &Output) -> String {
     assert!(!o.status.success(), "accepted");
     String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-/// results.json without what differs between runs of the same seeds: wall
-/// times and where each run folder is.
-fn results(dir: &Path) -> Vec<serde_json::Value> {
-    let v: Vec<serde_json::Value> =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("results.json")).unwrap()).unwrap();
-    v.into_iter()
-        .map(|mut r| {
-            let o = r.as_object_mut().unwrap();
-            o.remove("wall_time_s");
-            o.remove("run_dir");
-            r
-        })
-        .collect()
 }
 
 #[test]

@@ -137,7 +137,7 @@ pub fn export(
     let mut episodes_meta = EpisodesMeta::default();
     let mut stats = Stats::default();
     for dir in &runs {
-        let episode = match read_episode(dir, settings, &mut fps, &mut shape) {
+        let mut episode = match read_episode(dir, settings, &mut fps, &mut shape) {
             Ok(Some(e)) => e,
             Ok(None) => continue,
             Err(Skip(why)) => {
@@ -164,9 +164,10 @@ pub fn export(
             std::fs::create_dir_all(dir).map_err(|e| DatasetError::io(dir, e))?;
         }
         let length = episode.states.len();
+        stats.add(&episode);
         pa_video::write_mp4(
             &Video {
-                frames: episode.frames.clone(),
+                frames: std::mem::take(&mut episode.frames),
                 fps,
             },
             &video_path,
@@ -177,7 +178,6 @@ pub fn export(
         })?;
         let from_index = table.rows();
         table.push(&episode, index, task_index, fps);
-        stats.add(&episode);
         episodes_meta.push(EpisodeRow {
             index,
             task: episode.task.clone(),
@@ -223,7 +223,7 @@ pub fn export(
     )?;
     write_json(
         &out.join("meta/stats.json"),
-        &stats.json(&key, summary.frames),
+        &stats.json(&key, &table, summary.frames),
     )?;
     write_json(
         &out.join("meta/info.json"),
@@ -459,11 +459,10 @@ impl NumericStats {
     }
 }
 
-/// Whole-dataset statistics, built as episodes are read.
+/// Whole-dataset image statistics, built as episodes are read (the joints'
+/// come from the frame table at the end).
 #[derive(Default)]
 struct Stats {
-    state: Vec<Vec<f32>>,
-    action: Vec<Vec<f32>>,
     /// Per channel, over every pixel, in 0..1.
     pixels: [ChannelStats; 3],
     pixel_count: f64,
@@ -491,8 +490,6 @@ impl Default for ChannelStats {
 
 impl Stats {
     fn add(&mut self, e: &Episode) {
-        self.state.extend(e.states.iter().cloned());
-        self.action.extend(e.actions.iter().cloned());
         for f in &e.frames {
             for p in f.rgb.chunks_exact(3) {
                 for (c, v) in p.iter().enumerate() {
@@ -508,7 +505,7 @@ impl Stats {
         }
     }
 
-    fn json(&self, key: &str, frames: usize) -> Value {
+    fn json(&self, key: &str, table: &Table, frames: usize) -> Value {
         let n = self.pixel_count.max(1.0);
         // LeRobot keeps image statistics per channel, shaped [3, 1, 1].
         let channel = |f: &dyn Fn(&ChannelStats) -> f64| -> Value {
@@ -522,9 +519,9 @@ impl Stats {
         let mut stats = serde_json::Map::new();
         stats.insert(
             "observation.state".into(),
-            numeric_stats(&self.state).json(),
+            numeric_stats(&table.state).json(),
         );
-        stats.insert("action".into(), numeric_stats(&self.action).json());
+        stats.insert("action".into(), numeric_stats(&table.action).json());
         stats.insert(
             key.into(),
             json!({

@@ -156,24 +156,26 @@ fn run_one(
         .get(&(key.embodiment.clone(), key.view.clone()))
         .ok_or_else(|| SweepRunError::NoCell(key.embodiment.clone(), key.view.clone()))?;
     let m = parse_method(&key.method)?;
+    let failed = |source| SweepRunError::Episode {
+        id: key.id(),
+        source,
+    };
+    // A policy's address is no folder name; the agent's methods keep theirs.
+    let method_folder = if m.policy {
+        pa_record::slug(&key.method)
+    } else {
+        key.method.clone()
+    };
+    let runs = out
+        .join("runs")
+        .join(method_folder)
+        .join(&key.embodiment)
+        .join(&key.view);
     if let Some(address) = policy_address(&key.method).filter(|_| m.policy) {
-        let runs = out
-            .join("runs")
-            .join(pa_record::slug(&key.method))
-            .join(&key.embodiment)
-            .join(&key.view);
         let episode = PolicyEpisode::new(task, key.seed, &key.view, address, options.record)
-            .map_err(|source| SweepRunError::Episode {
-                id: key.id(),
-                source,
-            })?;
+            .map_err(failed)?;
         let (summary, dir) =
-            run_policy_episode(&episode, &cell.embodiment, &runs).map_err(|source| {
-                SweepRunError::Episode {
-                    id: key.id(),
-                    source,
-                }
-            })?;
+            run_policy_episode(&episode, &cell.embodiment, &runs).map_err(failed)?;
         return Ok(result_of(key, summary, dir));
     }
     let episode = Episode {
@@ -198,11 +200,6 @@ fn run_one(
         keypoints: cell.keypoints.clone(),
         record: options.record,
     };
-    let runs = out
-        .join("runs")
-        .join(&key.method)
-        .join(&key.embodiment)
-        .join(&key.view);
     let (summary, dir) = run_episode(
         &episode,
         &cell.embodiment,
@@ -210,10 +207,7 @@ fn run_one(
         &runs,
         None,
     )
-    .map_err(|source| SweepRunError::Episode {
-        id: key.id(),
-        source,
-    })?;
+    .map_err(failed)?;
     Ok(result_of(key, summary, dir))
 }
 

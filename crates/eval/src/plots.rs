@@ -76,6 +76,23 @@ macro_rules! png_and_svg {
     }};
 }
 
+/// A vertical error bar at `x` for an interval in percent, kept within 0-100.
+fn percent_error_bar(
+    x: f64,
+    i: &Interval,
+    style: ShapeStyle,
+    width: u32,
+) -> ErrorBar<f64, f64, plotters::element::ErrorBarOrientV<f64, f64>> {
+    ErrorBar::new_vertical(
+        x,
+        i.lower.clamp(0.0, 100.0),
+        i.estimate.clamp(0.0, 100.0),
+        i.upper.clamp(0.0, 100.0),
+        style,
+        width,
+    )
+}
+
 /// Mean success (percent) per configuration with its 95% interval as error
 /// bars.
 pub fn success_with_ci(
@@ -103,11 +120,9 @@ fn draw_success_with_ci<DB: DrawingBackend>(
             )))
             .map_err(|e| e.to_string())?;
         chart
-            .draw_series(std::iter::once(ErrorBar::new_vertical(
+            .draw_series(std::iter::once(percent_error_bar(
                 x,
-                i.lower.clamp(0.0, 100.0),
-                i.estimate.clamp(0.0, 100.0),
-                i.upper.clamp(0.0, 100.0),
+                i,
                 BLACK.stroke_width(2),
                 12,
             )))
@@ -347,11 +362,9 @@ fn draw_against_accuracy<DB: DrawingBackend>(
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3)));
     for (x, i) in points {
         chart
-            .draw_series(std::iter::once(ErrorBar::new_vertical(
+            .draw_series(std::iter::once(percent_error_bar(
                 *x,
-                i.lower.clamp(0.0, 100.0),
-                i.estimate.clamp(0.0, 100.0),
-                i.upper.clamp(0.0, 100.0),
+                i,
                 color.stroke_width(2),
                 10,
             )))

@@ -114,6 +114,16 @@ pub fn compare_methods(
         .collect()
 }
 
+/// "70% [55, 82]": a rate and its interval, in percent.
+fn percent_with_interval(r: &[f64; 3]) -> String {
+    format!(
+        "{:.0}% [{:.0}, {:.0}]",
+        100.0 * r[0],
+        100.0 * r[1],
+        100.0 * r[2]
+    )
+}
+
 /// The first-attempt comparison's report (Markdown).
 pub fn report_first_attempt(rows: &[MethodComparison], latency: LatencyNote) -> String {
     let mut s =
@@ -130,14 +140,6 @@ pub fn report_first_attempt(rows: &[MethodComparison], latency: LatencyNote) -> 
         }
     );
     s.push_str("| method | K | ahead | episodes | first-attempt success | final success | mean attempts | wasted executions | videos generated | ahead dropped | mean wall time | mean time to success |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n");
-    let pct = |r: &[f64; 3]| {
-        format!(
-            "{:.0}% [{:.0}, {:.0}]",
-            100.0 * r[0],
-            100.0 * r[1],
-            100.0 * r[2]
-        )
-    };
     for r in rows {
         let _ = writeln!(
             s,
@@ -146,8 +148,8 @@ pub fn report_first_attempt(rows: &[MethodComparison], latency: LatencyNote) -> 
             r.candidates,
             if r.generate_ahead { "on" } else { "off" },
             r.episodes,
-            pct(&r.first_attempt_success),
-            pct(&r.final_success),
+            percent_with_interval(&r.first_attempt_success),
+            percent_with_interval(&r.final_success),
             r.mean_attempts,
             r.wasted_executions,
             r.videos_generated,
@@ -270,14 +272,6 @@ fn critic_section(rows: &[MethodComparison]) -> Option<String> {
     s.push_str("`+critic@P` is a stand-in critic labelled as such: it knows what rehearsal would say of each candidate and reports it truly with probability P (score 90 for \"will do the step\", 20 otherwise); candidates under 80 are refused, and when every candidate is refused its reasons go into a new video prompt and K new candidates are made, up to 2 rounds, before the attempt is spent.\n\n");
     s.push_str("| critic accuracy | first-attempt success | final success | wasted executions | videos generated | wait on the world model to success | mean time to success |\n|---|---|---|---|---|---|---|\n");
     let seconds = |t: Option<f64>| t.map(|t| format!("{t:.1} s")).unwrap_or_else(|| "-".into());
-    let pct = |r: &[f64; 3]| {
-        format!(
-            "{:.0}% [{:.0}, {:.0}]",
-            100.0 * r[0],
-            100.0 * r[1],
-            100.0 * r[2]
-        )
-    };
     // The other methods first, for reference, then the critics by accuracy.
     let references = rows.iter().filter(|r| r.critic_accuracy.is_none());
     for r in references.chain(critics.iter().copied()) {
@@ -288,8 +282,8 @@ fn critic_section(rows: &[MethodComparison]) -> Option<String> {
         let _ = writeln!(
             s,
             "| {name} | {} | {} | {} | {} | {} | {} |",
-            pct(&r.first_attempt_success),
-            pct(&r.final_success),
+            percent_with_interval(&r.first_attempt_success),
+            percent_with_interval(&r.final_success),
             r.wasted_executions,
             r.videos_generated,
             seconds(r.mean_model_wait_to_success_s),
