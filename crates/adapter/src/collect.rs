@@ -74,6 +74,23 @@ pub struct Sample {
     pub projected: Vec<([f64; 2], bool)>,
     /// Keypoints the detector found.
     pub detected: Vec<Option<[f64; 2]>>,
+    /// Keypoints seen in the frame: in view and hidden by nothing (where
+    /// that cannot be known, every keypoint in view).
+    pub seen: Vec<bool>,
+}
+
+/// How `collection.json` names the three visibility levels; a collection
+/// without it has only 0 (outside) and 1 (in view).
+pub const VISIBILITY_LEVELS: &str = "0 outside the frame, 1 hidden, 2 seen";
+
+/// A keypoint's visibility in a collection's `*_keypoints.csv`, as
+/// Ultralytics labels it: 0 outside the frame, 1 in it but hidden, 2 seen.
+pub fn visibility_level(in_view: bool, seen: bool) -> u8 {
+    match (in_view, seen) {
+        (false, _) => 0,
+        (true, false) => 1,
+        (true, true) => 2,
+    }
 }
 
 /// The marker detector matching the simulator's renderer for `e`.
@@ -288,7 +305,14 @@ pub fn write_collection(
             let k: Vec<String> = s
                 .projected
                 .iter()
-                .flat_map(|(p, vis)| [csv_field(p[0]), csv_field(p[1]), (*vis as u8).to_string()])
+                .zip(&s.seen)
+                .flat_map(|((p, in_view), seen)| {
+                    [
+                        csv_field(p[0]),
+                        csv_field(p[1]),
+                        visibility_level(*in_view, *seen).to_string(),
+                    ]
+                })
                 .collect();
             writeln!(kps, "{}", k.join(","))?;
         }
@@ -302,6 +326,8 @@ pub fn write_collection(
         "camera": camera,
         "keypoints": e.keypoints.iter().map(|k| &k.name).collect::<Vec<_>>(),
         "joints": e.joint_names(),
+        // What `*_visible` in the keypoint files means (older collections: 0 or 1, in view).
+        "keypoint_visibility": VISIBILITY_LEVELS,
         // The whole description, so that training needs no file but this folder.
         "embodiment_description": e,
     });

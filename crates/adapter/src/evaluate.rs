@@ -12,6 +12,11 @@ use crate::AdapterError;
 /// whether it is in view and unoccluded.
 pub type Truth = Vec<([f64; 2], bool)>;
 
+/// One frame's keypoints as a collection stores them: pixel position and
+/// visibility level (0 outside the frame, 1 hidden, 2 seen; a collection
+/// of two levels has 1 for every keypoint in view).
+pub type Levels = Vec<([f64; 2], u8)>;
+
 /// One keypoint's detection quality over a set of frames.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct KeypointError {
@@ -85,8 +90,19 @@ pub fn keypoint_errors(
         .collect()
 }
 
-/// Reads a `*_keypoints.csv` of a collection: `u, v, visible` per keypoint.
+/// Reads a `*_keypoints.csv` of a collection: `u, v, visible` per keypoint,
+/// each keypoint in view where `visible` is 1 or more.
 pub fn read_keypoints_csv(path: &Path, keypoints: usize) -> Result<Vec<Truth>, AdapterError> {
+    Ok(read_keypoint_levels(path, keypoints)?
+        .into_iter()
+        .map(|row| row.into_iter().map(|(p, v)| (p, v >= 1)).collect())
+        .collect())
+}
+
+/// Reads a `*_keypoints.csv` of a collection with each keypoint's
+/// visibility level (0 outside the frame, 1 in it: hidden in a collection
+/// that has three levels, 2 seen).
+pub fn read_keypoint_levels(path: &Path, keypoints: usize) -> Result<Vec<Levels>, AdapterError> {
     let mut reader = csv::Reader::from_path(path)
         .map_err(|e| AdapterError::Data(format!("{}: {e}", path.display())))?;
     let mut rows = Vec::new();
@@ -117,8 +133,18 @@ pub fn read_keypoints_csv(path: &Path, keypoints: usize) -> Result<Vec<Truth>, A
         };
         rows.push(
             (0..keypoints)
-                .map(|k| Ok(([field(3 * k)?, field(3 * k + 1)?], field(3 * k + 2)? > 0.5)))
-                .collect::<Result<Truth, AdapterError>>()?,
+                .map(|k| {
+                    let level = field(3 * k + 2)?;
+                    Ok((
+                        [field(3 * k)?, field(3 * k + 1)?],
+                        if level.is_finite() {
+                            level.round().clamp(0.0, 2.0) as u8
+                        } else {
+                            0
+                        },
+                    ))
+                })
+                .collect::<Result<Vec<_>, AdapterError>>()?,
         );
     }
     Ok(rows)

@@ -7,8 +7,8 @@ use std::path::{Path, PathBuf};
 
 use pa_core::Embodiment;
 
-use crate::collect::read_csv;
-use crate::evaluate::read_keypoints_csv;
+use crate::collect::VISIBILITY_LEVELS;
+use crate::evaluate::read_keypoint_levels;
 use crate::AdapterError;
 
 /// Margin added around the keypoints' extent for the box, as a fraction of
@@ -31,27 +31,14 @@ pub struct ExportSummary {
     pub train_command: String,
 }
 
-/// Visibility of a keypoint in the Ultralytics convention: 0 not labelled
-/// (outside the image), 1 labelled but hidden, 2 visible.
-fn visibility(in_image: bool, detected: bool) -> u8 {
-    match (in_image, detected) {
-        (false, _) => 0,
-        (true, false) => 1,
-        (true, true) => 2,
-    }
-}
-
-/// The label line of one image: class 0 (the robot), its box and every
-/// keypoint, all normalised to 0..1; `None` when no keypoint is in the image.
-pub fn label_line(
-    projected: &[([f64; 2], bool)],
-    detected: &[bool],
-    width_px: f64,
-    height_px: f64,
-) -> Option<String> {
+/// The label line of one image: class 0 (the robot), its box around the
+/// keypoints in the image and every keypoint with its visibility level (0
+/// outside, 1 hidden, 2 seen), all normalised to 0..1; `None` when no
+/// keypoint is in the image.
+pub fn label_line(projected: &[([f64; 2], u8)], width_px: f64, height_px: f64) -> Option<String> {
     let inside: Vec<[f64; 2]> = projected
         .iter()
-        .filter(|(_, v)| *v)
+        .filter(|(_, v)| *v > 0)
         .map(|(p, _)| *p)
         .collect();
     if inside.is_empty() {
@@ -77,8 +64,7 @@ pub fn label_line(
         (hi[0] - lo[0]) / width_px,
         (hi[1] - lo[1]) / height_px
     );
-    for ((p, in_image), seen) in projected.iter().zip(detected) {
-        let v = visibility(*in_image, *seen);
+    for &(p, v) in projected {
         let (x, y) = if v == 0 {
             (0.0, 0.0)
         } else {
@@ -134,8 +120,11 @@ pub fn export_ultralytics(
     out: &Path,
 ) -> Result<ExportSummary, AdapterError> {
     let out = std::path::absolute(out)?;
-    let joint_names = e.joint_names();
     let n = e.keypoints.len();
+    let three_levels = fs::read_to_string(data.join("collection.json"))
+        .ok()
+        .and_then(|text| serde_json::from_str::<serde_json::Value>(&text).ok())
+        .is_some_and(|meta| meta["keypoint_visibility"] == VISIBILITY_LEVELS);
     let mut summary = ExportSummary {
         train_images: 0,
         val_images: 0,
@@ -144,21 +133,12 @@ pub fn export_ultralytics(
         train_command: String::new(),
     };
     for (split, dest) in [("train", "train"), ("test", "val")] {
-        let truth = read_keypoints_csv(&data.join(format!("{split}_keypoints.csv")), n)?;
-        let (features, _) = read_csv(&data.join(format!("{split}.csv")), &joint_names)?;
-        if truth.len() != features.len() {
-            return Err(AdapterError::Data(format!(
-                "{}: {} keypoint rows but {} feature rows",
-                data.display(),
-                truth.len(),
-                features.len()
-            )));
-        }
+        let truth = read_keypoint_levels(&data.join(format!("{split}_keypoints.csv")), n)?;
         let images = out.join("images").join(dest);
         let labels = out.join("labels").join(dest);
         fs::create_dir_all(&images)?;
         fs::create_dir_all(&labels)?;
-        for (k, (projected, row)) in truth.iter().zip(&features).enumerate() {
+        for (k, projected) in truth.iter().enumerate() {
             let stem = format!("{split}_{k:05}");
             let frame = data.join("frames").join(format!("{stem}.png"));
             let (width, height) = image::image_dimensions(&frame).map_err(|err| {
@@ -168,9 +148,12 @@ pub fn export_ultralytics(
                 ))
             })?;
             fs::copy(&frame, images.join(format!("{stem}.png")))?;
-            // A keypoint the detector found has finite image features.
-            let detected: Vec<bool> = (0..n).map(|i| row[2 * i].is_finite()).collect();
-            let line = label_line(projected, &detected, width as f64, height as f64);
+            let levels: Vec<([f64; 2], u8)> = projected
+                .iter()
+                // A collection of two levels knows "in view" only.
+                .map(|&(p, v)| (p, if three_levels || v == 0 { v } else { 2 }))
+                .collect();
+            let line = label_line(&levels, width as f64, height as f64);
             if line.is_none() {
                 summary.background_images += 1;
             }

@@ -148,12 +148,15 @@ pub fn record_on_robot(
         let projected = project_keypoints(e, &placed, &here);
         let visible: Vec<Option<[f64; 2]>> =
             projected.iter().map(|(p, v)| v.then_some(*p)).collect();
+        // What hides a keypoint from a real camera is not known here.
+        let in_view = projected.iter().map(|(_, v)| *v).collect();
         recorded.push((
             Sample {
                 features: features(&visible, &e.skeleton),
                 joints: here.clone(),
                 projected,
                 detected: visible,
+                seen: in_view,
             },
             seen.image,
         ));

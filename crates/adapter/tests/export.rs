@@ -37,6 +37,11 @@ fn check_line(line: &str, k: usize) -> Vec<f64> {
     fields
 }
 
+/// A simulator collection from the ready pose.
+fn collect_from_ready(e: &pa_core::Embodiment, options: &CollectOptions, data: &Path) {
+    collect(e, &e.ready_joints(), options, data, &ProgressBar::hidden()).unwrap();
+}
+
 fn yaml_list(yaml: &str, key: &str) -> Vec<usize> {
     let line = yaml.lines().find(|l| l.starts_with(key)).unwrap();
     let inner = line.split('[').nth(1).unwrap().trim_end_matches(']');
@@ -63,14 +68,7 @@ fn an_exported_collection_is_a_valid_ultralytics_pose_dataset() {
         seed: 4,
         ..Default::default()
     };
-    collect(
-        &e,
-        &e.ready_joints(),
-        &options,
-        &data,
-        &ProgressBar::hidden(),
-    )
-    .unwrap();
+    collect_from_ready(&e, &options, &data);
     let out = dir.path().join("yolo");
     let summary = export_ultralytics(&e, &data, &out).unwrap();
     assert_eq!(summary.train_images + summary.val_images, 30);
@@ -157,14 +155,79 @@ fn exporting_needs_the_frames() {
         save_frames: false,
         ..Default::default()
     };
-    collect(
-        &e,
-        &e.ready_joints(),
-        &options,
-        &data,
-        &ProgressBar::hidden(),
-    )
-    .unwrap();
+    collect_from_ready(&e, &options, &data);
     let err = export_ultralytics(&e, &data, &dir.path().join("yolo")).unwrap_err();
     assert!(err.to_string().contains("collect with frames"), "{err}");
+}
+
+/// The visibility of every keypoint in an exported label file, per image stem.
+fn label_visibility(labels: &Path, k: usize) -> Vec<(String, Vec<u8>)> {
+    let mut out: Vec<(String, Vec<u8>)> = std::fs::read_dir(labels)
+        .unwrap()
+        .map(|f| f.unwrap().path())
+        .map(|p| {
+            let text = std::fs::read_to_string(&p).unwrap();
+            let v = match text.lines().next() {
+                Some(line) => (0..k)
+                    .map(|i| check_line(line, k)[7 + 3 * i] as u8)
+                    .collect(),
+                None => vec![0; k],
+            };
+            (p.file_stem().unwrap().to_string_lossy().into_owned(), v)
+        })
+        .collect();
+    out.sort();
+    out
+}
+
+#[test]
+fn visibility_says_what_the_frame_shows_with_or_without_markers() {
+    let e = pa_sim::ur3::embodiment();
+    let k = e.keypoints.len();
+    let dir = tempfile::tempdir().unwrap();
+    let mut exported = Vec::new();
+    for markers in [true, false] {
+        let data = dir.path().join(format!("collection-{markers}"));
+        let options = CollectOptions {
+            samples: 40,
+            seed: 11,
+            markers,
+            ..Default::default()
+        };
+        collect_from_ready(&e, &options, &data);
+        let out = dir.path().join(format!("yolo-{markers}"));
+        export_ultralytics(&e, &data, &out).unwrap();
+        let labels = label_visibility(&out.join("labels/train"), k);
+        if markers {
+            // The marker detector, run on the frames themselves, finds
+            // exactly the keypoints labelled seen (2), and none labelled
+            // hidden (1), whatever their parents in the skeleton are.
+            let detector = pa_adapter::collect::marker_detector(&e);
+            let (mut seen, mut hidden) = (0, 0);
+            for (stem, v) in &labels {
+                let frame = image::open(out.join("images/train").join(format!("{stem}.png")))
+                    .unwrap()
+                    .to_rgb8();
+                let frame = pa_core::Image {
+                    width: frame.width(),
+                    height: frame.height(),
+                    rgb: frame.into_raw(),
+                };
+                let found = pa_adapter::KeypointDetector::detect(&detector, &frame).unwrap();
+                for (j, level) in v.iter().enumerate() {
+                    match level {
+                        2 => assert!(found[j].is_some(), "{stem} keypoint {j} labelled seen"),
+                        1 => assert!(found[j].is_none(), "{stem} keypoint {j} labelled hidden"),
+                        _ => {}
+                    }
+                    seen += (*level == 2) as usize;
+                    hidden += (*level == 1) as usize;
+                }
+            }
+            assert!(seen > 100 && hidden > 0, "{seen} seen, {hidden} hidden");
+        }
+        exported.push(labels);
+    }
+    // Drawn without markers, the same configurations get the same labels.
+    assert_eq!(exported[0], exported[1]);
 }

@@ -34,7 +34,7 @@ fn a_pose_model_s_output_is_decoded_to_the_frame_s_keypoints() {
     // Keypoint 0's x reads the input's mean (channel 5, anchor 0).
     write_pose_model(&path, &rows(), Some((5, 0)));
     let det = OnnxPoseDetector::load(&path, 2, PoseSettings::default()).unwrap();
-    assert_eq!(det.input_size(), (64, 64));
+    assert_eq!(det.fixed_input_size(), Some((64, 64)));
     assert!(det.describe().contains("64 x 64"));
     // A red 32 x 16 frame: scaled by 2 into 64 x 32, 16 rows of grey above and below.
     let frame = Image {
@@ -78,7 +78,9 @@ fn a_model_that_does_not_fit_the_robot_or_a_broken_file_is_refused() {
         .unwrap()
         .to_string();
     assert!(
-        err.contains("pose.onnx") && err.contains("no axis"),
+        err.contains("pose.onnx")
+            && err.contains("[1, 11, 4]")
+            && err.contains("does not fit 5 keypoints"),
         "{err}"
     );
     let broken = dir.path().join("broken.onnx");

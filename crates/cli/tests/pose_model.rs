@@ -60,7 +60,7 @@ fn the_loop_reads_its_videos_with_an_onnx_pose_model() {
         .find(|p| p.join("keypoints.json").exists())
         .expect("a step with keypoints");
     let frame = image::open(step.join("before.png")).unwrap();
-    let lb = Letterbox::fit((frame.width(), frame.height()), (64, 64));
+    let lb = Letterbox::fit((frame.width(), frame.height()), (64, 64), None);
     let frames: Vec<Vec<Option<[f64; 2]>>> =
         serde_json::from_str(&std::fs::read_to_string(step.join("keypoints.json")).unwrap())
             .unwrap();

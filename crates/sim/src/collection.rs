@@ -20,7 +20,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
-use crate::render::{render, RenderOptions};
+use crate::render::{keypoints_seen, render, RenderOptions};
 use crate::scene::{SceneObject, SceneState};
 use crate::tasks::{ball, cube, BALL_RADIUS_M, CUBE_HALF_M};
 
@@ -113,6 +113,11 @@ pub fn collect(
                 },
             );
             let projected = project_keypoints(e, &camera, &q);
+            let seen: Vec<bool> = keypoints_seen(e, &scene, &camera)
+                .into_iter()
+                .zip(&projected)
+                .map(|(seen, (_, in_view))| seen && *in_view)
+                .collect();
             let detected = if options.markers {
                 detector.detect(&frame)
             } else {
@@ -130,6 +135,7 @@ pub fn collect(
                 features: features(&detected, &e.skeleton),
                 projected,
                 detected,
+                seen,
                 joints: q,
             })
         })

@@ -356,6 +356,55 @@ pub fn render(
     camera: &PinholeCamera,
     options: RenderOptions,
 ) -> Image {
+    let color = rasterise(e, scene, camera, options, true);
+    let rgb = color
+        .as_ref()
+        .iter()
+        .flat_map(|p| [(p >> 16) as u8, (p >> 8) as u8, *p as u8])
+        .collect();
+    Image {
+        width: camera.width_px,
+        height: camera.height_px,
+        rgb,
+    }
+}
+
+/// Which keypoints the camera sees: their markers show at least
+/// [`SEEN_MIN_PIXELS`] pixels, hidden neither by the table nor by an
+/// object (as in [`render`], the robot's own links hide no marker). A
+/// keypoint out of view is not seen. Whether or not the frame shows the
+/// markers, this is what an exported label calls visible.
+pub fn keypoints_seen(e: &Embodiment, scene: &SceneState, camera: &PinholeCamera) -> Vec<bool> {
+    let color = rasterise(e, scene, camera, RenderOptions { markers: true }, false);
+    let n = e.keypoints.len();
+    let packed: Vec<u32> = (0..n)
+        .map(|k| {
+            let c = marker_color(k, n);
+            ((c[0] as u32) << 16) | ((c[1] as u32) << 8) | c[2] as u32
+        })
+        .collect();
+    let mut pixels = vec![0u32; n];
+    for p in color.as_ref() {
+        if let Some(k) = packed.iter().position(|c| c == p) {
+            pixels[k] += 1;
+        }
+    }
+    pixels.into_iter().map(|c| c >= SEEN_MIN_PIXELS).collect()
+}
+
+/// Pixels of a marker that make its keypoint seen (the marker detector's
+/// own minimum).
+pub const SEEN_MIN_PIXELS: u32 = 4;
+
+/// The colour buffer of the scene (`0xRRGGBB` per pixel), the robot's
+/// links drawn or not.
+fn rasterise(
+    e: &Embodiment,
+    scene: &SceneState,
+    camera: &PinholeCamera,
+    options: RenderOptions,
+    draw_robot: bool,
+) -> Buffer2d<u32> {
     let eye = origin(&camera.world_from_camera);
     let layers = scene_layers(e, scene, options, eye);
     let (w, h) = (camera.width_px as usize, camera.height_px as usize);
@@ -396,18 +445,11 @@ pub fn render(
     // arm it belongs to), but the table and the objects do.
     let mut surroundings_depth = Buffer2d::new([w, h], f32::INFINITY);
     surroundings_depth.as_mut().copy_from_slice(depth.as_ref());
-    draw(&layers.robot, &mut color, &mut depth);
-    draw(&layers.markers, &mut color, &mut surroundings_depth);
-    let rgb = color
-        .as_ref()
-        .iter()
-        .flat_map(|p| [(p >> 16) as u8, (p >> 8) as u8, *p as u8])
-        .collect();
-    Image {
-        width: w as u32,
-        height: h as u32,
-        rgb,
+    if draw_robot {
+        draw(&layers.robot, &mut color, &mut depth);
     }
+    draw(&layers.markers, &mut color, &mut surroundings_depth);
+    color
 }
 
 #[cfg(test)]

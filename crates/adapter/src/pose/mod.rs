@@ -5,8 +5,9 @@
 
 #[cfg(feature = "onnx")]
 pub mod onnx;
+pub mod resize;
 pub mod yolo;
 
 #[cfg(feature = "onnx")]
 pub use onnx::OnnxPoseDetector;
-pub use yolo::PoseSettings;
+pub use yolo::{ExportFacts, OutputLayout, PoseHead, PoseSettings};

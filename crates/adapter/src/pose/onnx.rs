@@ -1,9 +1,19 @@
 //! A YOLO-Pose model in ONNX as a [`KeypointDetector`], run by tract (pure
-//! Rust, CPU): each frame letterboxed into the model's input, the output
-//! decoded, suppressed and mapped back to the frame.
+//! Rust, CPU): each frame letterboxed into the model's input as
+//! Ultralytics' predictor does, the output decoded (and suppressed, unless
+//! the model suppresses its own boxes) and mapped back to the frame.
+//!
+//! Every ONNX pose export Ultralytics makes loads: a fixed input or an open
+//! one (`dynamic=True`: batch, height and width left as symbols; run at
+//! [`PoseSettings::open_input_px`] with the stride's padding, one plan per
+//! input size), outputs before suppression or after it (`nms=True`, and
+//! end-to-end models such as YOLO26). The export's metadata (`kpt_shape`,
+//! `names`, `end2end`, `args`, `stride`) says what the model finds; a model
+//! whose keypoints are not the robot's is refused when it loads.
 
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex, PoisonError};
 
 use pa_core::Image;
 /// The runtime, for callers that build or inspect models (tests).
@@ -11,17 +21,46 @@ pub use tract_onnx;
 use tract_onnx::prelude::*;
 use tract_onnx::tract_hir::infer::Factoid;
 
-use super::yolo::{decode, nms, robot_keypoints, Letterbox, PoseSettings};
+use super::yolo::{decode, nms, robot_keypoints, ExportFacts, Letterbox, OutputLayout, PoseHead};
+use super::PoseSettings;
 use crate::detector::{KeypointDetector, Keypoints};
 use crate::AdapterError;
 
-/// The input size used when the model leaves it open (Ultralytics' default).
-pub const DEFAULT_INPUT_PX: usize = 640;
+/// The stride assumed for an open input when the metadata does not say.
+const DEFAULT_STRIDE_PX: u32 = 32;
+
+/// A model made runnable for one input size, with its output's layout and
+/// how its detections are thresholded and suppressed.
+struct Plan {
+    model: Arc<TypedRunnableModel>,
+    head: PoseHead,
+    score_threshold: f32,
+    /// The IoU of the suppression applied here; `None` when the model's
+    /// output is suppressed already.
+    iou_threshold: Option<f32>,
+}
+
+/// The input's size: fixed by the file, or open.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum InputSize {
+    /// Width, height, pixels.
+    Fixed(u32, u32),
+    /// Left as symbols by the export; the stride's multiple is padded to.
+    Open { stride: u32 },
+}
 
 /// A loaded pose model.
 pub struct OnnxPoseDetector {
-    model: Arc<TypedRunnableModel>,
-    input: (u32, u32),
+    /// The parsed model, made runnable per input size.
+    source: InferenceModel,
+    input: InputSize,
+    facts: ExportFacts,
+    /// The graph suppresses with ONNX's NonMaxSuppression, which tract
+    /// cannot run over a detection count it does not know: such a model is
+    /// run up to the tensor its suppression starts from, and suppressed
+    /// here as the graph would.
+    suppresses_inside: bool,
+    plans: Mutex<HashMap<(u32, u32), Arc<Plan>>>,
     keypoints: usize,
     settings: PoseSettings,
     path: PathBuf,
@@ -29,50 +68,63 @@ pub struct OnnxPoseDetector {
 
 impl OnnxPoseDetector {
     /// Loads the model at `path`, which must find `keypoints` keypoints
-    /// (the embodiment's count); its input is `[1, 3, H, W]`, 640 x 640 when
-    /// the file leaves it open.
+    /// (the embodiment's count): its input is `[1 | batch, 3, H | height,
+    /// W | width]`, its output one of an Ultralytics pose export's forms.
+    /// The model is run once on a blank frame, so a fault shows now.
     pub fn load(
         path: &Path,
         keypoints: usize,
         settings: PoseSettings,
     ) -> Result<Self, AdapterError> {
-        let bad = |e: TractError| AdapterError::Data(format!("{}: {e}", path.display()));
-        let mut model = tract_onnx::onnx().model_for_path(path).map_err(bad)?;
-        let fact = model.input_fact(0).map_err(bad)?.clone();
-        let dims: Option<Vec<usize>> = fact
-            .shape
-            .dims()
-            .map(|d| {
-                d.concretize()
-                    .and_then(|d| d.as_i64())
-                    .and_then(|d| usize::try_from(d).ok())
-            })
-            .collect();
-        let shape = match dims {
-            Some(d) if d.len() == 4 && d[0] == 1 && d[1] == 3 => d,
-            _ => vec![1, 3, DEFAULT_INPUT_PX, DEFAULT_INPUT_PX],
-        };
-        model = model
-            .with_input_fact(0, f32::fact(&shape).into())
-            .map_err(bad)?;
-        let model = model
-            .into_optimized()
-            .map_err(bad)?
-            .into_runnable()
-            .map_err(bad)?;
+        let bad = |e: TractError| AdapterError::Data(format!("{}: {e:#}", path.display()));
+        // Value infos and output shapes in an export name the batch and the
+        // image sides as symbols; tract infers them again from the input.
+        let onnx = tract_onnx::onnx()
+            .with_ignore_value_info(true)
+            .with_ignore_output_shapes(true);
+        let proto = onnx.proto_model_for_path(path).map_err(bad)?;
+        let facts = ExportFacts::from_properties(
+            proto
+                .metadata_props
+                .iter()
+                .map(|p| (p.key.as_str(), p.value.as_str())),
+        );
+        if let Some((k, d)) = facts.keypoint_shape {
+            if k != keypoints {
+                return Err(AdapterError::Data(format!(
+                    "{}: the model finds {k} keypoints (kpt_shape [{k}, {d}] in its metadata) but the robot has {keypoints}: \
+                     train one on this embodiment's `adapter export`",
+                    path.display()
+                )));
+            }
+        }
+        let suppresses_inside = proto
+            .graph
+            .iter()
+            .flat_map(|g| &g.node)
+            .any(|n| n.op_type == "NonMaxSuppression");
+        let source = onnx.model_for_proto_model(&proto).map_err(bad)?;
+        let input = input_size(&source, &facts)
+            .map_err(|e| AdapterError::Data(format!("{}: {e}", path.display())))?;
         let detector = Self {
-            model,
-            input: (shape[3] as u32, shape[2] as u32),
+            source,
+            input,
+            facts,
+            suppresses_inside,
+            plans: Mutex::new(HashMap::new()),
             keypoints,
             settings,
             path: path.to_path_buf(),
         };
-        // One run on a blank frame: an output that cannot hold the
-        // keypoints is found now, not in the middle of a run.
+        let side = settings.open_input_px;
+        let (w, h) = match input {
+            InputSize::Fixed(w, h) => (w, h),
+            InputSize::Open { .. } => (side, side),
+        };
         let blank = Image {
-            width: detector.input.0,
-            height: detector.input.1,
-            rgb: vec![0; (detector.input.0 * detector.input.1 * 3) as usize],
+            width: w,
+            height: h,
+            rgb: vec![0; (w * h * 3) as usize],
         };
         detector
             .raw(&blank)
@@ -80,37 +132,200 @@ impl OnnxPoseDetector {
         Ok(detector)
     }
 
-    /// The model's input size (width, height), pixels.
-    pub fn input_size(&self) -> (u32, u32) {
-        self.input
+    /// The model's input size (width, height) for a frame of `frame` pixels.
+    pub fn input_size_for(&self, frame: (u32, u32)) -> (u32, u32) {
+        self.letterbox(frame).input
+    }
+
+    /// The model's fixed input size (width, height), pixels, or `None` when
+    /// the export leaves it open.
+    pub fn fixed_input_size(&self) -> Option<(u32, u32)> {
+        match self.input {
+            InputSize::Fixed(w, h) => Some((w, h)),
+            InputSize::Open { .. } => None,
+        }
+    }
+
+    /// How the model's output is laid out (for an open input, at the
+    /// square input of [`PoseSettings::open_input_px`]).
+    pub fn head(&self) -> Result<PoseHead, AdapterError> {
+        let side = self.settings.open_input_px;
+        let size = self.fixed_input_size().unwrap_or((side, side));
+        self.plan(size)
+            .map(|p| p.head)
+            .map_err(|e| AdapterError::Data(format!("{}: {e}", self.path.display())))
+    }
+
+    fn letterbox(&self, frame: (u32, u32)) -> Letterbox {
+        match self.input {
+            InputSize::Fixed(w, h) => Letterbox::fit(frame, (w, h), None),
+            InputSize::Open { stride } => {
+                let side = self.settings.open_input_px;
+                Letterbox::fit(frame, (side, side), Some(stride))
+            }
+        }
+    }
+
+    /// The model made runnable for an input of `size` (width, height).
+    fn plan(&self, size: (u32, u32)) -> Result<Arc<Plan>, String> {
+        let mut plans = self.plans.lock().unwrap_or_else(PoisonError::into_inner);
+        if let Some(plan) = plans.get(&size) {
+            return Ok(plan.clone());
+        }
+        let shape = [1, 3, size.1 as usize, size.0 as usize];
+        let mut typed = self
+            .source
+            .clone()
+            .with_input_fact(0, f32::fact(shape).into())
+            .and_then(|m| m.into_typed())
+            .map_err(|e| format!("{e:#}"))?;
+        let mut score_threshold = self.settings.score_threshold;
+        let mut iou_threshold = Some(self.settings.iou_threshold);
+        let head = if self.suppresses_inside {
+            let (outlet, head) = tensor_before_suppression(&typed, self.keypoints, &self.facts)?;
+            typed
+                .select_output_outlets(&[outlet])
+                .map_err(|e| format!("{e:#}"))?;
+            if let Some((conf, iou)) = self.facts.suppression {
+                score_threshold = score_threshold.max(conf);
+                iou_threshold = Some(iou);
+            }
+            head
+        } else {
+            let output = typed.output_fact(0).map_err(|e| format!("{e:#}"))?;
+            let dims = concrete(&output.shape).ok_or_else(|| {
+                format!(
+                    "the output's shape {:?} is not known for an input of {shape:?}",
+                    output.shape
+                )
+            })?;
+            let head = PoseHead::of(&dims, self.keypoints, &self.facts)?;
+            if head.layout == OutputLayout::EndToEnd {
+                iou_threshold = None;
+            }
+            head
+        };
+        let model = typed
+            .into_optimized()
+            .and_then(|m| m.into_runnable())
+            .map_err(|e| format!("{e:#}"))?;
+        let plan = Arc::new(Plan {
+            model,
+            head,
+            score_threshold,
+            iou_threshold,
+        });
+        plans.insert(size, plan.clone());
+        Ok(plan)
     }
 
     /// The decoded keypoints of `frame`.
     fn raw(&self, frame: &Image) -> Result<Keypoints, String> {
-        let lb = Letterbox::fit((frame.width, frame.height), self.input);
-        let data = lb.tensor(frame);
-        let (w, h) = (self.input.0 as usize, self.input.1 as usize);
-        let input: Tensor = tract_ndarray::Array4::from_shape_vec((1, 3, h, w), data)
+        let lb = self.letterbox((frame.width, frame.height));
+        let plan = self.plan(lb.input)?;
+        let (w, h) = (lb.input.0 as usize, lb.input.1 as usize);
+        let input: Tensor = tract_ndarray::Array4::from_shape_vec((1, 3, h, w), lb.tensor(frame))
             .map_err(|e| e.to_string())?
             .into();
-        let out = self
+        let out = plan
             .model
             .run(tvec!(input.into()))
-            .map_err(|e| e.to_string())?;
+            .map_err(|e| format!("{e:#}"))?;
         let view = out[0]
             .to_plain_array_view::<f32>()
             .map_err(|e| e.to_string())?;
         let shape = view.shape().to_vec();
         let values: Vec<f32> = view.iter().copied().collect();
-        let found = decode(&values, &shape, self.keypoints, &self.settings)?;
-        let kept = nms(found, self.settings.iou_threshold);
-        Ok(robot_keypoints(
-            &kept,
-            &lb,
-            (frame.width, frame.height),
-            self.keypoints,
-            &self.settings,
-        ))
+        let settings = PoseSettings {
+            score_threshold: plan.score_threshold,
+            ..self.settings
+        };
+        let found = decode(&values, &shape, &plan.head, &settings)?;
+        let kept = match plan.iou_threshold {
+            Some(iou) => nms(found, iou),
+            None => found,
+        };
+        Ok(robot_keypoints(&kept, &lb, self.keypoints, &settings))
+    }
+}
+
+/// A shape's dimensions where all are known numbers.
+fn concrete(shape: &ShapeFact) -> Option<Vec<usize>> {
+    shape
+        .iter()
+        .map(|d| d.to_i64().ok().and_then(|d| usize::try_from(d).ok()))
+        .collect()
+}
+
+/// In a graph that suppresses its own detections, the tensor it suppresses:
+/// the first `[1, 4 + classes + D K, anchors]` one (the pose head's output,
+/// boxes as corners, as Ultralytics exports with `nms=True`).
+fn tensor_before_suppression(
+    model: &TypedModel,
+    keypoints: usize,
+    facts: &ExportFacts,
+) -> Result<(OutletId, PoseHead), String> {
+    let dims = facts.keypoint_shape.map_or(3, |(_, d)| d);
+    let order = model.eval_order().map_err(|e| format!("{e:#}"))?;
+    for node in order {
+        for slot in 0..model.node(node).outputs.len() {
+            let outlet = OutletId::new(node, slot);
+            let Ok(fact) = model.outlet_fact(outlet) else {
+                continue;
+            };
+            let Some([1, channels, anchors]) = concrete(&fact.shape)
+                .as_deref()
+                .map(|d| <[usize; 3]>::try_from(d).unwrap_or([0; 3]))
+            else {
+                continue;
+            };
+            let Some(classes) = channels.checked_sub(4 + dims * keypoints) else {
+                continue;
+            };
+            let fits = classes >= 1 && facts.classes.is_none_or(|n| n == classes);
+            if fits && anchors > channels {
+                let layout = OutputLayout::Anchors {
+                    classes,
+                    channels_first: true,
+                    corners: true,
+                };
+                return Ok((
+                    outlet,
+                    PoseHead {
+                        layout,
+                        keypoints,
+                        keypoint_dims: dims,
+                    },
+                ));
+            }
+        }
+    }
+    Err(format!(
+        "the model suppresses its detections inside, but no tensor of [1, 4 + classes + {}, anchors] feeds that",
+        dims * keypoints
+    ))
+}
+
+/// The input's size from the model's input fact: `[1, 3, H, W]` with
+/// concrete sides, or open where a side is a symbol.
+fn input_size(model: &InferenceModel, facts: &ExportFacts) -> Result<InputSize, String> {
+    let fact = model.input_fact(0).map_err(|e| format!("{e:#}"))?;
+    let dims: Vec<Option<i64>> = fact
+        .shape
+        .dims()
+        .map(|d| d.concretize().and_then(|d| d.as_i64()))
+        .collect();
+    match dims[..] {
+        [batch, Some(3), Some(h), Some(w)] if batch.is_none_or(|b| b == 1) && h > 0 && w > 0 => {
+            Ok(InputSize::Fixed(w as u32, h as u32))
+        }
+        [batch, Some(3), _, _] if batch.is_none_or(|b| b == 1) => Ok(InputSize::Open {
+            stride: facts.stride.unwrap_or(DEFAULT_STRIDE_PX),
+        }),
+        _ => Err(format!(
+            "a pose model's input is [1, 3, height, width]; this one is {:?}",
+            fact.shape
+        )),
     }
 }
 
@@ -122,11 +337,16 @@ impl KeypointDetector for OnnxPoseDetector {
     }
 
     fn describe(&self) -> String {
+        let input = match self.input {
+            InputSize::Fixed(w, h) => format!("{w} x {h} input"),
+            InputSize::Open { stride } => format!(
+                "open input run at {} px, stride {stride}",
+                self.settings.open_input_px
+            ),
+        };
         format!(
-            "ONNX pose model {} ({} x {} input, {} keypoints)",
+            "ONNX pose model {} ({input}, {} keypoints)",
             self.path.display(),
-            self.input.0,
-            self.input.1,
             self.keypoints
         )
     }
