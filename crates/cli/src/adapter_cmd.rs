@@ -4,7 +4,7 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
-use pa_adapter::cache::{save_trained, CollectionInfo};
+use pa_adapter::cache::{save_trained, CollectionInfo, MadeFrom};
 use pa_adapter::regressor::GbmParams;
 use pa_adapter::source::KeypointSource;
 use pa_adapter::{AdapterModel, CollectOptions};
@@ -166,6 +166,11 @@ pub fn train(data: &Path, out: &Path, max_bins: usize, source: &KeypointSource) 
     }
     .with_context(|| format!("training on {}", data.display()))?;
     save_trained(&model, &metrics, out)?;
+    // What it was made from, so that the adapter cache uses it (written
+    // under data/adapters/NAME/VIEW/) until the embodiment changes.
+    if let Some(made_from) = MadeFrom::of_collection(data, source) {
+        made_from.save(out)?;
+    }
     print!("{}", metrics.table());
     println!("model written to {}", out.display());
     Ok(())

@@ -339,9 +339,38 @@ impl Builder {
                     .unwrap_or(c.acceleration_rad_s2),
             };
             if l.lower >= l.upper || l.velocity <= 0.0 || l.acceleration <= 0.0 {
+                let name = &names[k];
+                let table = if field == "torso" { "torso" } else { "arms" };
+                let mut wrong = Vec::new();
+                let mut give = Vec::new();
+                if l.lower >= l.upper {
+                    wrong.push(format!(
+                        "lower {} rad is not below upper {} rad",
+                        l.lower, l.upper
+                    ));
+                    give.push("lower_rad = -3.14, upper_rad = 3.14");
+                }
+                if l.velocity <= 0.0 {
+                    wrong.push(format!("velocity {} rad/s", l.velocity));
+                    give.push("velocity_rad_s = 3.0");
+                }
+                if l.acceleration <= 0.0 {
+                    wrong.push(format!("acceleration {} rad/s^2", l.acceleration));
+                    give.push("acceleration_rad_s2 = 5.0");
+                }
                 return Err(self.err(
-                    format!("{field}.limits.{}", names[k]),
-                    "needs lower < upper and positive velocity and acceleration",
+                    format!("{field}.limits.{name}"),
+                    format!(
+                        "joint \"{name}\" has {} (from the URDF's <limit>, {}, and this file); \
+                         give it here, e.g. [{table}.limits.{name}] {}",
+                        wrong.join(", "),
+                        if *lower == 0.0 && *upper == 0.0 && *velocity == 0.0 {
+                            "which is missing".to_string()
+                        } else {
+                            format!("lower {lower}, upper {upper}, velocity {velocity}")
+                        },
+                        give.join(", ")
+                    ),
                 ));
             }
             if c.ready_rad[k] < l.lower || c.ready_rad[k] > l.upper {

@@ -41,18 +41,6 @@ pub enum UrdfError {
     /// A revolute joint without an axis.
     #[error("joint \"{0}\" has a zero axis")]
     ZeroAxis(String),
-    /// A revolute joint's limits are missing or empty.
-    #[error("joint \"{joint}\" needs <limit lower < upper and velocity > 0> (found {lower}, {upper}, {velocity})")]
-    BadLimits {
-        /// The joint.
-        joint: String,
-        /// Lower limit, radians.
-        lower: f64,
-        /// Upper limit, radians.
-        upper: f64,
-        /// Velocity limit, rad/s.
-        velocity: f64,
-    },
     /// A joint type a chain cannot take (prismatic, floating, planar).
     #[error("joint \"{joint}\" between \"{base}\" and \"{tip}\" is {kind}; arm and torso chains take revolute, continuous and fixed joints (describe a gripper under [arms.gripper])")]
     Unsupported {
@@ -144,7 +132,10 @@ fn link_exists(robot: &Robot, name: &str) -> Result<(), UrdfError> {
 }
 
 /// The revolute chain from `base` to `tip`: fixed joints are folded into the
-/// next origin (or the tip); any other joint type is refused.
+/// next origin (or the tip); any other joint type is refused. The limits are
+/// the URDF's as written (a continuous joint's position limits are one turn
+/// either way; a joint without `<limit>` has zeros), checked by the caller
+/// once the embodiment file's own limits are applied.
 pub fn chain(robot: &Robot, base: &str, tip: &str) -> Result<ChainWithLimits, UrdfError> {
     let mut joints = Vec::new();
     let mut limits = Vec::new();
@@ -164,14 +155,6 @@ pub fn chain(robot: &Robot, base: &str, tip: &str) -> Result<ChainWithLimits, Ur
                 } else {
                     (j.limit.lower, j.limit.upper)
                 };
-                if lower >= upper || j.limit.velocity <= 0.0 {
-                    return Err(UrdfError::BadLimits {
-                        joint: j.name.clone(),
-                        lower,
-                        upper,
-                        velocity: j.limit.velocity,
-                    });
-                }
                 joints.push(ChainJoint {
                     name: j.name.clone(),
                     origin: acc,

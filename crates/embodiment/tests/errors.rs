@@ -178,3 +178,43 @@ fn unknown_names_list_the_shipped_ones() {
     assert!(msg.contains("ur3-bimanual, g1, gr1"), "{msg}");
     assert!(pa_embodiment::find(Path::new("nope.toml").to_str().unwrap()).is_err());
 }
+
+#[test]
+fn limits_the_urdf_lacks_come_from_the_file() {
+    // A vendor's continuous joint with no <limit> at all.
+    let urdf = URDF.replace(
+        r#"<joint name="j1" type="revolute">
+    <parent link="base"/><child link="upper"/>
+    <origin xyz="0 0 0.1" rpy="0 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="10" velocity="2"/>"#,
+        r#"<joint name="j1" type="continuous">
+    <parent link="base"/><child link="upper"/>
+    <origin xyz="0 0 0.1" rpy="0 0 0"/><axis xyz="0 0 1"/>"#,
+    );
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("robot.urdf"), urdf).unwrap();
+    let file = dir.path().join("robot.toml");
+    std::fs::write(&file, GOOD).unwrap();
+    let err = pa_embodiment::load(&file).unwrap_err().to_string();
+    assert!(
+        err.contains("robot.toml: arms[0].limits.j1")
+            && err.contains("velocity 0 rad/s")
+            && err.contains("[arms.limits.j1] velocity_rad_s = 3.0"),
+        "{err}"
+    );
+    // The file supplies the velocity; a continuous joint turns a full turn either way.
+    std::fs::write(
+        &file,
+        GOOD.replace(
+            "acceleration_rad_s2 = 5.0\n",
+            "acceleration_rad_s2 = 5.0\n[arms.limits.j1]\nvelocity_rad_s = 1.5\n",
+        ),
+    )
+    .unwrap();
+    let e = pa_embodiment::load(&file).unwrap();
+    let l = e.joint_limits()[0];
+    assert_eq!(
+        (l.lower, l.upper, l.velocity),
+        (-std::f64::consts::TAU, std::f64::consts::TAU, 1.5)
+    );
+}
