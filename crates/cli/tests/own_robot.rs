@@ -99,48 +99,36 @@ fn json(path: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
-#[test]
-fn a_robot_defined_only_by_files_collects_trains_and_runs_a_task() {
-    let dir = tempfile::tempdir().unwrap();
-    std::fs::write(dir.path().join("arm.urdf"), URDF).unwrap();
-    let file = dir.path().join("arm.toml");
-    std::fs::write(&file, EMBODIMENT).unwrap();
-    let data = dir.path().join("data");
-
-    // Collect and train, step by step, as the README tells a user to.
-    let collection = dir.path().join("collection");
+/// `adapter collect` of 900 samples of the robot in `file` into `out`.
+fn collect(file: &Path, out: &Path) {
     succeeded(
         &bin()
             .args(["adapter", "collect", "--embodiment"])
-            .arg(&file)
+            .arg(file)
             .args(["--samples", "900", "--out"])
-            .arg(&collection)
+            .arg(out)
             .output()
             .unwrap(),
     );
-    let meta = json(&collection.join("collection.json"));
-    assert_eq!(meta["embodiment"], "tabletop-arm");
-    assert_eq!(meta["joints"].as_array().unwrap().len(), 7);
-    let model = data.join("adapters/tabletop-arm/third-person");
+}
+
+/// `adapter train` on `collection` into `model`.
+fn train(collection: &Path, model: &Path) {
     succeeded(
         &bin()
             .args(["adapter", "train", "--data"])
-            .arg(&collection)
+            .arg(collection)
             .arg("--out")
-            .arg(model.join("model.json"))
+            .arg(model)
             .output()
             .unwrap(),
     );
-    let metrics = json(&model.join("metrics.json"));
-    let joints = metrics["joints"].as_array().unwrap();
-    assert_eq!(joints.len(), 7);
-    // Even from 900 samples the arm joints are read to within a few tenths of a radian.
-    let mae = metrics["mean_revolute_mae_rad"].as_f64().unwrap();
-    assert!(mae < 0.3, "mean joint error {mae} rad");
+}
 
-    // Run a task with it: the trained adapter is found in the cache.
-    let runs = dir.path().join("runs");
-    let (stdout, stderr) = succeeded(
+/// `run --task pick_cube --seed 3` with the robot in `file`: standard
+/// output and error.
+fn pick_the_cube(file: &Path, data: &Path, runs: &Path) -> (String, String) {
+    succeeded(
         &bin()
             .args([
                 "run",
@@ -152,14 +140,42 @@ fn a_robot_defined_only_by_files_collects_trains_and_runs_a_task() {
                 "4",
             ])
             .arg("--embodiment")
-            .arg(&file)
+            .arg(file)
             .arg("--data")
-            .arg(&data)
+            .arg(data)
             .arg("--out")
-            .arg(&runs)
+            .arg(runs)
             .output()
             .unwrap(),
-    );
+    )
+}
+
+#[test]
+fn a_robot_defined_only_by_files_collects_trains_and_runs_a_task() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("arm.urdf"), URDF).unwrap();
+    let file = dir.path().join("arm.toml");
+    std::fs::write(&file, EMBODIMENT).unwrap();
+    let data = dir.path().join("data");
+
+    // Collect and train, step by step, as the README tells a user to.
+    let collection = dir.path().join("collection");
+    collect(&file, &collection);
+    let meta = json(&collection.join("collection.json"));
+    assert_eq!(meta["embodiment"], "tabletop-arm");
+    assert_eq!(meta["joints"].as_array().unwrap().len(), 7);
+    let model = data.join("adapters/tabletop-arm/third-person");
+    train(&collection, &model.join("model.json"));
+    let metrics = json(&model.join("metrics.json"));
+    let joints = metrics["joints"].as_array().unwrap();
+    assert_eq!(joints.len(), 7);
+    // Even from 900 samples the arm joints are read to within a few tenths of a radian.
+    let mae = metrics["mean_revolute_mae_rad"].as_f64().unwrap();
+    assert!(mae < 0.3, "mean joint error {mae} rad");
+
+    // Run a task with it: the trained adapter is found in the cache.
+    let runs = dir.path().join("runs");
+    let (stdout, stderr) = pick_the_cube(&file, &data, &runs);
     assert!(
         !stderr.contains("collecting"),
         "the cached adapter is used: {stderr}"
@@ -186,4 +202,61 @@ fn a_robot_defined_only_by_files_collects_trains_and_runs_a_task() {
         prompt.contains("single six-joint table-top arm"),
         "{prompt}"
     );
+}
+
+/// A vendor's single-arm URDF used twice, as published (`tests/data/vendor_pair`).
+fn vendor_pair() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/vendor_pair/pair.toml")
+}
+
+#[test]
+fn a_pair_of_vendor_urdfs_unchanged_collects_trains_and_picks_the_cube() {
+    let file = vendor_pair();
+    // As loaded: the two copies under their prefixes, each at its mount,
+    // the tool pointing down at the ready pose although the vendor's tool0
+    // points its x axis along the tool.
+    let e = pa_embodiment::load(&file).unwrap();
+    let names = e.joint_names();
+    assert_eq!(names.len(), 14);
+    assert_eq!(
+        (names[0].as_str(), names[7].as_str()),
+        ("left_base_yaw", "right_base_yaw")
+    );
+    let q = e.ready_joints();
+    for (arm, y) in [(0, 0.3), (1, -0.3)] {
+        let base = e.arm_frames(arm, &q)[0].w_axis;
+        assert!(
+            (base.y - y).abs() < 1e-9,
+            "arm {arm} stands at y = {}",
+            base.y
+        );
+        let tool_z = e.tcp(arm, &q).z_axis;
+        assert!(
+            tool_z.z < -0.95,
+            "arm {arm}'s tool points {tool_z:?} at the ready pose"
+        );
+        // The continuous base joint has the limits the file gives.
+        let l = e.joint_limits()[e.arm_offset(arm)];
+        assert_eq!((l.lower, l.upper, l.velocity), (-3.1, 3.1, 2.0));
+    }
+
+    let dir = tempfile::tempdir().unwrap();
+    let (collection, data) = (dir.path().join("collection"), dir.path().join("data"));
+    collect(&file, &collection);
+    let model = data.join("adapters/vendor-pair/third-person/model.json");
+    train(&collection, &model);
+    let mae = json(&model.with_file_name("metrics.json"))["mean_revolute_mae_rad"]
+        .as_f64()
+        .unwrap();
+    assert!(mae < 0.3, "mean joint error {mae} rad");
+    let (stdout, stderr) = pick_the_cube(&file, &data, &dir.path().join("runs"));
+    assert!(
+        !stderr.contains("collecting"),
+        "the adapter trained by hand is used: {stderr}"
+    );
+    let folder = Path::new(stdout.lines().last().unwrap().trim()).to_path_buf();
+    let summary = json(&folder.join("summary.json"));
+    assert_eq!(summary["embodiment"], "vendor-pair");
+    // Seeded: this seed picks the cube within its attempts.
+    assert_eq!(summary["success"], true, "{summary}");
 }

@@ -4,7 +4,6 @@
 use glam::{DMat4, DVec3};
 use serde::{Deserialize, Serialize};
 
-use crate::kinematics::origin;
 use crate::kinematics::JointChain;
 use crate::{JointLimits, PinholeCamera};
 
@@ -116,7 +115,7 @@ pub enum KeypointSite {
 }
 
 /// A point of the robot that the pose detector looks for in every frame.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Keypoint {
     /// Name, e.g. "left_elbow".
     pub name: String,
@@ -124,6 +123,14 @@ pub struct Keypoint {
     pub arm: usize,
     /// Where on that arm.
     pub site: KeypointSite,
+    /// For a frame's keypoint: the point in that frame, metres (so two
+    /// frames at one place can carry keypoints apart).
+    #[serde(default, skip_serializing_if = "is_origin")]
+    pub offset_m: [f64; 3],
+}
+
+fn is_origin(p: &[f64; 3]) -> bool {
+    *p == [0.0; 3]
 }
 
 /// A link between two keypoints; its image length is one adapter feature.
@@ -330,7 +337,9 @@ impl Embodiment {
         self.keypoints
             .iter()
             .map(|k| match k.site {
-                KeypointSite::Frame(f) => origin(&frames[k.arm][f]),
+                KeypointSite::Frame(f) => {
+                    frames[k.arm][f].transform_point3(DVec3::from_array(k.offset_m))
+                }
                 KeypointSite::Fingertip | KeypointSite::SecondFingertip => {
                     let arm = &self.arms[k.arm];
                     let flange = frames[k.arm].last().expect("chain has links");

@@ -12,8 +12,12 @@ pub struct EmbodimentFile {
     /// The robot in a sentence, for prompts.
     #[serde(default)]
     pub description: String,
-    /// The URDF, relative to this file.
-    pub urdf: String,
+    /// The URDF, relative to this file (or `urdfs`).
+    pub urdf: Option<String>,
+    /// Several URDFs made one robot, each under a name prefix at a mounting
+    /// pose (two vendor arm files as a pair), instead of `urdf`.
+    #[serde(default)]
+    pub urdfs: Vec<UrdfSource>,
     /// Keypoint name pairs whose image lengths are features.
     #[serde(default)]
     pub skeleton: Vec<[String; 2]>,
@@ -30,6 +34,21 @@ pub struct EmbodimentFile {
     pub cameras: Vec<CameraFile>,
     /// Where data collection puts the tool.
     pub collection_box: Option<BoxFile>,
+}
+
+/// One of several URDFs composed into the robot.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UrdfSource {
+    /// The URDF, relative to the embodiment file.
+    pub file: String,
+    /// Put before each of its link and joint names (`"left_"`), so two
+    /// copies of one vendor file do not collide.
+    #[serde(default)]
+    pub prefix: String,
+    /// Where its root link stands relative to the composed robot's root.
+    #[serde(default)]
+    pub mount: Placement,
 }
 
 /// A pose: translation in metres, fixed-axis roll, pitch, yaw in radians.
@@ -69,6 +88,9 @@ pub struct ChainFile {
     /// Per-joint limits replacing the URDF's, by joint name.
     #[serde(default)]
     pub limits: std::collections::BTreeMap<String, LimitFile>,
+    /// An arm's tool frame relative to its tip link, where the vendor's
+    /// flange is oriented otherwise: z along the tool, y the finger travel.
+    pub tool: Option<Placement>,
 }
 
 /// Replacement limits of one joint; omitted fields keep the URDF's.
@@ -117,6 +139,9 @@ pub struct KeypointFile {
     pub fingertip: Option<String>,
     /// Which finger's tip, 1 (default) or 2.
     pub finger: Option<u8>,
+    /// With `link`: the point in that link's frame, metres (default its
+    /// origin).
+    pub offset_m: Option<[f64; 3]>,
 }
 
 /// A pinhole camera looking from `eye_m` at `target_m`.

@@ -25,12 +25,12 @@ pub use file::EmbodimentFile;
 #[derive(Debug, thiserror::Error)]
 pub enum EmbodimentError {
     /// The file could not be read.
-    #[error("{file}: cannot read it: {source}")]
+    #[error("{file}: cannot read it: {error}")]
     Io {
         /// The file.
         file: PathBuf,
-        /// What the system said.
-        source: std::io::Error,
+        /// What the system said (shown once, not as a cause).
+        error: std::io::Error,
     },
     /// The file is not valid TOML or URDF, or has the wrong shape.
     #[error("{file}: {message}")]
@@ -107,7 +107,9 @@ pub fn find(name_or_path: &str) -> Result<Embodiment> {
         return shipped(name_or_path);
     }
     let path = Path::new(name_or_path);
-    if path.is_file() {
+    // What looks like a path is read as one, so a missing file says so.
+    let looks_like_a_path = path.extension().is_some() || path.components().count() > 1;
+    if path.is_file() || looks_like_a_path {
         return load(path);
     }
     Err(EmbodimentError::Unknown(name_or_path.to_string()))
@@ -115,9 +117,9 @@ pub fn find(name_or_path: &str) -> Result<Embodiment> {
 
 /// Loads an embodiment file; its URDF is found relative to it.
 pub fn load(path: &Path) -> Result<Embodiment> {
-    let text = std::fs::read_to_string(path).map_err(|source| EmbodimentError::Io {
+    let text = std::fs::read_to_string(path).map_err(|error| EmbodimentError::Io {
         file: path.to_path_buf(),
-        source,
+        error,
     })?;
     let dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
     from_text(&text, path, &|urdf: &Path| {
@@ -132,19 +134,68 @@ pub fn from_text(
     file: &Path,
     read_urdf: &dyn Fn(&Path) -> std::io::Result<String>,
 ) -> Result<Embodiment> {
-    let parsed: EmbodimentFile = toml::from_str(text).map_err(|e| EmbodimentError::Parse {
+    let mut parsed: EmbodimentFile = toml::from_str(text).map_err(|e| EmbodimentError::Parse {
         file: file.to_path_buf(),
         message: e.to_string(),
     })?;
-    let urdf_file = file.parent().unwrap_or(Path::new("")).join(&parsed.urdf);
-    let urdf_text = read_urdf(Path::new(&parsed.urdf)).map_err(|source| EmbodimentError::Io {
-        file: urdf_file.clone(),
-        source,
-    })?;
-    let robot = urdf_rs::read_from_string(&urdf_text).map_err(|e| EmbodimentError::Parse {
-        file: urdf_file.clone(),
-        message: e.to_string(),
-    })?;
+    let sources: Vec<(String, file::UrdfSource)> = match (&parsed.urdf, parsed.urdfs.is_empty()) {
+        (Some(one), true) => vec![(
+            "urdf".to_string(),
+            file::UrdfSource {
+                file: one.clone(),
+                prefix: String::new(),
+                mount: Default::default(),
+            },
+        )],
+        (None, false) => std::mem::take(&mut parsed.urdfs)
+            .into_iter()
+            .enumerate()
+            .map(|(i, u)| (format!("urdfs[{i}].file"), u))
+            .collect(),
+        (Some(_), false) => {
+            return Err(EmbodimentError::Field {
+                file: file.to_path_buf(),
+                field: "urdfs".into(),
+                message: "give either `urdf` (one file) or `[[urdfs]]` (several), not both".into(),
+            })
+        }
+        (None, true) => {
+            return Err(EmbodimentError::Field {
+                file: file.to_path_buf(),
+                field: "urdf".into(),
+                message: "missing: write urdf = \"robot.urdf\" (relative to this file), or one [[urdfs]] table per file to compose".into(),
+            })
+        }
+    };
+    let mut robots = Vec::new();
+    for (field, source) in &sources {
+        let urdf_file = file.parent().unwrap_or(Path::new("")).join(&source.file);
+        let urdf_text = read_urdf(Path::new(&source.file)).map_err(|e| EmbodimentError::Field {
+            file: file.to_path_buf(),
+            field: field.clone(),
+            message: format!("cannot read {}: {e}", urdf_file.display()),
+        })?;
+        let robot = urdf_rs::read_from_string(&urdf_text).map_err(|e| EmbodimentError::Parse {
+            file: urdf_file.clone(),
+            message: format!("not a readable URDF ({e}); is the file complete?"),
+        })?;
+        robots.push((robot, source));
+    }
+    let robot = if robots.len() == 1 && robots[0].1.prefix.is_empty() {
+        robots.pop().map(|(r, _)| r).expect("one robot")
+    } else {
+        urdf::compose(
+            &parsed.name,
+            robots
+                .iter()
+                .map(|(r, s)| (r, s.prefix.as_str(), placement(&s.mount))),
+        )
+        .map_err(|m| EmbodimentError::Field {
+            file: file.to_path_buf(),
+            field: "urdfs".into(),
+            message: m.to_string(),
+        })?
+    };
     Builder {
         file: file.to_path_buf(),
         robot,
@@ -292,11 +343,15 @@ impl Builder {
     }
 
     fn chain(&self, field: &str, c: &file::ChainFile) -> Result<BuiltChain> {
-        if field == "torso" && (c.name.is_some() || c.gripper.is_some()) {
-            return Err(self.err(field, "the torso has no name or gripper"));
+        if field == "torso" && (c.name.is_some() || c.gripper.is_some() || c.tool.is_some()) {
+            return Err(self.err(field, "the torso has no name, gripper or tool"));
         }
-        let read = urdf::chain(&self.robot, &c.base_link, &c.tip_link)
+        let mut read = urdf::chain(&self.robot, &c.base_link, &c.tip_link)
             .map_err(|m| self.err(format!("{field}.tip_link"), m))?;
+        if let Some(tool) = &c.tool {
+            // The tool frame replaces the tip link's as the arm's last frame.
+            read.chain.tip *= placement(tool);
+        }
         let names: Vec<String> = read.chain.joints.iter().map(|j| j.name.clone()).collect();
         let dof = names.len();
         let describe = format!(
@@ -457,10 +512,17 @@ impl Builder {
                     ))
                 }
             };
+            if k.offset_m.is_some() && k.link.is_none() {
+                return Err(self.err(
+                    format!("{field}.offset_m"),
+                    "`offset_m` is a point in the frame of `link`; a fingertip has none",
+                ));
+            }
             out.push(Keypoint {
                 name: k.name.clone(),
                 arm,
                 site,
+                offset_m: k.offset_m.unwrap_or_default(),
             });
         }
         if out.is_empty() {

@@ -38,6 +38,9 @@ pub enum UrdfError {
     /// Following parents never reaches the base.
     #[error("the URDF's joints form a loop")]
     Loop,
+    /// Two composed URDFs share a name.
+    #[error("\"{0}\" is in more than one of the composed URDFs: give them different `prefix`es")]
+    Collision(String),
     /// A revolute joint without an axis.
     #[error("joint \"{0}\" has a zero axis")]
     ZeroAxis(String),
@@ -88,6 +91,84 @@ pub fn pose(p: &urdf_rs::Pose) -> DMat4 {
         * DMat4::from_rotation_z(yaw)
         * DMat4::from_rotation_y(pitch)
         * DMat4::from_rotation_x(roll)
+}
+
+/// The link that composed URDFs hang from.
+pub const COMPOSED_ROOT: &str = "composed_root";
+
+/// Several URDFs as one robot: each one's link and joint names prefixed,
+/// its root fixed to a new root link ([`COMPOSED_ROOT`]) at its mounting
+/// pose (`mount`: the transform from the composed root to its root).
+/// Names that still collide are refused.
+pub fn compose<'a>(
+    name: &str,
+    parts: impl IntoIterator<Item = (&'a Robot, &'a str, DMat4)>,
+) -> Result<Robot, UrdfError> {
+    let mut links = vec![urdf_rs::Link {
+        name: COMPOSED_ROOT.into(),
+        inertial: Default::default(),
+        visual: Vec::new(),
+        collision: Vec::new(),
+    }];
+    let mut joints = Vec::new();
+    for (robot, prefix, mount) in parts {
+        let root = root(robot)?;
+        let named = |n: &str| format!("{prefix}{n}");
+        for l in &robot.links {
+            links.push(urdf_rs::Link {
+                name: named(&l.name),
+                ..l.clone()
+            });
+        }
+        for j in &robot.joints {
+            let mut j = j.clone();
+            j.name = named(&j.name);
+            j.parent.link = named(&j.parent.link);
+            j.child.link = named(&j.child.link);
+            if let Some(m) = &mut j.mimic {
+                m.joint = named(&m.joint);
+            }
+            joints.push(j);
+        }
+        let (_, rotation, translation) = mount.to_scale_rotation_translation();
+        // Fixed-axis roll, pitch, yaw: R = Rz(yaw) Ry(pitch) Rx(roll).
+        let (yaw, pitch, roll) = rotation.to_euler(glam::EulerRot::ZYX);
+        joints.push(Joint {
+            name: named("mount"),
+            joint_type: JointType::Fixed,
+            origin: urdf_rs::Pose {
+                xyz: urdf_rs::Vec3(translation.to_array()),
+                rpy: urdf_rs::Vec3([roll, pitch, yaw]),
+            },
+            parent: urdf_rs::LinkName {
+                link: COMPOSED_ROOT.into(),
+            },
+            child: urdf_rs::LinkName { link: named(root) },
+            axis: Default::default(),
+            limit: Default::default(),
+            calibration: None,
+            dynamics: None,
+            mimic: None,
+            safety_controller: None,
+        });
+    }
+    for names in [
+        links.iter().map(|l| l.name.as_str()).collect::<Vec<_>>(),
+        joints.iter().map(|j| j.name.as_str()).collect(),
+    ] {
+        let mut sorted = names.clone();
+        sorted.sort_unstable();
+        if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
+            return Err(UrdfError::Collision(w[0].to_string()));
+        }
+    }
+    Ok(Robot {
+        name: name.into(),
+        version: None,
+        links,
+        joints,
+        materials: Vec::new(),
+    })
 }
 
 /// The joints from `base` down to `tip`, base first, or a message saying why

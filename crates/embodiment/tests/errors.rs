@@ -106,7 +106,7 @@ fn each_mistake_gets_its_own_message() {
     let cases = [
         (
             GOOD.replace("urdf = \"robot.urdf\"\n", ""),
-            "missing field `urdf`",
+            "urdf: missing: write urdf = \"robot.urdf\"",
         ),
         (
             GOOD.replace(
@@ -117,7 +117,7 @@ fn each_mistake_gets_its_own_message() {
         ),
         (
             GOOD.replace("urdf = \"robot.urdf\"", "urdf = \"missing.urdf\""),
-            "DIR/missing.urdf: cannot read it",
+            "DIR/robot.toml: urdf: cannot read DIR/missing.urdf: No such file",
         ),
         (
             GOOD.replace("link = \"upper\"", "link = \"elbow\""),
@@ -167,7 +167,8 @@ fn a_broken_urdf_is_reported_against_the_urdf() {
     std::fs::write(&file, GOOD).unwrap();
     let msg = pa_embodiment::load(&file).unwrap_err().to_string();
     assert!(
-        msg.starts_with(&dir.path().join("robot.urdf").display().to_string()),
+        msg.starts_with(&dir.path().join("robot.urdf").display().to_string())
+            && msg.contains("is the file complete?"),
         "{msg}"
     );
 }
@@ -176,7 +177,14 @@ fn a_broken_urdf_is_reported_against_the_urdf() {
 fn unknown_names_list_the_shipped_ones() {
     let msg = pa_embodiment::find("ur5").unwrap_err().to_string();
     assert!(msg.contains("ur3-bimanual, g1, gr1"), "{msg}");
-    assert!(pa_embodiment::find(Path::new("nope.toml").to_str().unwrap()).is_err());
+    // A path that is not there says so, once, rather than "unknown embodiment".
+    let msg = pa_embodiment::find(Path::new("nope.toml").to_str().unwrap())
+        .unwrap_err()
+        .to_string();
+    assert_eq!(
+        msg,
+        "nope.toml: cannot read it: No such file or directory (os error 2)"
+    );
 }
 
 #[test]
