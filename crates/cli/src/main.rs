@@ -3,6 +3,7 @@
 
 mod adapter_cmd;
 mod confirm;
+mod embodiment_cmd;
 mod eval_cmd;
 mod export_cmd;
 mod keypoints_args;
@@ -57,6 +58,10 @@ enum Command {
     /// Runs as datasets for other tools (LeRobot).
     #[command(subcommand)]
     Export(export_cmd::ExportCommand),
+    /// Robots as files: `inspect` checks and shows one before any data is
+    /// collected.
+    #[command(subcommand)]
+    Embodiment(embodiment_cmd::EmbodimentCommand),
 }
 
 #[derive(Subcommand)]
@@ -229,6 +234,7 @@ fn main() -> ExitCode {
         Command::Run(args) => run_cmd::run(*args),
         Command::Eval(command) => eval_cmd::run(*command),
         Command::Export(command) => export_cmd::run(command),
+        Command::Embodiment(command) => embodiment_cmd::run(command),
         Command::Tasks(args) => tasks_cmd::run(args),
         Command::Prompts { out } => prompts(out.as_deref()),
         Command::Report { dir } => report(&dir),

@@ -62,14 +62,7 @@ fn render_gallery(dir: &Path, embodiment: &str, view: &str, seed: u64) -> Result
             let placed = e.place_camera(&camera, &scene.joints);
             let image = render(&e, &scene, &placed, RenderOptions::default());
             let file = format!("{}.png", task.id());
-            image::save_buffer(
-                dir.join(&file),
-                &image.rgb,
-                image.width,
-                image.height,
-                image::ExtendedColorType::Rgb8,
-            )
-            .with_context(|| format!("writing {}", dir.join(&file).display()))?;
+            save_png(&dir.join(&file), &image)?;
             let info = task.info();
             let _ = write!(
                 page,
@@ -83,4 +76,16 @@ fn render_gallery(dir: &Path, embodiment: &str, view: &str, seed: u64) -> Result
     }
     std::fs::write(dir.join("index.html"), page)?;
     Ok(Task::ALL.len())
+}
+
+/// Writes `image` as a PNG file at `path`.
+pub(crate) fn save_png(path: &Path, image: &pa_core::Image) -> Result<()> {
+    image::save_buffer(
+        path,
+        &image.rgb,
+        image.width,
+        image.height,
+        image::ExtendedColorType::Rgb8,
+    )
+    .with_context(|| format!("writing {}", path.display()))
 }

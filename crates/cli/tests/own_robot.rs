@@ -260,3 +260,79 @@ fn a_pair_of_vendor_urdfs_unchanged_collects_trains_and_picks_the_cube() {
     // Seeded: this seed picks the cube within its attempts.
     assert_eq!(summary["success"], true, "{summary}");
 }
+
+#[test]
+fn inspect_shows_what_the_file_makes_of_the_robot_and_solves_a_ready_pose() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("inspect");
+    let (stdout, stderr) = succeeded(
+        &bin()
+            .args(["embodiment", "inspect"])
+            .arg(vendor_pair())
+            .arg("--out")
+            .arg(&out)
+            .args(["--ready-from", "0.3,0.3,0.15;0.3,-0.3,0.15"])
+            .output()
+            .unwrap(),
+    );
+    assert!(
+        stdout.contains("vendor-pair: 14 joints, 2 arm(s), 12 keypoints"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("left_base_yaw"), "{stdout}");
+    assert!(stdout.contains("grasps from above"), "{stdout}");
+    assert!(!stderr.contains("warning"), "{stderr}");
+    let report = json(&out.join("inspect.json"));
+    assert_eq!(report["arms"][1]["grasps"], "from above");
+    assert_eq!(report["views"][0]["in_view"].as_array().unwrap().len(), 12);
+    let picture = image::open(out.join("third-person.png")).unwrap();
+    assert_eq!((picture.width(), picture.height()), (384, 384));
+    // The solved ready pose is printed to paste, and puts the tool there.
+    let line = stdout
+        .lines()
+        .filter(|l| l.trim_start().starts_with("ready_rad = ["))
+        .nth(1)
+        .expect("a ready_rad line per arm");
+    let values: Vec<f64> = line
+        .split(['[', ']'])
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .map(|v| v.trim().parse().unwrap())
+        .collect();
+    let e = pa_embodiment::load(&vendor_pair()).unwrap();
+    let mut q = e.ready_joints();
+    let o = e.arm_offset(1);
+    q[o..o + 6].copy_from_slice(&values);
+    let tcp = e.tcp(1, &q);
+    let at = tcp.w_axis.truncate();
+    assert!(
+        (at - glam::DVec3::new(0.3, -0.3, 0.15)).length() < 2e-3,
+        "{at:?}"
+    );
+    assert!(tcp.z_axis.z < -0.99);
+
+    // The vendor's tool0 without the file's tool frame points along x:
+    // inspect warns and says what to set.
+    let bare = dir.path().join("bare.toml");
+    let text = std::fs::read_to_string(vendor_pair())
+        .unwrap()
+        .replace("tool = { rpy_rad = [0.0, 1.5707963267948966, 0.0] }\n", "");
+    std::fs::write(&bare, text).unwrap();
+    std::fs::copy(
+        vendor_pair().with_file_name("vendor_arm.urdf"),
+        dir.path().join("vendor_arm.urdf"),
+    )
+    .unwrap();
+    let (_, stderr) = succeeded(
+        &bin()
+            .args(["embodiment", "inspect"])
+            .arg(&bare)
+            .output()
+            .unwrap(),
+    );
+    assert!(
+        stderr.contains("warning: arm \"left\"") && stderr.contains("set `tool = {"),
+        "{stderr}"
+    );
+}
