@@ -232,6 +232,7 @@ fn embodiment() -> Embodiment {
                 speed_m_per_s: 0.2,
             },
             link_radius_m: 0.03,
+            link_names: Vec::new(),
         }],
         keypoints: vec![],
         skeleton: vec![],

@@ -219,3 +219,58 @@ fn a_keypoint_that_jumps_between_frames_is_not_a_continuous_motion() {
     refused_for(&r, "left_wrist_1 jumps");
     refused_for(&r, "between frames 9 and 10");
 }
+
+#[test]
+fn a_link_driven_into_the_table_is_named_as_its_description_names_it() {
+    let e = pa_sim::ur3::embodiment();
+    let v = SafetyVerifier::new(&e, 1.0).with_workspace(workspace());
+    // The left arm's shoulder and elbow turned until a frame before the
+    // flange lies 5 cm under the table top, over the table: a link, not the
+    // gripper, goes into it.
+    let o = e.arm_offset(0);
+    let w = workspace();
+    let low = (-20..=20)
+        .flat_map(|i| (-20..=20).map(move |j| (i, j)))
+        .map(|(i, j)| {
+            let mut q = ready(&e);
+            q[o + 1] += 0.1 * i as f64;
+            q[o + 2] += 0.1 * j as f64;
+            q
+        })
+        .find(|q| {
+            let frames = e.arm_frames(0, q);
+            frames[1..frames.len() - 1].iter().any(|f| {
+                let p = f.w_axis;
+                p.z < -0.05
+                    && (w.table_x_m.0 + 0.05..w.table_x_m.1).contains(&p.x)
+                    && (w.table_y_m.0..w.table_y_m.1).contains(&p.y)
+            })
+        })
+        .expect("a pose with a link under the table");
+    let r = check(
+        &v,
+        &moving(&e, &ready(&e), &low, 4.0),
+        &steady_keypoints(&e, 40),
+    );
+    let table: Vec<&String> = r
+        .findings
+        .iter()
+        .filter(|f| f.contains("into the table"))
+        .collect();
+    assert!(!table.is_empty(), "{:?}", r.findings);
+    for f in table {
+        let named = e.arms[0]
+            .link_names
+            .iter()
+            .any(|l| f.contains(&format!("left arm's {l} goes")))
+            || f.contains("left gripper goes");
+        assert!(named, "{f}");
+    }
+    assert!(
+        r.findings
+            .iter()
+            .any(|f| f.contains("left arm's ") && f.contains("_link goes")),
+        "a link, by its URDF name: {:?}",
+        r.findings
+    );
+}

@@ -54,6 +54,10 @@ pub struct ArmDescription {
     /// stand for the links in collision checks, metres.
     #[serde(default = "default_link_radius_m")]
     pub link_radius_m: f64,
+    /// The description's link at each kinematic frame (base, each joint's
+    /// child, tip), for messages; empty where the arm was not read from one.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub link_names: Vec<String>,
 }
 
 fn default_link_radius_m() -> f64 {

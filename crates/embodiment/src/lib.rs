@@ -275,7 +275,15 @@ impl Builder {
             }
             .map_err(|m| self.err(format!("{field}.base_link"), m))?;
             arm_frames.push((name.clone(), built.frame_links.clone()));
+            let mut link_names: Vec<(usize, String)> = built
+                .frame_links
+                .iter()
+                .map(|(link, frame)| (*frame, link.clone()))
+                .collect();
+            link_names.sort();
+            link_names.dedup_by_key(|(frame, _)| *frame);
             arms.push(ArmDescription {
+                link_names: link_names.into_iter().map(|(_, l)| l).collect(),
                 name,
                 joint_names: built.names,
                 chain: built.chain,

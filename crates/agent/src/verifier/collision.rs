@@ -30,10 +30,15 @@ fn capsules(e: &Embodiment, q: &[f64]) -> Vec<Capsule> {
     for (arm_index, arm) in e.arms.iter().enumerate() {
         let frames = e.arm_frames(arm_index, q);
         for (k, w) in frames.windows(2).enumerate() {
+            // Named by the description's link it starts from, where known.
+            let name = match arm.link_names.get(k) {
+                Some(link) => format!("{} arm's {link}", arm.name),
+                None => format!("{} link {}", arm.name, k + 1),
+            };
             out.push(Capsule {
                 arm: arm_index,
                 index: k,
-                name: format!("{} link {}", arm.name, k + 1),
+                name,
                 a: origin(&w[0]),
                 b: origin(&w[1]),
                 radius_m: arm.link_radius_m,
@@ -76,6 +81,11 @@ pub fn findings(e: &Embodiment, t: &Trajectory, w: &Workspace) -> Vec<String> {
     for (time, q) in t.times_s.iter().zip(&t.positions) {
         let caps = capsules(e, q);
         for c in &caps {
+            // An arm's first link is fixed where it is mounted (unless a
+            // torso carries it): on the table it touches the table always.
+            if c.index == 0 && e.torso.is_none() {
+                continue;
+            }
             let (p, depth) = lowest_point(c, w.table_top_z_m);
             let over_table = (w.table_x_m.0..=w.table_x_m.1).contains(&p.x)
                 && (w.table_y_m.0..=w.table_y_m.1).contains(&p.y);
