@@ -12,6 +12,7 @@
 //! keeps a trained adapter per embodiment and view.
 
 pub mod cache;
+pub mod calibrate;
 pub mod collect;
 pub mod detector;
 pub mod evaluate;

@@ -12,7 +12,7 @@ use pa_core::Embodiment;
 
 use crate::registry;
 
-fn progress(label: &str) -> ProgressBar {
+pub fn progress(label: &str) -> ProgressBar {
     let bar = ProgressBar::new(0);
     bar.set_style(
         ProgressStyle::with_template("{msg:>12} [{bar:40}] {pos}/{len} ({eta} left)")

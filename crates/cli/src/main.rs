@@ -2,6 +2,7 @@
 //! and train the adapter, list tasks.
 
 mod adapter_cmd;
+mod calibrate_cmd;
 mod confirm;
 mod embodiment_cmd;
 mod eval_cmd;
@@ -58,6 +59,9 @@ enum Command {
     /// Runs as datasets for other tools (LeRobot).
     #[command(subcommand)]
     Export(export_cmd::ExportCommand),
+    /// Fits a camera's pose to the keypoints the robot shows at random
+    /// poses, and writes the embodiment file with it.
+    Calibrate(Box<calibrate_cmd::CalibrateArgs>),
     /// Robots as files: `inspect` checks and shows one before any data is
     /// collected.
     #[command(subcommand)]
@@ -235,6 +239,7 @@ fn main() -> ExitCode {
         Command::Eval(command) => eval_cmd::run(*command),
         Command::Export(command) => export_cmd::run(command),
         Command::Embodiment(command) => embodiment_cmd::run(command),
+        Command::Calibrate(args) => calibrate_cmd::run(*args),
         Command::Tasks(args) => tasks_cmd::run(args),
         Command::Prompts { out } => prompts(out.as_deref()),
         Command::Report { dir } => report(&dir),

@@ -645,3 +645,70 @@ fn placement(p: &file::Placement) -> DMat4 {
         rpy: urdf_rs::Vec3(p.rpy_rad),
     })
 }
+
+/// The embodiment file at `path` with the `view` camera's `eye_m`,
+/// `target_m` and `up` replaced (everything else, comments included, kept),
+/// for writing at `out`: URDF paths are made absolute when `out` lies in
+/// another folder.
+pub fn with_camera(
+    path: &Path,
+    view: &str,
+    eye_m: [f64; 3],
+    target_m: [f64; 3],
+    up: [f64; 3],
+    out: &Path,
+) -> Result<String> {
+    let text = std::fs::read_to_string(path).map_err(|error| EmbodimentError::Io {
+        file: path.to_path_buf(),
+        error,
+    })?;
+    let parse_err = |message: String| EmbodimentError::Parse {
+        file: path.to_path_buf(),
+        message,
+    };
+    let mut doc: toml_edit::DocumentMut = text
+        .parse()
+        .map_err(|e: toml_edit::TomlError| parse_err(e.to_string()))?;
+    let array = |v: [f64; 3]| {
+        let mut a = toml_edit::Array::new();
+        for x in v {
+            a.push((x * 1e6).round() / 1e6);
+        }
+        toml_edit::value(a)
+    };
+    let cameras = doc
+        .get_mut("cameras")
+        .and_then(|c| c.as_array_of_tables_mut())
+        .ok_or_else(|| parse_err("no [[cameras]]".into()))?;
+    let camera = cameras
+        .iter_mut()
+        .find(|c| c.get("view").and_then(|v| v.as_str()) == Some(view))
+        .ok_or_else(|| parse_err(format!("no [[cameras]] with view = \"{view}\"")))?;
+    camera["eye_m"] = array(eye_m);
+    camera["target_m"] = array(target_m);
+    camera["up"] = array(up);
+    let from = path.parent().unwrap_or(Path::new("."));
+    let to = out.parent().unwrap_or(Path::new("."));
+    let same_folder = std::path::absolute(from).ok() == std::path::absolute(to).ok();
+    if !same_folder {
+        let absolute = |rel: &str| {
+            std::path::absolute(from.join(rel))
+                .map(|p| p.display().to_string())
+                .unwrap_or_else(|_| rel.to_string())
+        };
+        if let Some(u) = doc.get("urdf").and_then(|u| u.as_str()).map(absolute) {
+            doc["urdf"] = toml_edit::value(u);
+        }
+        if let Some(list) = doc
+            .get_mut("urdfs")
+            .and_then(|u| u.as_array_of_tables_mut())
+        {
+            for t in list.iter_mut() {
+                if let Some(f) = t.get("file").and_then(|f| f.as_str()).map(absolute) {
+                    t["file"] = toml_edit::value(f);
+                }
+            }
+        }
+    }
+    Ok(doc.to_string())
+}
