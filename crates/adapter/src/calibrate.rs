@@ -9,7 +9,8 @@
 use std::path::Path;
 
 use glam::{DMat4, DQuat, DVec3};
-use pa_core::Embodiment;
+use pa_core::embodiment::NamedCamera;
+use pa_core::{Embodiment, PinholeCamera};
 use serde::Serialize;
 
 use crate::collect::{load_frame, read_csv};
@@ -81,49 +82,82 @@ fn perturbed(pose: &DMat4, p: &[f64; 6]) -> DMat4 {
     *pose * DMat4::from_rotation_translation(rotation, DVec3::new(p[3], p[4], p[5]))
 }
 
-/// Residuals (u, v per used detection) of `mount_from_camera`.
-fn residuals(
-    e: &Embodiment,
-    view: &str,
-    mount_from_camera: &DMat4,
-    poses: &[CalibrationPose],
-    used: &[Vec<bool>],
-) -> Vec<f64> {
-    let Ok(named) = e.camera_for(view) else {
-        return Vec::new();
-    };
-    let mut named = named.clone();
-    named.camera.world_from_camera = *mount_from_camera;
-    let mut out = Vec::new();
-    for (pose, keep) in poses.iter().zip(used) {
-        let camera = e.place_camera(&named, &pose.joints);
-        for ((p, d), k) in e
-            .keypoints_world(&pose.joints)
-            .iter()
-            .zip(&pose.detected)
-            .zip(keep)
-        {
-            let (Some(d), true) = (d, k) else { continue };
-            match camera.project(*p) {
-                Some((px, _)) => out.extend([px.x - d[0], px.y - d[1]]),
-                // Behind the camera: as far off as a frame is wide.
-                None => out.extend([camera.width_px as f64; 2]),
-            }
+/// What the fit needs of one pose, computed once: the keypoints' world
+/// positions and where the camera's mount stands.
+struct Observed<'a> {
+    world_from_mount: DMat4,
+    points: Vec<DVec3>,
+    detected: &'a [Option<[f64; 2]>],
+}
+
+/// The poses as the fit sees them, with the `view` camera as a template
+/// for the intrinsics.
+struct Problem<'a> {
+    camera: PinholeCamera,
+    observed: Vec<Observed<'a>>,
+}
+
+impl<'a> Problem<'a> {
+    fn new(e: &Embodiment, named: &NamedCamera, poses: &'a [CalibrationPose]) -> Self {
+        // A camera at the mount's origin is placed where the mount is.
+        let mut at_mount = named.clone();
+        at_mount.camera.world_from_camera = DMat4::IDENTITY;
+        Self {
+            camera: named.camera.clone(),
+            observed: poses
+                .iter()
+                .map(|p| Observed {
+                    world_from_mount: e.place_camera(&at_mount, &p.joints).world_from_camera,
+                    points: e.keypoints_world(&p.joints),
+                    detected: &p.detected,
+                })
+                .collect(),
         }
     }
-    out
+
+    /// Per pose and keypoint, the (u, v) error of its detection through a
+    /// camera at `mount_from_camera`; `None` where nothing was detected.
+    /// A point behind the camera is as far off as the frame is wide.
+    fn errors(&self, mount_from_camera: &DMat4) -> Vec<Vec<Option<[f64; 2]>>> {
+        let mut camera = self.camera.clone();
+        self.observed
+            .iter()
+            .map(|o| {
+                camera.world_from_camera = o.world_from_mount * *mount_from_camera;
+                o.points
+                    .iter()
+                    .zip(o.detected)
+                    .map(|(p, d)| {
+                        let d = (*d)?;
+                        Some(match camera.project(*p) {
+                            Some((px, _)) => [px.x - d[0], px.y - d[1]],
+                            None => [camera.width_px as f64; 2],
+                        })
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// The errors of the `used` detections, flattened (u, v, u, v, ...).
+    fn residuals(&self, mount_from_camera: &DMat4, used: &[Vec<bool>]) -> Vec<f64> {
+        let mut out = Vec::new();
+        for (errors, keep) in self.errors(mount_from_camera).iter().zip(used) {
+            for (error, k) in errors.iter().zip(keep) {
+                if let (Some(r), true) = (error, k) {
+                    out.extend(r);
+                }
+            }
+        }
+        out
+    }
 }
 
 /// Levenberg-Marquardt over the six pose parameters from `start`.
-fn refine(
-    e: &Embodiment,
-    view: &str,
-    start: DMat4,
-    poses: &[CalibrationPose],
-    used: &[Vec<bool>],
-) -> DMat4 {
+fn refine(problem: &Problem, start: DMat4, used: &[Vec<bool>]) -> DMat4 {
     let cost = |m: &DMat4| {
-        residuals(e, view, m, poses, used)
+        problem
+            .residuals(m, used)
             .iter()
             .map(|r| r * r)
             .sum::<f64>()
@@ -132,7 +166,7 @@ fn refine(
     let mut current = cost(&pose);
     let mut lambda = 1e-3;
     for _ in 0..200 {
-        let r0 = residuals(e, view, &pose, poses, used);
+        let r0 = problem.residuals(&pose, used);
         let n = r0.len();
         if n < 6 {
             break;
@@ -143,9 +177,9 @@ fn refine(
         for j in 0..6 {
             let mut p = [0.0; 6];
             p[j] = step;
-            let plus = residuals(e, view, &perturbed(&pose, &p), poses, used);
+            let plus = problem.residuals(&perturbed(&pose, &p), used);
             p[j] = -step;
-            let minus = residuals(e, view, &perturbed(&pose, &p), poses, used);
+            let minus = problem.residuals(&perturbed(&pose, &p), used);
             for i in 0..n {
                 jacobian[i][j] = (plus[i] - minus[i]) / (2.0 * step);
             }
@@ -231,11 +265,8 @@ pub fn fit_camera(
     view: &str,
     poses: &[CalibrationPose],
 ) -> Result<CameraFit, AdapterError> {
-    let start = e
-        .camera_for(view)
-        .map_err(AdapterError::Config)?
-        .camera
-        .world_from_camera;
+    let named = e.camera_for(view).map_err(AdapterError::Config)?;
+    let start = named.camera.world_from_camera;
     let all: Vec<Vec<bool>> = poses
         .iter()
         .map(|p| p.detected.iter().map(Option::is_some).collect())
@@ -248,53 +279,42 @@ pub fn fit_camera(
             poses.len()
         )));
     }
-    let initial_rms_px = rms(&residuals(e, view, &start, poses, &all));
-    let first = refine(e, view, start, poses, &all);
+    let problem = Problem::new(e, named, poses);
+    let initial_rms_px = rms(&problem.residuals(&start, &all));
+    let first = refine(&problem, start, &all);
     // Drop detections far off the first fit, then fit again.
-    let per_point = |pose: &DMat4, used: &[Vec<bool>]| -> Vec<Vec<Option<f64>>> {
-        poses
-            .iter()
-            .zip(used)
-            .map(|(p, keep)| {
-                let one = std::slice::from_ref(p);
-                let mut errors = Vec::new();
-                for k in 0..keep.len() {
-                    let mut mask = vec![false; keep.len()];
-                    mask[k] = keep[k];
-                    let r = residuals(e, view, pose, one, &[mask]);
-                    errors.push((r.len() == 2).then(|| (r[0] * r[0] + r[1] * r[1]).sqrt()));
-                }
-                errors
-            })
-            .collect()
-    };
-    let errors = per_point(&first, &all);
-    let mut sorted: Vec<f64> = errors.iter().flatten().flatten().copied().collect();
+    let distances: Vec<Vec<Option<f64>>> = problem
+        .errors(&first)
+        .iter()
+        .map(|row| row.iter().map(|r| r.map(|[u, v]| u.hypot(v))).collect())
+        .collect();
+    let mut sorted: Vec<f64> = distances.iter().flatten().flatten().copied().collect();
     sorted.sort_by(f64::total_cmp);
     let median = sorted.get(sorted.len() / 2).copied().unwrap_or(0.0);
     let limit = (3.0 * median).max(2.0);
-    let kept: Vec<Vec<bool>> = errors
+    let kept: Vec<Vec<bool>> = distances
         .iter()
-        .map(|row| row.iter().map(|e| e.is_some_and(|e| e <= limit)).collect())
+        .map(|row| row.iter().map(|d| d.is_some_and(|d| d <= limit)).collect())
         .collect();
     let used: usize = kept.iter().flatten().filter(|v| **v).count();
-    let fitted = refine(e, view, first, poses, &kept);
-    let per_pose_rms_px = poses
+    let fitted = refine(&problem, first, &kept);
+    let per_pose_rms_px = problem
+        .errors(&fitted)
         .iter()
         .zip(&kept)
-        .map(|(p, keep)| {
-            rms(&residuals(
-                e,
-                view,
-                &fitted,
-                std::slice::from_ref(p),
-                std::slice::from_ref(keep),
-            ))
+        .map(|(errors, keep)| {
+            let r: Vec<f64> = errors
+                .iter()
+                .zip(keep)
+                .filter_map(|(e, k)| e.filter(|_| *k))
+                .flatten()
+                .collect();
+            rms(&r)
         })
         .collect();
     Ok(CameraFit {
         mount_from_camera: fitted,
-        rms_px: rms(&residuals(e, view, &fitted, poses, &kept)),
+        rms_px: rms(&problem.residuals(&fitted, &kept)),
         initial_rms_px,
         per_pose_rms_px,
         detections_used: used,
@@ -319,7 +339,6 @@ pub fn eye_target_up(mount_from_camera: &DMat4, distance_m: f64) -> ([f64; 3], [
 #[cfg(test)]
 mod tests {
     use super::*;
-    use pa_core::PinholeCamera;
 
     #[test]
     fn eye_target_and_up_give_the_same_camera_back() {
