@@ -296,6 +296,7 @@ impl MadeFrom {
         }
         out.extend(field_changes(
             "collection",
+            "changed",
             &serde_json::to_value(&was).unwrap_or_default(),
             &serde_json::to_value(&now.collection).unwrap_or_default(),
         ));
@@ -320,15 +321,17 @@ impl MadeFrom {
 
 /// The embodiment's top-level fields that differ, named.
 fn embodiment_changes(was: &serde_json::Value, now: &serde_json::Value) -> Vec<String> {
-    field_changes("the embodiment's", was, now)
-        .into_iter()
-        .map(|c| c.replace(" changed", " changed in its description"))
-        .collect()
+    field_changes("the embodiment's", "changed in its description", was, now)
 }
 
-/// The fields of two JSON objects that differ, as "`what` FIELD changed"
+/// The fields of two JSON objects that differ, as "`what` FIELD `changed`"
 /// (with both values when they are short).
-fn field_changes(what: &str, was: &serde_json::Value, now: &serde_json::Value) -> Vec<String> {
+fn field_changes(
+    what: &str,
+    changed: &str,
+    was: &serde_json::Value,
+    now: &serde_json::Value,
+) -> Vec<String> {
     let empty = serde_json::Map::new();
     let (a, b) = (
         was.as_object().unwrap_or(&empty),
@@ -344,9 +347,9 @@ fn field_changes(what: &str, was: &serde_json::Value, now: &serde_json::Value) -
                 |v: Option<&serde_json::Value>| v.map_or("nothing".to_string(), |v| v.to_string());
             let (x, y) = (show(a.get(k)), show(b.get(k)));
             if x.len() + y.len() <= 60 {
-                format!("{what} {k} changed ({x} -> {y})")
+                format!("{what} {k} {changed} ({x} -> {y})")
             } else {
-                format!("{what} {k} changed")
+                format!("{what} {k} {changed}")
             }
         })
         .collect()

@@ -89,15 +89,10 @@ impl OnnxPoseDetector {
                 .iter()
                 .map(|p| (p.key.as_str(), p.value.as_str())),
         );
-        if let Some((k, d)) = facts.keypoint_shape {
-            if k != keypoints {
-                return Err(AdapterError::Data(format!(
-                    "{}: the model finds {k} keypoints (kpt_shape [{k}, {d}] in its metadata) but the robot has {keypoints}: \
-                     train one on this embodiment's `adapter export`",
-                    path.display()
-                )));
-            }
-        }
+        // Refused before the graph is parsed: the metadata says enough.
+        facts
+            .check_keypoints(keypoints)
+            .map_err(|e| AdapterError::Data(format!("{}: {e}", path.display())))?;
         let suppresses_inside = proto
             .graph
             .iter()

@@ -230,6 +230,23 @@ impl ExportFacts {
     }
 }
 
+impl ExportFacts {
+    /// Whether the model's `kpt_shape`, where the metadata has one, fits a
+    /// robot of `keypoints` keypoints; the refusal says what to do.
+    pub fn check_keypoints(&self, keypoints: usize) -> Result<(), String> {
+        match self.keypoint_shape {
+            Some((k, d)) if k != keypoints => Err(format!(
+                "the model finds {k} keypoints (kpt_shape [{k}, {d}] in its metadata) but the robot has \
+                 {keypoints}: train one on this embodiment's `adapter export`"
+            )),
+            Some((k, d)) if d != 2 && d != 3 => {
+                Err(format!("kpt_shape [{k}, {d}]: a keypoint has 2 or 3 values"))
+            }
+            _ => Ok(()),
+        }
+    }
+}
+
 /// The non-negative integers in `text`, in order.
 fn integers(text: &str) -> Vec<usize> {
     text.split(|c: char| !c.is_ascii_digit())
@@ -250,19 +267,9 @@ impl PoseHead {
             ));
         };
         let dims = facts.keypoint_shape.map_or(3, |(_, d)| d);
-        if let Some((k, d)) = facts.keypoint_shape {
-            if k != keypoints {
-                return Err(format!(
-                    "the model finds {k} keypoints (kpt_shape [{k}, {d}] in its metadata; output {shape:?}) \
-                     but the robot has {keypoints}: train it on this embodiment's export"
-                ));
-            }
-            if d != 2 && d != 3 {
-                return Err(format!(
-                    "kpt_shape [{k}, {d}]: a keypoint has 2 or 3 values"
-                ));
-            }
-        }
+        facts
+            .check_keypoints(keypoints)
+            .map_err(|e| format!("{e} (output {shape:?})"))?;
         let kp = dims * keypoints;
         let end_to_end = 6 + kp;
         let head = |layout| Self {
