@@ -422,6 +422,9 @@ pub struct CollectionInfo {
     pub seed: Option<u64>,
     /// Whether the markers were drawn.
     pub markers: bool,
+    /// Whether its keypoint files hold three visibility levels (0 outside
+    /// the frame, 1 hidden, 2 seen) rather than 0 and 1 (in view).
+    pub visibility_levels: bool,
 }
 
 impl CollectionInfo {
@@ -455,6 +458,7 @@ impl CollectionInfo {
             samples: meta["samples"].as_u64(),
             seed: meta["seed"].as_u64(),
             markers: meta["markers"].as_bool().unwrap_or(true),
+            visibility_levels: meta["keypoint_visibility"] == crate::collect::VISIBILITY_LEVELS,
         })
     }
 

@@ -60,13 +60,17 @@ impl KeypointDetector for MarkerDetector {
     }
 }
 
+/// Fewest pixels of a marker for its keypoint to count as seen, by the
+/// detector and by a collection's visibility labels.
+pub const MARKER_MIN_PIXELS: u32 = 4;
+
 impl MarkerDetector {
     /// A detector for markers of `colors`.
     pub fn new(colors: Vec<[u8; 3]>) -> Self {
         Self {
             colors,
             tolerance: 40,
-            min_pixels: 4,
+            min_pixels: MARKER_MIN_PIXELS,
         }
     }
 

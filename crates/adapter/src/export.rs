@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use pa_core::Embodiment;
 
-use crate::collect::VISIBILITY_LEVELS;
+use crate::cache::CollectionInfo;
 use crate::evaluate::read_keypoint_levels;
 use crate::AdapterError;
 
@@ -121,10 +121,7 @@ pub fn export_ultralytics(
 ) -> Result<ExportSummary, AdapterError> {
     let out = std::path::absolute(out)?;
     let n = e.keypoints.len();
-    let three_levels = fs::read_to_string(data.join("collection.json"))
-        .ok()
-        .and_then(|text| serde_json::from_str::<serde_json::Value>(&text).ok())
-        .is_some_and(|meta| meta["keypoint_visibility"] == VISIBILITY_LEVELS);
+    let three_levels = CollectionInfo::read(data).is_ok_and(|c| c.visibility_levels);
     let mut summary = ExportSummary {
         train_images: 0,
         val_images: 0,

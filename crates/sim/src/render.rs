@@ -22,7 +22,7 @@ pub const FINGERTIP_MARKER_RADIUS_M: f64 = 0.016;
 /// Background colour.
 pub const BACKGROUND: [u8; 3] = [38, 42, 50];
 
-pub use pa_adapter::detector::marker_color;
+pub use pa_adapter::detector::{marker_color, MARKER_MIN_PIXELS};
 
 /// What to draw.
 #[derive(Clone, Copy, Debug)]
@@ -370,10 +370,10 @@ pub fn render(
 }
 
 /// Which keypoints the camera sees: their markers show at least
-/// [`SEEN_MIN_PIXELS`] pixels, hidden neither by the table nor by an
-/// object (as in [`render`], the robot's own links hide no marker). A
-/// keypoint out of view is not seen. Whether or not the frame shows the
-/// markers, this is what an exported label calls visible.
+/// [`MARKER_MIN_PIXELS`] pixels (the marker detector's own minimum), hidden
+/// neither by the table nor by an object (as in [`render`], the robot's own
+/// links hide no marker). A keypoint out of view is not seen. Whether or not
+/// the frame shows the markers, this is what an exported label calls visible.
 pub fn keypoints_seen(e: &Embodiment, scene: &SceneState, camera: &PinholeCamera) -> Vec<bool> {
     let color = rasterise(e, scene, camera, RenderOptions { markers: true }, false);
     let n = e.keypoints.len();
@@ -389,12 +389,8 @@ pub fn keypoints_seen(e: &Embodiment, scene: &SceneState, camera: &PinholeCamera
             pixels[k] += 1;
         }
     }
-    pixels.into_iter().map(|c| c >= SEEN_MIN_PIXELS).collect()
+    pixels.into_iter().map(|c| c >= MARKER_MIN_PIXELS).collect()
 }
-
-/// Pixels of a marker that make its keypoint seen (the marker detector's
-/// own minimum).
-pub const SEEN_MIN_PIXELS: u32 = 4;
 
 /// The colour buffer of the scene (`0xRRGGBB` per pixel), the robot's
 /// links drawn or not.
