@@ -3,16 +3,14 @@
 //! recovers it from the robot's own keypoints, and a collection made with
 //! the corrected file labels its frames as one made with the true camera.
 
-use std::path::Path;
+mod common;
+
 use std::process::Command;
 
+use common::vendor_pair;
 use glam::{DMat4, DQuat, DVec3};
 use indicatif::ProgressBar;
 use pa_adapter::CollectOptions;
-
-fn vendor_pair() -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/vendor_pair/pair.toml")
-}
 
 /// The file's camera moved (metres, in the world) and panned (degrees
 /// about its own vertical axis), as `--sim-camera-error` says.

@@ -2,8 +2,12 @@
 //! and an embodiment file written here): its data is collected, its adapter
 //! trained, and a task run with it, all through the command line.
 
+mod common;
+
 use std::path::Path;
 use std::process::Command;
+
+use common::vendor_pair;
 
 const URDF: &str = r#"<?xml version="1.0"?>
 <!-- A small 6-DoF table-top arm: base yaw, three pitches, a roll and a yaw. -->
@@ -202,11 +206,6 @@ fn a_robot_defined_only_by_files_collects_trains_and_runs_a_task() {
         prompt.contains("single six-joint table-top arm"),
         "{prompt}"
     );
-}
-
-/// A vendor's single-arm URDF used twice, as published (`tests/data/vendor_pair`).
-fn vendor_pair() -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/vendor_pair/pair.toml")
 }
 
 #[test]

@@ -1,4 +1,4 @@
-//! Helpers shared by the command line's experiment tests.
+//! Helpers shared by the command line's tests.
 // Each test binary uses its own subset.
 #![allow(dead_code)]
 
@@ -30,4 +30,10 @@ pub fn results(dir: &Path) -> Vec<serde_json::Value> {
             r
         })
         .collect()
+}
+
+/// A vendor's single-arm URDF used twice, as published
+/// (`tests/data/vendor_pair`): the embodiment file.
+pub fn vendor_pair() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/vendor_pair/pair.toml")
 }
