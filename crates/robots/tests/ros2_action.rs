@@ -1,18 +1,25 @@
 //! The ROS 2 driver's default interface, `FollowJointTrajectory` goals,
-//! against controllers that are not ours: `peers/jtc_cyclonedds.py`, a
-//! joint_trajectory_controller stand-in on Eclipse Cyclone DDS through the
-//! vendor's Python binding, with rmw_cyclonedds's service conventions (one
-//! process per arm, each publishing its arm's joint states). It follows a
-//! goal, rejects goals as an inactive controller does, or aborts one with
-//! PATH_TOLERANCE_VIOLATED.
+//! against controllers that are not ours: joint_trajectory_controller
+//! stand-ins (`peers/jtc.py`, one process per arm, each publishing its arm's
+//! joint states) on two vendors' DDS: Eclipse Cyclone DDS through its own
+//! Python binding with rmw_cyclonedds's service conventions
+//! (`peers/jtc_cyclonedds.py`), and eProsima Fast DDS (Debian's
+//! libfastrtps-dev, through `peers/fastdds_bridge.cpp`, built here with g++)
+//! with rmw_fastrtps's (`peers/jtc_fastdds.py`). Each follows a goal, rejects
+//! goals as an inactive controller does, or aborts one with
+//! PATH_TOLERANCE_VIOLATED. Both run on their vendors' default discovery
+//! settings, on the loopback interface only (which has no multicast flag).
 //!
-//! Needs `python3` with `cyclonedds` (`pip install cyclonedds`); without it
-//! the tests say so and pass, unless `PHYSICAL_AGENT_REQUIRE_CYCLONEDDS` is
-//! set (CI sets it once the install worked).
+//! Needs `python3` with `cyclonedds` (`pip install cyclonedds`), and for Fast
+//! DDS `g++` and `libfastrtps-dev`; without them the tests say so and pass,
+//! unless `PHYSICAL_AGENT_REQUIRE_CYCLONEDDS` or
+//! `PHYSICAL_AGENT_REQUIRE_FASTDDS` is set (CI sets them once the installs
+//! worked).
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
+use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 use pa_core::{Cancel, FaultKind, Robot};
@@ -26,8 +33,36 @@ fn ur3() -> pa_core::Embodiment {
     pa_embodiment::shipped("ur3-bimanual").unwrap()
 }
 
-/// Whether the peer can run here; panics where CI requires it.
-fn peer_available() -> bool {
+/// Whose DDS the controllers run on.
+#[derive(Clone, Copy, Debug)]
+enum Vendor {
+    Cyclone,
+    Fastdds,
+}
+
+impl Vendor {
+    fn rmw(self) -> Rmw {
+        match self {
+            Self::Cyclone => Rmw::Cyclonedds,
+            Self::Fastdds => Rmw::Fastrtps,
+        }
+    }
+
+    fn script(self) -> &'static str {
+        match self {
+            Self::Cyclone => "jtc_cyclonedds.py",
+            Self::Fastdds => "jtc_fastdds.py",
+        }
+    }
+}
+
+fn peers_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/peers")
+}
+
+/// Whether python3 can load Cyclone DDS's binding (every peer serialises
+/// its messages with it); panics where CI requires it.
+fn python_peer_available() -> bool {
     let ok = Command::new("python3")
         .args(["-c", "import cyclonedds.domain"])
         .stderr(Stdio::null())
@@ -43,6 +78,47 @@ fn peer_available() -> bool {
     ok
 }
 
+/// The Fast DDS bridge, built once per test run; `None` (the test then
+/// skips) where g++ or Fast DDS is missing, a panic where CI requires them.
+fn fastdds_bridge() -> Option<&'static Path> {
+    static BRIDGE: OnceLock<Option<PathBuf>> = OnceLock::new();
+    BRIDGE
+        .get_or_init(|| {
+            let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join("fastdds_bridge");
+            let built = Command::new("g++")
+                .args(["-std=c++17", "-O1", "-o"])
+                .arg(&out)
+                .arg(peers_dir().join("fastdds_bridge.cpp"))
+                .args(["-lfastrtps", "-lfastcdr"])
+                .output();
+            match built {
+                Ok(o) if o.status.success() => Some(out),
+                other => {
+                    let why = match other {
+                        Ok(o) => String::from_utf8_lossy(&o.stderr).into_owned(),
+                        Err(e) => e.to_string(),
+                    };
+                    assert!(
+                        std::env::var_os("PHYSICAL_AGENT_REQUIRE_FASTDDS").is_none(),
+                        "the Fast DDS bridge must build here: {why}"
+                    );
+                    eprintln!("skipped: the Fast DDS bridge did not build (g++ and libfastrtps-dev?): {why}");
+                    None
+                }
+            }
+        })
+        .as_deref()
+}
+
+/// Whether the peers of `vendor` can run here.
+fn peer_available(vendor: Vendor) -> bool {
+    python_peer_available()
+        && match vendor {
+            Vendor::Cyclone => true,
+            Vendor::Fastdds => fastdds_bridge().is_some(),
+        }
+}
+
 /// One arm's controller process.
 struct Peer {
     child: Child,
@@ -50,7 +126,14 @@ struct Peer {
 }
 
 impl Peer {
-    fn start(dir: &Path, domain: u16, e: &pa_core::Embodiment, arm: usize, mode: &str) -> Self {
+    fn start(
+        dir: &Path,
+        vendor: Vendor,
+        domain: u16,
+        e: &pa_core::Embodiment,
+        arm: usize,
+        mode: &str,
+    ) -> Self {
         let a = &e.arms[arm];
         let ready = e.ready_joints();
         let o = e.arm_offset(arm);
@@ -61,13 +144,9 @@ impl Peer {
             .map(|(k, j)| format!("{j}={}", ready[o + k]))
             .collect();
         let record = dir.join(format!("{}.json", a.name));
-        // Cyclone on the loopback interface only, as the driver is, and
-        // announcing itself every 0.5 s: with Cyclone's default interval
-        // discovery over loopback (no multicast) took 7.9 s, with this 0.45 s
-        // (what the README tells users to set).
-        let config = "<CycloneDDS><Domain><General><Interfaces><NetworkInterface address=\"127.0.0.1\"/></Interfaces></General><Discovery><SPDPInterval>0.5s</SPDPInterval></Discovery></Domain></CycloneDDS>";
-        let mut child = Command::new("python3")
-            .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/peers/jtc_cyclonedds.py"))
+        let mut command = Command::new("python3");
+        command
+            .arg(peers_dir().join(vendor.script()))
             .arg(domain.to_string())
             .arg(format!(
                 "/{}_joint_trajectory_controller/follow_joint_trajectory",
@@ -76,11 +155,18 @@ impl Peer {
             .args(&joints)
             .args(["--mode", mode, "--record"])
             .arg(&record)
-            .env("CYCLONEDDS_URI", config)
             .stdin(Stdio::piped())
-            .stdout(Stdio::piped())
-            .spawn()
-            .unwrap();
+            .stdout(Stdio::piped());
+        match vendor {
+            // Cyclone on the loopback interface only, as the driver is, with
+            // its default discovery settings otherwise.
+            Vendor::Cyclone => command.env(
+                "CYCLONEDDS_URI",
+                "<CycloneDDS><Domain><General><Interfaces><NetworkInterface address=\"127.0.0.1\"/></Interfaces></General></Domain></CycloneDDS>",
+            ),
+            Vendor::Fastdds => command.env("FASTDDS_BRIDGE", fastdds_bridge().unwrap()),
+        };
+        let mut child = command.spawn().unwrap();
         let mut line = String::new();
         BufReader::new(child.stdout.take().unwrap())
             .read_line(&mut line)
@@ -97,20 +183,20 @@ impl Peer {
     }
 }
 
-fn settings(domain: u16, e: &pa_core::Embodiment) -> Ros2Settings {
+fn settings(vendor: Vendor, domain: u16, e: &pa_core::Embodiment) -> Ros2Settings {
     let mut s = Ros2Settings::for_embodiment(e);
     s.network = DdsNetwork::loopback(domain);
     s.control = ControlInterface::Action;
-    s.rmw = Rmw::Cyclonedds;
+    s.rmw = vendor.rmw();
     s.connect_timeout_s = 15.0;
     s
 }
 
-fn rig(domain: u16, modes: [&str; 2]) -> (tempfile::TempDir, Vec<Peer>, Ros2Robot) {
+fn rig(vendor: Vendor, domain: u16, modes: [&str; 2]) -> (tempfile::TempDir, Vec<Peer>, Ros2Robot) {
     let e = ur3();
     let dir = tempfile::tempdir().unwrap();
     let peers: Vec<Peer> = (0..2)
-        .map(|a| Peer::start(dir.path(), domain, &e, a, modes[a]))
+        .map(|a| Peer::start(dir.path(), vendor, domain, &e, a, modes[a]))
         .collect();
     let cam = dir.path().join("frame.png");
     image::save_buffer(
@@ -123,22 +209,35 @@ fn rig(domain: u16, modes: [&str; 2]) -> (tempfile::TempDir, Vec<Peer>, Ros2Robo
     .unwrap();
     let started = Instant::now();
     let camera = pa_robots::camera::ImageSource::open(&cam).unwrap();
-    let robot =
-        Ros2Robot::connect(&e, settings(domain, &e), Some(camera), 0.25, Cancel::new()).unwrap();
+    let robot = Ros2Robot::connect(
+        &e,
+        settings(vendor, domain, &e),
+        Some(camera),
+        0.25,
+        Cancel::new(),
+    )
+    .unwrap();
+    let took = started.elapsed();
     eprintln!(
-        "connected to two Cyclone DDS action servers in {:.2} s",
-        started.elapsed().as_secs_f64()
+        "connected to two {vendor:?} action servers in {:.2} s",
+        took.as_secs_f64()
+    );
+    // Discovery does not wait for the peers' periodic announcements
+    // (Cyclone's come every 8 s, Fast DDS's every 3 s).
+    assert!(
+        took < Duration::from_secs(2),
+        "discovery took {:.2} s",
+        took.as_secs_f64()
     );
     (dir, peers, robot)
 }
 
-#[test]
-fn goals_are_accepted_followed_and_succeed() {
-    if !peer_available() {
+fn goals_are_accepted_followed_and_succeed(vendor: Vendor, domain: u16) {
+    if !peer_available(vendor) {
         return;
     }
     let e = ur3();
-    let (_dir, peers, mut robot) = rig(71, ["active", "active"]);
+    let (_dir, peers, mut robot) = rig(vendor, domain, ["active", "active"]);
     let q = robot.observe().unwrap().joints.positions;
     let t = smooth_move(&e, &q, 0.1, 1.0);
     let report = robot.execute(&t).unwrap();
@@ -172,14 +271,16 @@ fn goals_are_accepted_followed_and_succeed() {
     }
 }
 
-#[test]
-fn a_rejected_goal_is_a_fault_that_names_the_arm_and_the_other_is_cancelled() {
-    if !peer_available() {
+fn a_rejected_goal_is_a_fault_that_names_the_arm_and_the_other_is_cancelled(
+    vendor: Vendor,
+    domain: u16,
+) {
+    if !peer_available(vendor) {
         return;
     }
     let e = ur3();
     // The left controller is active, the right one inactive.
-    let (_dir, peers, mut robot) = rig(72, ["active", "inactive"]);
+    let (_dir, peers, mut robot) = rig(vendor, domain, ["active", "inactive"]);
     let q = robot.observe().unwrap().joints.positions;
     let started = Instant::now();
     let err = robot.execute(&smooth_move(&e, &q, 0.1, 1.0)).unwrap_err();
@@ -209,13 +310,12 @@ fn a_rejected_goal_is_a_fault_that_names_the_arm_and_the_other_is_cancelled() {
     assert_eq!(right["rejected"].as_u64(), Some(1));
 }
 
-#[test]
-fn an_aborted_goal_ends_the_motion_with_the_controllers_error() {
-    if !peer_available() {
+fn an_aborted_goal_ends_the_motion_with_the_controllers_error(vendor: Vendor, domain: u16) {
+    if !peer_available(vendor) {
         return;
     }
     let e = ur3();
-    let (_dir, peers, mut robot) = rig(73, ["abort", "active"]);
+    let (_dir, peers, mut robot) = rig(vendor, domain, ["abort", "active"]);
     let q = robot.observe().unwrap().joints.positions;
     let err = robot.execute(&smooth_move(&e, &q, 0.05, 2.0)).unwrap_err();
     let pa_core::Error::Execution(report) = err else {
@@ -233,4 +333,34 @@ fn an_aborted_goal_ends_the_motion_with_the_controllers_error() {
         Some(1),
         "the other arm was stopped"
     );
+}
+
+#[test]
+fn cyclone_goals_are_accepted_followed_and_succeed() {
+    goals_are_accepted_followed_and_succeed(Vendor::Cyclone, 71);
+}
+
+#[test]
+fn cyclone_a_rejected_goal_names_the_arm() {
+    a_rejected_goal_is_a_fault_that_names_the_arm_and_the_other_is_cancelled(Vendor::Cyclone, 72);
+}
+
+#[test]
+fn cyclone_an_aborted_goal_ends_the_motion() {
+    an_aborted_goal_ends_the_motion_with_the_controllers_error(Vendor::Cyclone, 73);
+}
+
+#[test]
+fn fastdds_goals_are_accepted_followed_and_succeed() {
+    goals_are_accepted_followed_and_succeed(Vendor::Fastdds, 74);
+}
+
+#[test]
+fn fastdds_a_rejected_goal_names_the_arm() {
+    a_rejected_goal_is_a_fault_that_names_the_arm_and_the_other_is_cancelled(Vendor::Fastdds, 75);
+}
+
+#[test]
+fn fastdds_an_aborted_goal_ends_the_motion() {
+    an_aborted_goal_ends_the_motion_with_the_controllers_error(Vendor::Fastdds, 76);
 }

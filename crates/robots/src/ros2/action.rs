@@ -95,6 +95,26 @@ pub fn request_topic(action: &str, service: &str) -> String {
     )
 }
 
+/// The DDS topic a service's replies come on (`rr/<name>Reply`).
+pub fn reply_topic(action: &str, service: &str) -> String {
+    format!(
+        "rr/{}/_action/{service}Reply",
+        action.trim_start_matches('/')
+    )
+}
+
+/// The action's services.
+pub const SERVICES: [&str; 3] = ["send_goal", "get_result", "cancel_goal"];
+
+/// How long after the last of the servers' endpoints is seen before the
+/// first goal, seconds. Whether a server has seen the driver's endpoints
+/// cannot be observed from here; both sides' endpoints travel in the same
+/// exchange, and a request or reply written before the other side matched
+/// it is lost (volatile readers take only what is written after they
+/// matched): without this, about one first goal in two dozen went unanswered
+/// with discovery over in 0.14 s.
+pub const DISCOVERY_SETTLE_S: f64 = 0.3;
+
 impl TrajectoryAction {
     /// The client of action `name`, served by a node on `rmw`.
     pub fn new(node: &mut DdsNode, name: &str, rmw: Rmw) -> Result<Self, RobotError> {

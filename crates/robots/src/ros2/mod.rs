@@ -123,16 +123,27 @@ impl Ros2Robot {
                 }
                 ControlInterface::Action => {
                     let name = c.action_name();
-                    for service in ["send_goal", "get_result", "cancel_goal"] {
-                        let topic = action::request_topic(&name, service);
-                        if !link.node.wait_for_dds_reader(&topic, wait) {
+                    for service in action::SERVICES {
+                        let request = action::request_topic(&name, service);
+                        let reply = action::reply_topic(&name, service);
+                        let (found, what) = if !link.node.wait_for_dds_reader(&request, wait) {
+                            (false, format!("nothing reads {request}"))
+                        } else if !link.node.wait_for_dds_writer(&reply, wait) {
+                            (false, format!("nothing writes {reply}"))
+                        } else {
+                            (true, String::new())
+                        };
+                        if !found {
                             return Err(RobotError::Connection(format!(
-                                "no action server {name} after {wait} s (nothing reads {topic}): is the controller loaded? (`control = \"topic\"` in the robot config uses its topic instead)"
+                                "no action server {name} after {wait} s ({what}): is the controller loaded? (`control = \"topic\"` in the robot config uses its topic instead)"
                             )));
                         }
                     }
                 }
             }
+        }
+        if robot.settings.control == ControlInterface::Action {
+            std::thread::sleep(Duration::from_secs_f64(action::DISCOVERY_SETTLE_S));
         }
         Ok(robot)
     }

@@ -2,11 +2,13 @@
 //! a domain, and optionally the one network interface to use (a robot's
 //! own network, or 127.0.0.1 in tests).
 
+mod loopback;
+
 use std::net::IpAddr;
 
 use std::time::{Duration, Instant};
 
-use ros2_client::dds::rustdds::{DomainParticipant, DomainParticipantBuilder, Topic};
+use ros2_client::dds::rustdds::{DomainParticipant, DomainParticipantBuilder, RTPSEntity, Topic};
 use ros2_client::{
     Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
     Subscription,
@@ -74,12 +76,31 @@ pub struct DdsNode {
     /// The node.
     pub node: Node,
     context: Context,
+    _loopback: Option<loopback::LoopbackAnnouncer>,
 }
 
 impl DdsNetwork {
-    /// Joins the domain as a node called `name`.
+    /// Whether the loopback interface is among those used.
+    fn uses_loopback(&self) -> bool {
+        self.interface.is_none_or(|ip| ip.is_loopback())
+    }
+
+    /// Joins the domain as a node called `name`; where the loopback
+    /// interface is used, announced there by multicast too
+    /// ([`loopback`]), so peers on this machine find it at once.
     pub fn node(&self, name: &str) -> Result<DdsNode, RobotError> {
-        let context = Context::from_domain_participant(self.participant()?)
+        let announcer = if self.uses_loopback() {
+            loopback::LoopbackAnnouncer::start(self.domain_id)
+        } else {
+            None
+        };
+        let participant = self.participant()?;
+        if let Some(a) = &announcer {
+            let mut prefix = [0u8; 12];
+            prefix.copy_from_slice(participant.guid().prefix.as_ref());
+            a.announce(prefix);
+        }
+        let context = Context::from_domain_participant(participant)
             .map_err(|e| RobotError::Connection(format!("DDS domain {}: {e:?}", self.domain_id)))?;
         let node = context
             .new_node(
@@ -87,7 +108,11 @@ impl DdsNetwork {
                 NodeOptions::new(),
             )
             .map_err(|e| RobotError::Connection(format!("DDS node {name}: {e:?}")))?;
-        Ok(DdsNode { node, context })
+        Ok(DdsNode {
+            node,
+            context,
+            _loopback: announcer,
+        })
     }
 }
 
@@ -145,20 +170,38 @@ impl DdsNode {
     /// Waits until a reader of DDS topic `dds_topic` (such as a service's
     /// `rq/...Request`) is discovered, up to `wait_s`; whether one was.
     pub fn wait_for_dds_reader(&self, dds_topic: &str, wait_s: f64) -> bool {
-        let deadline = Instant::now() + Duration::from_secs_f64(wait_s);
         let participant = self.context.domain_participant();
-        while !participant
-            .discovered_readers()
-            .iter()
-            .any(|r| r.subscription_topic_data.topic_name() == dds_topic)
-        {
-            if Instant::now() > deadline {
-                return false;
-            }
-            std::thread::sleep(Duration::from_millis(10));
-        }
-        true
+        wait_until(wait_s, || {
+            participant
+                .discovered_readers()
+                .iter()
+                .any(|r| r.subscription_topic_data.topic_name() == dds_topic)
+        })
     }
+
+    /// Waits until a writer of DDS topic `dds_topic` (such as a service's
+    /// `rr/...Reply`) is discovered, up to `wait_s`; whether one was.
+    pub fn wait_for_dds_writer(&self, dds_topic: &str, wait_s: f64) -> bool {
+        let participant = self.context.domain_participant();
+        wait_until(wait_s, || {
+            participant
+                .discovered_writers()
+                .iter()
+                .any(|w| w.publication_topic_data.topic_name == dds_topic)
+        })
+    }
+}
+
+/// Polls `found` every 10 ms for up to `wait_s`; whether it held.
+fn wait_until(wait_s: f64, found: impl Fn() -> bool) -> bool {
+    let deadline = Instant::now() + Duration::from_secs_f64(wait_s);
+    while !found() {
+        if Instant::now() > deadline {
+            return false;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    true
 }
 
 /// A ROS name such as `/joint_states` or `/arm/follow_joint_trajectory`,
