@@ -222,10 +222,13 @@ mod palette {
     pub const GRIPPER: [u8; 3] = [70, 74, 84];
 }
 
-/// The scene in three layers, drawn in this order.
+/// The scene in four layers, drawn in this order.
 struct Layers {
-    /// Table, zone and objects.
-    surroundings: Mesh,
+    /// Table, zones, buttons and the stain: what the frames of a video
+    /// mostly share, so their drawing is kept ([`FixturesCache`]).
+    fixtures: Mesh,
+    /// The objects.
+    objects: Mesh,
     /// Links, pedestals and grippers.
     robot: Mesh,
     /// Keypoint markers.
@@ -278,6 +281,7 @@ fn scene_layers(e: &Embodiment, scene: &SceneState, options: RenderOptions, eye:
             palette::LIQUID,
         );
     }
+    let fixtures = std::mem::take(&mut m);
     for o in &scene.objects {
         let pose = o.pose();
         m.shape(&pose, &o.shape, o.color);
@@ -285,7 +289,7 @@ fn scene_layers(e: &Embodiment, scene: &SceneState, options: RenderOptions, eye:
             m.shape(&(pose * part.pose()), &part.shape, o.color);
         }
     }
-    let surroundings = std::mem::take(&mut m);
+    let objects = std::mem::take(&mut m);
     let q = &scene.joints;
     let torso = e.torso_frames(q);
     if let (Some(t), Some(first)) = (&e.torso, torso.first()) {
@@ -343,7 +347,8 @@ fn scene_layers(e: &Embodiment, scene: &SceneState, options: RenderOptions, eye:
         }
     }
     Layers {
-        surroundings,
+        fixtures,
+        objects,
         robot,
         markers: m,
     }
@@ -414,7 +419,7 @@ fn rasterise(
         let y = ((h as f64 - 2.0 * camera.cy_px) * c.z - 2.0 * camera.fy_px * c.y) / h as f64;
         Some([x as f32, y as f32, (c.z * c.z / 100.0) as f32, c.z as f32])
     };
-    let vertices = |mesh: &Mesh| {
+    let vertices = |mesh: &Mesh| -> Vec<Vertex> {
         let mut out = Vec::with_capacity(mesh.triangles.len() * 3);
         for (tri, color, unlit) in &mesh.triangles {
             let Some(cs) = tri.iter().map(|p| clip(*p)).collect::<Option<Vec<_>>>() else {
@@ -425,32 +430,132 @@ fn rasterise(
         }
         out
     };
-    let bg = ((BACKGROUND[0] as u32) << 16) | ((BACKGROUND[1] as u32) << 8) | BACKGROUND[2] as u32;
-    let mut color = Buffer2d::new([w, h], bg);
-    let mut depth = Buffer2d::new([w, h], f32::INFINITY);
-    let draw = |mesh: &Mesh, color: &mut Buffer2d<u32>, depth: &mut Buffer2d<f32>| {
+    let draw = |vertices: &[Vertex], color: &mut Buffer2d<u32>, depth: &mut Buffer2d<f32>| {
         Flat.draw::<rasterizer::Triangles<_, rasterizer::BackfaceCullingDisabled>, _>(
-            &vertices(mesh),
+            vertices,
             color,
             Some(depth),
         );
     };
-    draw(&layers.surroundings, &mut color, &mut depth);
+    // The fixtures first, from the cache when this thread drew the same
+    // ones lately: drawing them, then the rest, in separate passes gives
+    // the same pixels as one pass, since triangles are drawn in order.
+    let fixtures = vertices(&layers.fixtures);
+    let (mut color, mut depth) = FIXTURES.with_borrow_mut(|cache| {
+        cache.get_or_draw([w, h], fixtures, |vertices| {
+            let bg = ((BACKGROUND[0] as u32) << 16)
+                | ((BACKGROUND[1] as u32) << 8)
+                | BACKGROUND[2] as u32;
+            let mut color = Buffer2d::new([w, h], bg);
+            let mut depth = Buffer2d::new([w, h], f32::INFINITY);
+            draw(vertices, &mut color, &mut depth);
+            (color, depth)
+        })
+    });
+    draw(&vertices(&layers.objects), &mut color, &mut depth);
     // Markers are tested against the surroundings only: the robot's own
     // links do not hide them (a trained pose model finds a joint behind the
     // arm it belongs to), but the table and the objects do.
     let mut surroundings_depth = Buffer2d::new([w, h], f32::INFINITY);
     surroundings_depth.as_mut().copy_from_slice(depth.as_ref());
     if draw_robot {
-        draw(&layers.robot, &mut color, &mut depth);
+        draw(&vertices(&layers.robot), &mut color, &mut depth);
     }
-    draw(&layers.markers, &mut color, &mut surroundings_depth);
+    draw(
+        &vertices(&layers.markers),
+        &mut color,
+        &mut surroundings_depth,
+    );
     color
+}
+
+/// A vertex as the rasteriser takes it: clip coordinates and a colour.
+type Vertex = ([f32; 4], (f32, f32, f32));
+
+/// Drawn fixtures, newest first: keyed by the image size and the exact
+/// vertices drawn, so a hit gives the very pixels drawing would.
+#[derive(Default)]
+struct FixturesCache {
+    entries: Vec<CachedFixtures>,
+}
+
+struct CachedFixtures {
+    size: [usize; 2],
+    vertices: Vec<Vertex>,
+    color: Buffer2d<u32>,
+    depth: Buffer2d<f32>,
+}
+
+impl FixturesCache {
+    /// Enough for the cameras of one embodiment (one per view) on a thread.
+    const ENTRIES: usize = 4;
+
+    /// Copies of the colour and depth buffers of `vertices` drawn on an
+    /// image of `size`, drawn by `draw` when not kept.
+    fn get_or_draw(
+        &mut self,
+        size: [usize; 2],
+        vertices: Vec<Vertex>,
+        draw: impl FnOnce(&[Vertex]) -> (Buffer2d<u32>, Buffer2d<f32>),
+    ) -> (Buffer2d<u32>, Buffer2d<f32>) {
+        let found = self
+            .entries
+            .iter()
+            .position(|e| e.size == size && e.vertices == vertices);
+        let entry = match found {
+            Some(i) => self.entries.remove(i),
+            None => {
+                let (color, depth) = draw(&vertices);
+                CachedFixtures {
+                    size,
+                    vertices,
+                    color,
+                    depth,
+                }
+            }
+        };
+        let copies = (entry.color.clone(), entry.depth.clone());
+        self.entries.insert(0, entry);
+        self.entries.truncate(Self::ENTRIES);
+        copies
+    }
+}
+
+thread_local! {
+    static FIXTURES: std::cell::RefCell<FixturesCache> = std::cell::RefCell::default();
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn frames_drawn_on_kept_fixtures_are_the_frames_drawn_afresh() {
+        let e = pa_embodiment::shipped("ur3-bimanual").unwrap();
+        for task in [crate::tasks::Task::WipeLiquid, crate::tasks::Task::PushCube] {
+            for view in ["third-person", "egocentric"] {
+                let named = e.named_camera(view).unwrap();
+                let mut scene = task.initial_scene(&e, 3);
+                let camera = e.place_camera(named, &scene.joints);
+                let first = render(&e, &scene, &camera, RenderOptions::default());
+                // The robot and the objects move, the fixtures stay.
+                for q in scene.joints.iter_mut() {
+                    *q += 0.05;
+                }
+                for o in scene.objects.iter_mut() {
+                    o.position_m.x += 0.02;
+                }
+                let entries = || FIXTURES.with_borrow(|c| c.entries.len());
+                let before = entries();
+                let kept = render(&e, &scene, &camera, RenderOptions::default());
+                assert_eq!(entries(), before, "the fixtures were kept, not drawn again");
+                FIXTURES.with_borrow_mut(|c| c.entries.clear());
+                let afresh = render(&e, &scene, &camera, RenderOptions::default());
+                assert!(kept.rgb == afresh.rgb, "{task:?} from {view}");
+                assert!(kept.rgb != first.rgb, "the frame changed");
+            }
+        }
+    }
 
     #[test]
     fn rounding_matches_f32_round_on_every_channel_value() {
