@@ -148,7 +148,16 @@ pub fn run(args: CalibrateArgs) -> Result<()> {
     let detector = source.detector(&e)?;
     let poses = poses_of_collection(&e, &collection, detector.as_ref())?;
     let fit = fit_camera(&e, &args.view, &poses)?;
-    let (eye, target, up) = eye_target_up(&fit.mount_from_camera, 1.0);
+    // Written in the frame the file gives the camera in (its link's, or
+    // the world's at the ready pose).
+    let mount_from_file_frame = e
+        .camera_for(&args.view)
+        .map_err(anyhow::Error::msg)?
+        .mount_from_file_frame;
+    let (eye, target, up) = eye_target_up(
+        &(mount_from_file_frame.inverse() * fit.mount_from_camera),
+        1.0,
+    );
     let text =
         pa_embodiment::with_camera(&args.embodiment, &args.view, eye, target, up, &args.out)?;
     std::fs::write(&args.out, text).with_context(|| format!("writing {}", args.out.display()))?;

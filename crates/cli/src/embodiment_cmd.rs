@@ -158,9 +158,14 @@ fn inspect(args: &InspectArgs) -> Result<()> {
             .filter(|(_, (_, v))| !*v)
             .map(|(k, _)| k.name.as_str())
             .collect();
+        // Where the camera is in the world at the ready pose, whatever frame
+        // the file gives it in.
+        let thousandths = |v: glam::DVec3| v.to_array().map(|x| (x * 1e3).round() / 1e3);
+        let eye_world_m = thousandths(placed.world_from_camera.w_axis.truncate());
+        let forward_world = thousandths(placed.world_from_camera.z_axis.truncate().normalize());
         let _ = writeln!(
             text,
-            "\nview \"{}\" ({} x {} px): {} of {} keypoints in view{}",
+            "\nview \"{}\" ({} x {} px): {} of {} keypoints in view{}\n  in the world at the ready pose: eye {:?} m, looking along {:?}",
             camera.view,
             placed.width_px,
             placed.height_px,
@@ -170,12 +175,14 @@ fn inspect(args: &InspectArgs) -> Result<()> {
                 String::new()
             } else {
                 format!("; out of view: {}", missed.join(", "))
-            }
+            },
+            eye_world_m,
+            forward_world,
         );
         if missed.len() * 2 > e.keypoints.len() {
             warnings.push(format!(
                 "view \"{}\" misses {} of {} keypoints at the ready pose: move its eye_m/target_m \
-                 (in the frame of its mount link, when it has one)",
+                 (in the frame of its link, when it has one; `frame = \"world\"` gives them in the world)",
                 camera.view,
                 missed.len(),
                 e.keypoints.len()
@@ -201,6 +208,8 @@ fn inspect(args: &InspectArgs) -> Result<()> {
         views_json.push(json!({
             "view": camera.view,
             "size_px": [placed.width_px, placed.height_px],
+            "eye_world_m": eye_world_m,
+            "forward_world": forward_world,
             "in_view": seen,
             "out_of_view": missed,
             "keypoints_px": projected.iter().map(|(p, v)| v.then_some(*p)).collect::<Vec<_>>(),

@@ -128,3 +128,73 @@ fn a_displaced_camera_is_found_again_and_its_file_labels_frames_as_the_true_came
         "adapter errors {errors:?}"
     );
 }
+
+/// A camera on a link whose frame is turned from its mount's (the G1's head
+/// camera on its tilted head link, riding the torso): the fit is relative
+/// to the mount, and the file gets it back in the link's frame, so the
+/// corrected file places the camera exactly where the fit put it. (How
+/// close the fit comes is another matter here: seen from the head, the
+/// markers overlap and their centroids shift, about 12 px RMS even at the
+/// true camera.)
+#[test]
+fn a_head_camera_on_a_tilted_link_is_written_back_in_the_links_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let g1 = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../embodiment/robots/g1/embodiment.toml");
+    let out = dir.path().join("calibrated.toml");
+    let run = Command::new(env!("CARGO_BIN_EXE_physical-agent"))
+        .args(["calibrate", "--embodiment"])
+        .arg(&g1)
+        .args([
+            "--view",
+            "egocentric",
+            "--sim-camera-error",
+            "0.02,-0.01,0.01,2",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&run.stdout),
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("calibrated.calibration/calibration.json"))
+            .unwrap(),
+    )
+    .unwrap();
+    let file = pa_embodiment::load(&g1).unwrap();
+    let fixed = pa_embodiment::load(&out).unwrap();
+    let mount_from_camera = |e: &pa_core::Embodiment| {
+        let c = e.camera_for("egocentric").unwrap();
+        assert_eq!(c.mount, pa_core::embodiment::CameraMount::Torso);
+        assert!(!c.mount_from_file_frame.abs_diff_eq(DMat4::IDENTITY, 1e-3));
+        c.camera.world_from_camera
+    };
+    let truth = moved(&mount_from_camera(&file), [0.02, -0.01, 0.01], 2.0);
+    let got = mount_from_camera(&fixed);
+    let position_error_m = (got.w_axis - truth.w_axis).truncate().length();
+    let angle_error_deg = DQuat::from_mat4(&got)
+        .angle_between(DQuat::from_mat4(&truth))
+        .to_degrees();
+    let fitted = &report["simulated_truth"];
+    eprintln!("head camera: the file's camera {position_error_m:.4} m and {angle_error_deg:.3} degrees off, the fit's {fitted}");
+    // The file says what the fit found (to the 1e-6 the file is written to).
+    let fit_m = fitted["position_error_m"].as_f64().unwrap();
+    let fit_deg = fitted["angle_error_deg"].as_f64().unwrap();
+    assert!(
+        (position_error_m - fit_m).abs() < 2e-5,
+        "{position_error_m} vs {fit_m}"
+    );
+    assert!(
+        (angle_error_deg - fit_deg).abs() < 2e-3,
+        "{angle_error_deg} vs {fit_deg}"
+    );
+    assert!(
+        report["camera_moved_m"].as_f64().unwrap() > 0.005,
+        "{report}"
+    );
+}

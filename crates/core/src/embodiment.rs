@@ -168,6 +168,14 @@ pub struct NamedCamera {
     /// What the camera is fixed to.
     #[serde(default)]
     pub mount: CameraMount,
+    /// The frame the embodiment file gives the camera's `eye_m`, `target_m`
+    /// and `up` in, relative to `mount`: the camera link's frame, or the
+    /// world at the ready pose (`frame = "world"`); identity for a camera
+    /// given in world coordinates on a world mount. Where to write a
+    /// calibrated camera back, not part of the robot: left out of records
+    /// (so adapters cached before it are still used).
+    #[serde(skip)]
+    pub mount_from_file_frame: glam::DMat4,
 }
 
 /// Everything embodiment-specific the pipeline needs.

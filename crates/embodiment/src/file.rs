@@ -159,12 +159,29 @@ pub struct CameraFile {
     pub height_px: u32,
     /// Horizontal field of view, degrees.
     pub horizontal_fov_deg: f64,
-    /// Camera position in the mount's frame, metres.
+    /// The frame `eye_m`, `target_m` and `up` are in: "link" (the default),
+    /// the frame of `link` (the world without one), or "world", world
+    /// coordinates with the robot at its ready pose, converted here into
+    /// the link's frame (so a camera on a tilted head link is placed where
+    /// it is seen to be).
+    pub frame: Option<CameraFrame>,
+    /// Camera position, metres (in `frame`).
     pub eye_m: [f64; 3],
-    /// A point it looks at, same frame, metres.
+    /// A point it looks at, metres (in `frame`).
     pub target_m: [f64; 3],
-    /// The direction that is up in the image, same frame (default +z).
+    /// The direction that is up in the image (in `frame`; default +z).
     pub up: Option<[f64; 3]>,
+}
+
+/// The frame a camera's position is written in.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CameraFrame {
+    /// The frame of the camera's `link`.
+    #[default]
+    Link,
+    /// The world, with the robot at its ready pose.
+    World,
 }
 
 /// An axis-aligned box in the world, metres.

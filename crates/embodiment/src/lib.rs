@@ -331,7 +331,7 @@ impl Builder {
             collection_half_range_rad: t.half_range,
             link_radius_m: t.link_radius_m,
         });
-        let e = Embodiment {
+        let mut e = Embodiment {
             name: f.name.clone(),
             description: f.description.trim().to_string(),
             torso,
@@ -346,6 +346,15 @@ impl Builder {
                 return Err(self.err("arms", format!("joint \"{n}\" appears twice")));
             }
             names.push(n);
+        }
+        // A torso camera given in the world: where the world stands seen
+        // from the torso's tip at the ready pose.
+        let tip_from_world = e.torso_tip(&e.ready_joints()).inverse();
+        for (named, c) in e.cameras.iter_mut().zip(&f.cameras) {
+            if c.frame == Some(file::CameraFrame::World) && named.mount == CameraMount::Torso {
+                named.mount_from_file_frame = tip_from_world;
+                named.camera.world_from_camera = tip_from_world * named.camera.world_from_camera;
+            }
         }
         Ok(e)
     }
@@ -612,6 +621,13 @@ impl Builder {
                     },
                 },
             };
+            // In world coordinates: the mount's own frame on a world mount;
+            // on the torso, converted once the torso's ready pose is known
+            // (`build`).
+            let mount_from_file_frame = match c.frame.unwrap_or_default() {
+                file::CameraFrame::Link => mount_from_link,
+                file::CameraFrame::World => DMat4::IDENTITY,
+            };
             let mut camera = PinholeCamera::looking_at(
                 c.width_px,
                 c.height_px,
@@ -620,11 +636,12 @@ impl Builder {
                 target,
                 up,
             );
-            camera.world_from_camera = mount_from_link * camera.world_from_camera;
+            camera.world_from_camera = mount_from_file_frame * camera.world_from_camera;
             out.push(NamedCamera {
                 view: c.view.clone(),
                 camera,
                 mount,
+                mount_from_file_frame,
             });
         }
         if out.is_empty() {

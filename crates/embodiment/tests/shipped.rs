@@ -214,3 +214,71 @@ fn egocentric_cameras_ride_on_the_torso_where_there_is_one() {
         CameraMount::World
     );
 }
+
+/// The G1's head camera given in the world (`frame = "world"`, at the
+/// ready pose) is the camera its file gives in its tilted link's frame: the
+/// same pose relative to the torso, and so the same view at any pose.
+#[test]
+fn a_head_camera_given_in_the_world_is_the_one_given_in_its_link() {
+    let dir = env!("CARGO_MANIFEST_DIR");
+    let path = std::path::Path::new(dir).join("robots/g1/embodiment.toml");
+    let e = pa_embodiment::load(&path).unwrap();
+    let head = e.camera_for("egocentric").unwrap();
+    assert_eq!(head.mount, pa_core::embodiment::CameraMount::Torso);
+    let q = e.ready_joints();
+    let world_from_camera = e.camera_at("egocentric", &q).unwrap().world_from_camera;
+    let eye = world_from_camera.w_axis.truncate();
+    let target = eye + world_from_camera.z_axis.truncate();
+    // OpenCV axes: y is down in the image.
+    let up = -world_from_camera.y_axis.truncate();
+    let text = std::fs::read_to_string(&path).unwrap();
+    let start = text.find("view = \"egocentric\"").unwrap();
+    let end = start + text[start..].find("\n\n").unwrap_or(text.len() - start);
+    let table = &text[start..end];
+    let keep: Vec<&str> = table
+        .lines()
+        .filter(|l| !["eye_m", "target_m", "up"].iter().any(|k| l.starts_with(k)))
+        .collect();
+    let world = format!(
+        "{}\nframe = \"world\"\neye_m = {:?}\ntarget_m = {:?}\nup = {:?}",
+        keep.join("\n"),
+        eye.to_array(),
+        target.to_array(),
+        up.to_array()
+    );
+    let folder = tempfile::tempdir().unwrap();
+    std::fs::copy(
+        path.with_file_name("g1_upper_body.urdf"),
+        folder.path().join("g1_upper_body.urdf"),
+    )
+    .unwrap();
+    let moved = folder.path().join("embodiment.toml");
+    std::fs::write(&moved, text.replace(table, &world)).unwrap();
+    let g = pa_embodiment::load(&moved).unwrap();
+    let given = g.camera_for("egocentric").unwrap();
+    assert!(
+        given
+            .camera
+            .world_from_camera
+            .abs_diff_eq(head.camera.world_from_camera, 1e-9),
+        "{:?}\n{:?}",
+        given.camera.world_from_camera,
+        head.camera.world_from_camera
+    );
+    // The waist turned: both still agree.
+    let mut turned = q.clone();
+    turned[0] += 0.4;
+    let a = e
+        .camera_at("egocentric", &turned)
+        .unwrap()
+        .world_from_camera;
+    let b = g
+        .camera_at("egocentric", &turned)
+        .unwrap()
+        .world_from_camera;
+    assert!(a.abs_diff_eq(b, 1e-9));
+    assert!(
+        !a.abs_diff_eq(world_from_camera, 1e-3),
+        "the waist moved it"
+    );
+}
