@@ -2,9 +2,11 @@
 //! frames taken at known joint positions fix where the camera is. Its pose
 //! (relative to its mount) is the one that minimises the reprojection error
 //! of the keypoints' forward kinematics, found by Levenberg-Marquardt from
-//! the embodiment file's pose (a PnP over every pose at once; intrinsics as
-//! the file gives them). A second pass drops detections far off the first
-//! fit (a marker mistaken for another).
+//! the embodiment file's pose (a PnP over every pose at once; the focal
+//! length as the file gives it, or fitted too). Detections of keypoints that others nearer the
+//! camera cover, or that lie at the image's edge, are not used; a second
+//! pass drops detections far off the first fit (a marker mistaken for
+//! another).
 
 use std::path::Path;
 
@@ -32,6 +34,9 @@ pub struct CalibrationPose {
 pub struct CameraFit {
     /// The camera's pose relative to its mount (the world for a fixed one).
     pub mount_from_camera: DMat4,
+    /// The fitted horizontal field of view, degrees, when the focal length
+    /// was fitted too (the file's otherwise).
+    pub horizontal_fov_deg: Option<f64>,
     /// Reprojection error over all kept detections, pixels (RMS).
     pub rms_px: f64,
     /// The same with the file's camera, before fitting.
@@ -41,7 +46,8 @@ pub struct CameraFit {
     pub per_pose_rms_px: Vec<f64>,
     /// Detections used, and those dropped as outliers.
     pub detections_used: usize,
-    /// Detections dropped (over 3 times the median error and 2 px).
+    /// Detections dropped: covered by a keypoint nearer the camera, at the
+    /// image's edge, or over 3 times the median error and 2 px off.
     pub detections_dropped: usize,
 }
 
@@ -70,16 +76,34 @@ pub fn poses_of_collection(
     Ok(out)
 }
 
-/// `pose` perturbed by the six parameters: a rotation vector and a
-/// translation, both in the camera's own frame.
-fn perturbed(pose: &DMat4, p: &[f64; 6]) -> DMat4 {
+/// The radius around a keypoint that another keypoint nearer the camera
+/// must leave clear for its detection to be used, metres: a joint marker's
+/// (and about a joint housing's) size.
+pub const KEYPOINT_CLEARANCE_M: f64 = 0.03;
+
+/// What the fit moves: the camera's pose relative to its mount, and its
+/// focal length as a factor of the file's.
+#[derive(Clone, Copy, Debug)]
+struct Estimate {
+    mount_from_camera: DMat4,
+    focal_scale: f64,
+}
+
+/// `estimate` moved by the parameters: a rotation vector and a translation,
+/// both in the camera's own frame, and, when there is a seventh, the log of
+/// a focal length factor.
+fn perturbed(estimate: &Estimate, p: &[f64]) -> Estimate {
     let r = DVec3::new(p[0], p[1], p[2]);
     let rotation = if r.length() > 0.0 {
         DQuat::from_scaled_axis(r)
     } else {
         DQuat::IDENTITY
     };
-    *pose * DMat4::from_rotation_translation(rotation, DVec3::new(p[3], p[4], p[5]))
+    Estimate {
+        mount_from_camera: estimate.mount_from_camera
+            * DMat4::from_rotation_translation(rotation, DVec3::new(p[3], p[4], p[5])),
+        focal_scale: estimate.focal_scale * p.get(6).map_or(1.0, |s| s.exp()),
+    }
 }
 
 /// What the fit needs of one pose, computed once: the keypoints' world
@@ -115,15 +139,14 @@ impl<'a> Problem<'a> {
         }
     }
 
-    /// Per pose and keypoint, the (u, v) error of its detection through a
-    /// camera at `mount_from_camera`; `None` where nothing was detected.
-    /// A point behind the camera is as far off as the frame is wide.
-    fn errors(&self, mount_from_camera: &DMat4) -> Vec<Vec<Option<[f64; 2]>>> {
-        let mut camera = self.camera.clone();
+    /// Per pose and keypoint, the (u, v) error of its detection through the
+    /// camera of `estimate`; `None` where nothing was detected. A point
+    /// behind the camera is as far off as the frame is wide.
+    fn errors(&self, estimate: &Estimate) -> Vec<Vec<Option<[f64; 2]>>> {
         self.observed
             .iter()
             .map(|o| {
-                camera.world_from_camera = o.world_from_mount * *mount_from_camera;
+                let camera = self.camera(estimate, o);
                 o.points
                     .iter()
                     .zip(o.detected)
@@ -139,10 +162,61 @@ impl<'a> Problem<'a> {
             .collect()
     }
 
+    /// The camera of `estimate` on the mount of pose `o`.
+    fn camera(&self, estimate: &Estimate, o: &Observed) -> PinholeCamera {
+        let mut camera = self.camera.clone();
+        camera.world_from_camera = o.world_from_mount * estimate.mount_from_camera;
+        camera.fx_px *= estimate.focal_scale;
+        camera.fy_px *= estimate.focal_scale;
+        camera
+    }
+
+    /// Per pose and keypoint, whether its detection can be trusted through
+    /// the camera of `estimate`: the keypoint's disc of
+    /// [`KEYPOINT_CLEARANCE_M`] lies inside the image and clear of the disc
+    /// of every keypoint nearer the camera. Seen from close up (a head
+    /// camera) keypoints cover each other, and a partly covered marker's
+    /// centroid, or an occluded joint a pose model guesses, is off by a
+    /// good part of its size.
+    fn clear(&self, estimate: &Estimate) -> Vec<Vec<bool>> {
+        let (w, h) = (self.camera.width_px as f64, self.camera.height_px as f64);
+        self.observed
+            .iter()
+            .map(|o| {
+                let camera = self.camera(estimate, o);
+                let discs: Vec<Option<(glam::DVec2, f64, f64)>> = o
+                    .points
+                    .iter()
+                    .map(|p| {
+                        let (px, depth) = camera.project(*p)?;
+                        Some((px, depth, camera.fx_px * KEYPOINT_CLEARANCE_M / depth))
+                    })
+                    .collect();
+                discs
+                    .iter()
+                    .enumerate()
+                    .map(|(i, d)| {
+                        let Some((c, depth, r)) = *d else {
+                            return false;
+                        };
+                        let inside = c.x >= r && c.y >= r && c.x <= w - r && c.y <= h - r;
+                        inside
+                            && discs.iter().enumerate().all(|(j, other)| match other {
+                                Some((oc, od, or)) if j != i && *od < depth => {
+                                    (c - *oc).length() > r + or
+                                }
+                                _ => true,
+                            })
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
     /// The errors of the `used` detections, flattened (u, v, u, v, ...).
-    fn residuals(&self, mount_from_camera: &DMat4, used: &[Vec<bool>]) -> Vec<f64> {
+    fn residuals(&self, estimate: &Estimate, used: &[Vec<bool>]) -> Vec<f64> {
         let mut out = Vec::new();
-        for (errors, keep) in self.errors(mount_from_camera).iter().zip(used) {
+        for (errors, keep) in self.errors(estimate).iter().zip(used) {
             for (error, k) in errors.iter().zip(keep) {
                 if let (Some(r), true) = (error, k) {
                     out.extend(r);
@@ -153,62 +227,63 @@ impl<'a> Problem<'a> {
     }
 }
 
-/// Levenberg-Marquardt over the six pose parameters from `start`.
-fn refine(problem: &Problem, start: DMat4, used: &[Vec<bool>]) -> DMat4 {
-    let cost = |m: &DMat4| {
+/// Levenberg-Marquardt from `start` over the six pose parameters, and the
+/// focal length too when `free` is 7.
+fn refine(problem: &Problem, start: Estimate, used: &[Vec<bool>], free: usize) -> Estimate {
+    let cost = |m: &Estimate| {
         problem
             .residuals(m, used)
             .iter()
             .map(|r| r * r)
             .sum::<f64>()
     };
-    let mut pose = start;
-    let mut current = cost(&pose);
+    let mut estimate = start;
+    let mut current = cost(&estimate);
     let mut lambda = 1e-3;
     for _ in 0..200 {
-        let r0 = problem.residuals(&pose, used);
+        let r0 = problem.residuals(&estimate, used);
         let n = r0.len();
-        if n < 6 {
+        if n < free {
             break;
         }
         // Numeric Jacobian, central differences.
         let step = 1e-6;
-        let mut jacobian = vec![[0.0; 6]; n];
-        for j in 0..6 {
-            let mut p = [0.0; 6];
+        let mut jacobian = vec![vec![0.0; free]; n];
+        for j in 0..free {
+            let mut p = vec![0.0; free];
             p[j] = step;
-            let plus = problem.residuals(&perturbed(&pose, &p), used);
+            let plus = problem.residuals(&perturbed(&estimate, &p), used);
             p[j] = -step;
-            let minus = problem.residuals(&perturbed(&pose, &p), used);
+            let minus = problem.residuals(&perturbed(&estimate, &p), used);
             for i in 0..n {
                 jacobian[i][j] = (plus[i] - minus[i]) / (2.0 * step);
             }
         }
-        let mut jtj = [[0.0; 6]; 6];
-        let mut jtr = [0.0; 6];
+        let mut jtj = vec![vec![0.0; free]; free];
+        let mut jtr = vec![0.0; free];
         for (row, r) in jacobian.iter().zip(&r0) {
-            for a in 0..6 {
+            for a in 0..free {
                 jtr[a] += row[a] * r;
-                for b in 0..6 {
+                for b in 0..free {
                     jtj[a][b] += row[a] * row[b];
                 }
             }
         }
         let mut improved = false;
         for _ in 0..10 {
-            let mut m = jtj;
+            let mut m = jtj.clone();
             for (a, row) in m.iter_mut().enumerate() {
                 row[a] += lambda * (jtj[a][a] + 1e-12);
             }
-            let Some(delta) = solve6(m, jtr.map(|v| -v)) else {
+            let Some(delta) = solve(m, jtr.iter().map(|v| -v).collect()) else {
                 lambda *= 10.0;
                 continue;
             };
-            let candidate = perturbed(&pose, &delta);
+            let candidate = perturbed(&estimate, &delta);
             let c = cost(&candidate);
             if c < current {
                 let tiny = delta.iter().map(|d| d.abs()).fold(0.0, f64::max) < 1e-12;
-                pose = candidate;
+                estimate = candidate;
                 current = c;
                 lambda = (lambda / 3.0).max(1e-12);
                 improved = !tiny;
@@ -220,21 +295,22 @@ fn refine(problem: &Problem, start: DMat4, used: &[Vec<bool>]) -> DMat4 {
             break;
         }
     }
-    pose
+    estimate
 }
 
-/// Solves the 6 x 6 system `m x = b` by Gaussian elimination with partial
+/// Solves the square system `m x = b` by Gaussian elimination with partial
 /// pivoting; `None` when it is singular.
-fn solve6(mut m: [[f64; 6]; 6], mut b: [f64; 6]) -> Option<[f64; 6]> {
-    for col in 0..6 {
-        let pivot = (col..6).max_by(|&i, &j| m[i][col].abs().total_cmp(&m[j][col].abs()))?;
+fn solve(mut m: Vec<Vec<f64>>, mut b: Vec<f64>) -> Option<Vec<f64>> {
+    let n = b.len();
+    for col in 0..n {
+        let pivot = (col..n).max_by(|&i, &j| m[i][col].abs().total_cmp(&m[j][col].abs()))?;
         if m[pivot][col].abs() < 1e-300 {
             return None;
         }
         m.swap(col, pivot);
         b.swap(col, pivot);
-        let (pivot_row, pivot_b) = (m[col], b[col]);
-        for row in col + 1..6 {
+        let (pivot_row, pivot_b) = (m[col].clone(), b[col]);
+        for row in col + 1..n {
             let f = m[row][col] / pivot_row[col];
             for (x, p) in m[row].iter_mut().zip(&pivot_row).skip(col) {
                 *x -= f * p;
@@ -242,9 +318,9 @@ fn solve6(mut m: [[f64; 6]; 6], mut b: [f64; 6]) -> Option<[f64; 6]> {
             b[row] -= f * pivot_b;
         }
     }
-    let mut x = [0.0; 6];
-    for row in (0..6).rev() {
-        let s: f64 = (row + 1..6).map(|k| m[row][k] * x[k]).sum();
+    let mut x = vec![0.0; n];
+    for row in (0..n).rev() {
+        let s: f64 = (row + 1..n).map(|k| m[row][k] * x[k]).sum();
         x[row] = (b[row] - s) / m[row][row];
     }
     Some(x)
@@ -258,15 +334,21 @@ fn rms(r: &[f64]) -> f64 {
     (r.iter().map(|v| v * v).sum::<f64>() / (r.len() / 2) as f64).sqrt()
 }
 
-/// Fits the `view` camera's pose to the detections at `poses`, starting
-/// from the embodiment's camera.
+/// Fits the `view` camera's pose (and its focal length, with
+/// `refine_focal_length`) to the detections at `poses`, starting from the
+/// embodiment's camera.
 pub fn fit_camera(
     e: &Embodiment,
     view: &str,
     poses: &[CalibrationPose],
+    refine_focal_length: bool,
 ) -> Result<CameraFit, AdapterError> {
     let named = e.camera_for(view).map_err(AdapterError::Config)?;
-    let start = named.camera.world_from_camera;
+    let start = Estimate {
+        mount_from_camera: named.camera.world_from_camera,
+        focal_scale: 1.0,
+    };
+    let free = if refine_focal_length { 7 } else { 6 };
     let all: Vec<Vec<bool>> = poses
         .iter()
         .map(|p| p.detected.iter().map(Option::is_some).collect())
@@ -281,23 +363,50 @@ pub fn fit_camera(
     }
     let problem = Problem::new(e, named, poses);
     let initial_rms_px = rms(&problem.residuals(&start, &all));
-    let first = refine(&problem, start, &all);
+    // Detections clear of others through the file's camera first, then
+    // through the first fit's.
+    let clear_of_others = |pose: &Estimate| -> Vec<Vec<bool>> {
+        let clear = problem.clear(pose);
+        let kept: Vec<Vec<bool>> = all
+            .iter()
+            .zip(&clear)
+            .map(|(found, c)| found.iter().zip(c).map(|(f, c)| *f && *c).collect())
+            .collect();
+        // Too few clear ones (a camera far off, a crowded view): all of them.
+        if kept.iter().flatten().filter(|v| **v).count() < 6 {
+            all.clone()
+        } else {
+            kept
+        }
+    };
+    let first = refine(&problem, start, &clear_of_others(&start), free);
+    let clear = clear_of_others(&first);
     // Drop detections far off the first fit, then fit again.
     let distances: Vec<Vec<Option<f64>>> = problem
         .errors(&first)
         .iter()
         .map(|row| row.iter().map(|r| r.map(|[u, v]| u.hypot(v))).collect())
         .collect();
-    let mut sorted: Vec<f64> = distances.iter().flatten().flatten().copied().collect();
+    let mut sorted: Vec<f64> = distances
+        .iter()
+        .zip(&clear)
+        .flat_map(|(row, c)| row.iter().zip(c).filter_map(|(d, c)| d.filter(|_| *c)))
+        .collect();
     sorted.sort_by(f64::total_cmp);
     let median = sorted.get(sorted.len() / 2).copied().unwrap_or(0.0);
     let limit = (3.0 * median).max(2.0);
     let kept: Vec<Vec<bool>> = distances
         .iter()
-        .map(|row| row.iter().map(|d| d.is_some_and(|d| d <= limit)).collect())
+        .zip(&clear)
+        .map(|(row, c)| {
+            row.iter()
+                .zip(c)
+                .map(|(d, c)| *c && d.is_some_and(|d| d <= limit))
+                .collect()
+        })
         .collect();
     let used: usize = kept.iter().flatten().filter(|v| **v).count();
-    let fitted = refine(&problem, first, &kept);
+    let fitted = refine(&problem, first, &kept, free);
     let per_pose_rms_px = problem
         .errors(&fitted)
         .iter()
@@ -312,8 +421,11 @@ pub fn fit_camera(
             rms(&r)
         })
         .collect();
+    let fx_px = named.camera.fx_px * fitted.focal_scale;
     Ok(CameraFit {
-        mount_from_camera: fitted,
+        mount_from_camera: fitted.mount_from_camera,
+        horizontal_fov_deg: refine_focal_length
+            .then(|| (2.0 * (named.camera.width_px as f64 / (2.0 * fx_px)).atan()).to_degrees()),
         rms_px: rms(&problem.residuals(&fitted, &kept)),
         initial_rms_px,
         per_pose_rms_px,
@@ -366,7 +478,7 @@ mod tests {
 
     #[test]
     fn the_normal_equations_are_solved() {
-        let mut m = [[0.0; 6]; 6];
+        let mut m = vec![vec![0.0; 6]; 6];
         for (i, row) in m.iter_mut().enumerate() {
             for (j, v) in row.iter_mut().enumerate() {
                 *v = if i == j {
@@ -377,11 +489,13 @@ mod tests {
             }
         }
         let x = [1.0, -2.0, 0.5, 3.0, 0.0, -1.0];
-        let b: [f64; 6] = std::array::from_fn(|i| (0..6).map(|j| m[i][j] * x[j]).sum());
-        let got = solve6(m, b).unwrap();
+        let b: Vec<f64> = (0..6)
+            .map(|i| (0..6).map(|j| m[i][j] * x[j]).sum())
+            .collect();
+        let got = solve(m, b).unwrap();
         for (g, w) in got.iter().zip(x) {
             assert!((g - w).abs() < 1e-12);
         }
-        assert!(solve6([[0.0; 6]; 6], [1.0; 6]).is_none());
+        assert!(solve(vec![vec![0.0; 6]; 6], vec![1.0; 6]).is_none());
     }
 }

@@ -42,9 +42,14 @@ pub struct CalibrateArgs {
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// In the simulator: render from a camera moved DX,DY,DZ metres (in its
-    /// mount's frame) and panned DEG degrees about its own vertical axis.
-    #[arg(long, value_name = "DX,DY,DZ,DEG", allow_hyphen_values = true)]
+    /// mount's frame) and panned DEG degrees about its own vertical axis,
+    /// and optionally with a horizontal field of view DFOV degrees wider.
+    #[arg(long, value_name = "DX,DY,DZ,DEG[,DFOV]", allow_hyphen_values = true)]
     sim_camera_error: Option<String>,
+    /// Fit the focal length too (written back as `horizontal_fov_deg`);
+    /// otherwise the file's is kept.
+    #[arg(long)]
+    refine_focal_length: bool,
     /// The embodiment file to write, with the calibrated camera;
     /// `calibration.json` and the poses' collection go beside it.
     #[arg(long)]
@@ -56,6 +61,11 @@ fn displaced(mount_from_camera: &DMat4, error: &[f64; 4]) -> DMat4 {
     DMat4::from_translation(DVec3::new(error[0], error[1], error[2]))
         * *mount_from_camera
         * DMat4::from_rotation_y(error[3].to_radians())
+}
+
+/// A camera's horizontal field of view, degrees.
+fn fov_deg(c: &pa_core::PinholeCamera) -> f64 {
+    (2.0 * (c.width_px as f64 / (2.0 * c.fx_px)).atan()).to_degrees()
 }
 
 /// Angle between two rotations, degrees.
@@ -95,11 +105,16 @@ pub fn run(args: CalibrateArgs) -> Result<()> {
                 .split(',')
                 .map(|x| x.trim().parse::<f64>())
                 .collect::<Result<_, _>>()
-                .with_context(|| format!("--sim-camera-error {text:?}: expected DX,DY,DZ,DEG"))?;
-            let [dx, dy, dz, deg] = v[..] else {
-                bail!("--sim-camera-error {text:?}: expected four numbers, DX,DY,DZ,DEG");
+                .with_context(|| {
+                    format!("--sim-camera-error {text:?}: expected DX,DY,DZ,DEG[,DFOV]")
+                })?;
+            let (&[dx, dy, dz, deg], dfov) = (&v[..4.min(v.len())], v.get(4).copied()) else {
+                bail!("--sim-camera-error {text:?}: expected four or five numbers, DX,DY,DZ,DEG[,DFOV]");
             };
-            Some([dx, dy, dz, deg])
+            if v.len() > 5 {
+                bail!("--sim-camera-error {text:?}: expected four or five numbers, DX,DY,DZ,DEG[,DFOV]");
+            }
+            Some(([dx, dy, dz, deg], dfov.unwrap_or(0.0)))
         }
         None => None,
     };
@@ -119,11 +134,15 @@ pub fn run(args: CalibrateArgs) -> Result<()> {
     } else {
         // The simulator's camera: where the file says, or displaced.
         let mut seen_by = e.clone();
-        if let Some(error) = &error {
+        if let Some((error, dfov_deg)) = &error {
             let moved = displaced(&file_pose, error);
             true_pose = Some(moved);
             if let Some(c) = seen_by.cameras.iter_mut().find(|c| c.view == args.view) {
                 c.camera.world_from_camera = moved;
+                let fov_deg = fov_deg(&camera.camera) + dfov_deg;
+                let fx = c.camera.width_px as f64 / 2.0 / (fov_deg.to_radians() / 2.0).tan();
+                c.camera.fx_px = fx;
+                c.camera.fy_px = fx;
             }
         }
         let options = CollectOptions {
@@ -147,7 +166,7 @@ pub fn run(args: CalibrateArgs) -> Result<()> {
     }
     let detector = source.detector(&e)?;
     let poses = poses_of_collection(&e, &collection, detector.as_ref())?;
-    let fit = fit_camera(&e, &args.view, &poses)?;
+    let fit = fit_camera(&e, &args.view, &poses, args.refine_focal_length)?;
     // Written in the frame the file gives the camera in (its link's, or
     // the world's at the ready pose).
     let mount_from_file_frame = e
@@ -158,18 +177,26 @@ pub fn run(args: CalibrateArgs) -> Result<()> {
         &(mount_from_file_frame.inverse() * fit.mount_from_camera),
         1.0,
     );
-    let text =
-        pa_embodiment::with_camera(&args.embodiment, &args.view, eye, target, up, &args.out)?;
+    let text = pa_embodiment::with_camera(
+        &args.embodiment,
+        &args.view,
+        (eye, target, up),
+        fit.horizontal_fov_deg,
+        &args.out,
+    )?;
     std::fs::write(&args.out, text).with_context(|| format!("writing {}", args.out.display()))?;
     let moved_m = (fit.mount_from_camera.w_axis - file_pose.w_axis)
         .truncate()
         .length();
     let turned_deg = angle_deg(&fit.mount_from_camera, &file_pose);
     let truth = true_pose.map(|t| {
+        let (moved, dfov_deg) = error.unwrap_or_default();
+        let true_fov_deg = fov_deg(&camera.camera) + dfov_deg;
         json!({
-            "sim_camera_error": error,
+            "sim_camera_error": moved.iter().chain([&dfov_deg]).collect::<Vec<_>>(),
             "position_error_m": (fit.mount_from_camera.w_axis - t.w_axis).truncate().length(),
             "angle_error_deg": angle_deg(&fit.mount_from_camera, &t),
+            "horizontal_fov_error_deg": fit.horizontal_fov_deg.unwrap_or(fov_deg(&camera.camera)) - true_fov_deg,
         })
     });
     let report = json!({
@@ -187,6 +214,8 @@ pub fn run(args: CalibrateArgs) -> Result<()> {
         "eye_m": eye,
         "target_m": target,
         "up": up,
+        "horizontal_fov_deg": fit.horizontal_fov_deg.unwrap_or(fov_deg(&camera.camera)),
+        "focal_length_fitted": args.refine_focal_length,
         "simulated_truth": truth,
     });
     std::fs::create_dir_all(&folder)?;

@@ -5,6 +5,7 @@
 
 mod common;
 
+use std::path::Path;
 use std::process::Command;
 
 use common::vendor_pair;
@@ -20,28 +21,49 @@ fn moved(pose: &DMat4, d: [f64; 3], pan_deg: f64) -> DMat4 {
         * DMat4::from_rotation_y(pan_deg.to_radians())
 }
 
-#[test]
-fn a_displaced_camera_is_found_again_and_its_file_labels_frames_as_the_true_camera() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("calibrated.toml");
+/// Runs `calibrate` in the simulator on `file`'s `view` camera displaced by
+/// `error` (`--sim-camera-error`), with `extra` flags, writing `out`; its
+/// standard output and `calibration.json`.
+fn calibrate(
+    file: &Path,
+    view: &str,
+    error: &str,
+    extra: &[&str],
+    out: &Path,
+) -> (String, serde_json::Value) {
     let run = Command::new(env!("CARGO_BIN_EXE_physical-agent"))
         .args(["calibrate", "--embodiment"])
-        .arg(vendor_pair())
-        .args([
-            "--view",
-            "third-person",
-            "--sim-camera-error",
-            "0.04,-0.03,0.0,3",
-            "--out",
-        ])
-        .arg(&out)
+        .arg(file)
+        .args(["--view", view, "--sim-camera-error", error])
+        .args(extra)
+        .arg("--out")
+        .arg(out)
         .output()
         .unwrap();
-    let stdout = String::from_utf8_lossy(&run.stdout);
+    let stdout = String::from_utf8_lossy(&run.stdout).into_owned();
     assert!(
         run.status.success(),
         "{stdout}\n{}",
         String::from_utf8_lossy(&run.stderr)
+    );
+    let report = out.with_file_name(format!(
+        "{}.calibration/calibration.json",
+        out.file_stem().unwrap().to_str().unwrap()
+    ));
+    let report = serde_json::from_str(&std::fs::read_to_string(report).unwrap()).unwrap();
+    (stdout, report)
+}
+
+#[test]
+fn a_displaced_camera_is_found_again_and_its_file_labels_frames_as_the_true_camera() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("calibrated.toml");
+    let (stdout, report) = calibrate(
+        &vendor_pair(),
+        "third-person",
+        "0.04,-0.03,0.0,3",
+        &[],
+        &out,
     );
 
     let file = pa_embodiment::load(&vendor_pair()).unwrap();
@@ -62,11 +84,6 @@ fn a_displaced_camera_is_found_again_and_its_file_labels_frames_as_the_true_came
     // The file's camera was 5 cm and 3 degrees off.
     assert!((pose(&file).w_axis - truth.w_axis).truncate().length() > 0.049);
 
-    let report: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(dir.path().join("calibrated.calibration/calibration.json"))
-            .unwrap(),
-    )
-    .unwrap();
     assert_eq!(report["per_pose_rms_px"].as_array().unwrap().len(), 24);
     assert!(
         report["reprojection_rms_px"].as_f64().unwrap() < 1.0,
@@ -132,40 +149,18 @@ fn a_displaced_camera_is_found_again_and_its_file_labels_frames_as_the_true_came
 /// A camera on a link whose frame is turned from its mount's (the G1's head
 /// camera on its tilted head link, riding the torso): the fit is relative
 /// to the mount, and the file gets it back in the link's frame, so the
-/// corrected file places the camera exactly where the fit put it. (How
-/// close the fit comes is another matter here: seen from the head, the
-/// markers overlap and their centroids shift, about 12 px RMS even at the
-/// true camera.)
+/// corrected file places the camera exactly where the fit put it. Seen
+/// from the head the markers overlap (31.7 px RMS at the true camera with
+/// every detection): the fit uses only keypoints clear of nearer ones, and
+/// comes within 1 cm and 1 degree (the centroid of a disc seen obliquely
+/// through a 100-degree lens is not its centre's projection, about 1.8 px
+/// here).
 #[test]
 fn a_head_camera_on_a_tilted_link_is_written_back_in_the_links_frame() {
     let dir = tempfile::tempdir().unwrap();
-    let g1 = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../embodiment/robots/g1/embodiment.toml");
+    let g1 = Path::new(env!("CARGO_MANIFEST_DIR")).join("../embodiment/robots/g1/embodiment.toml");
     let out = dir.path().join("calibrated.toml");
-    let run = Command::new(env!("CARGO_BIN_EXE_physical-agent"))
-        .args(["calibrate", "--embodiment"])
-        .arg(&g1)
-        .args([
-            "--view",
-            "egocentric",
-            "--sim-camera-error",
-            "0.02,-0.01,0.01,2",
-            "--out",
-        ])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(
-        run.status.success(),
-        "{}\n{}",
-        String::from_utf8_lossy(&run.stdout),
-        String::from_utf8_lossy(&run.stderr)
-    );
-    let report: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(dir.path().join("calibrated.calibration/calibration.json"))
-            .unwrap(),
-    )
-    .unwrap();
+    let (_, report) = calibrate(&g1, "egocentric", "0.02,-0.01,0.01,2", &[], &out);
     let file = pa_embodiment::load(&g1).unwrap();
     let fixed = pa_embodiment::load(&out).unwrap();
     let mount_from_camera = |e: &pa_core::Embodiment| {
@@ -197,4 +192,47 @@ fn a_head_camera_on_a_tilted_link_is_written_back_in_the_links_frame() {
         report["camera_moved_m"].as_f64().unwrap() > 0.005,
         "{report}"
     );
+}
+
+/// A camera whose lens is wider than the file says: fitting the focal
+/// length too (`--refine-focal-length`) finds the pose and the field of
+/// view, and writes both; the pose alone makes up for the lens by moving
+/// the camera (8 cm here).
+#[test]
+fn the_focal_length_is_fitted_when_asked() {
+    let dir = tempfile::tempdir().unwrap();
+    let calibrate = |extra: &[&str], out: &Path| {
+        let (_, report) = calibrate(
+            &vendor_pair(),
+            "third-person",
+            "0.04,-0.03,0.0,3,4",
+            extra,
+            out,
+        );
+        report["simulated_truth"].clone()
+    };
+    let fitted = dir.path().join("fitted.toml");
+    let truth = calibrate(&["--refine-focal-length"], &fitted);
+    eprintln!("with the focal length: {truth}");
+    assert!(
+        truth["position_error_m"].as_f64().unwrap() < 0.005,
+        "{truth}"
+    );
+    assert!(truth["angle_error_deg"].as_f64().unwrap() < 0.3, "{truth}");
+    assert!(
+        truth["horizontal_fov_error_deg"].as_f64().unwrap().abs() < 0.3,
+        "{truth}"
+    );
+    let file = pa_embodiment::load(&vendor_pair()).unwrap();
+    let fixed = pa_embodiment::load(&fitted).unwrap();
+    let fx = |e: &pa_core::Embodiment| e.camera_for("third-person").unwrap().camera.fx_px;
+    assert!(
+        fx(&fixed) < fx(&file),
+        "a wider lens, a shorter focal length"
+    );
+
+    let kept = calibrate(&[], &dir.path().join("kept.toml"));
+    eprintln!("without: {kept}");
+    assert!(kept["position_error_m"].as_f64().unwrap() > 0.02, "{kept}");
+    assert_eq!(kept["horizontal_fov_error_deg"].as_f64(), Some(-4.0));
 }

@@ -664,15 +664,14 @@ fn placement(p: &file::Placement) -> DMat4 {
 }
 
 /// The embodiment file at `path` with the `view` camera's `eye_m`,
-/// `target_m` and `up` replaced (everything else, comments included, kept),
-/// for writing at `out`: URDF paths are made absolute when `out` lies in
-/// another folder.
+/// `target_m` and `up` replaced, and its `horizontal_fov_deg` when given
+/// (everything else, comments included, kept), for writing at `out`: URDF
+/// paths are made absolute when `out` lies in another folder.
 pub fn with_camera(
     path: &Path,
     view: &str,
-    eye_m: [f64; 3],
-    target_m: [f64; 3],
-    up: [f64; 3],
+    (eye_m, target_m, up): ([f64; 3], [f64; 3], [f64; 3]),
+    horizontal_fov_deg: Option<f64>,
     out: &Path,
 ) -> Result<String> {
     let text = std::fs::read_to_string(path).map_err(|error| EmbodimentError::Io {
@@ -704,6 +703,9 @@ pub fn with_camera(
     camera["eye_m"] = array(eye_m);
     camera["target_m"] = array(target_m);
     camera["up"] = array(up);
+    if let Some(fov) = horizontal_fov_deg {
+        camera["horizontal_fov_deg"] = toml_edit::value((fov * 1e6).round() / 1e6);
+    }
     let from = path.parent().unwrap_or(Path::new("."));
     let to = out.parent().unwrap_or(Path::new("."));
     let same_folder = std::path::absolute(from).ok() == std::path::absolute(to).ok();
