@@ -300,7 +300,7 @@ fn refine(problem: &Problem, start: Estimate, used: &[Vec<bool>], free: usize) -
 
 /// Solves the square system `m x = b` by Gaussian elimination with partial
 /// pivoting; `None` when it is singular.
-fn solve(mut m: Vec<Vec<f64>>, mut b: Vec<f64>) -> Option<Vec<f64>> {
+pub(crate) fn solve(mut m: Vec<Vec<f64>>, mut b: Vec<f64>) -> Option<Vec<f64>> {
     let n = b.len();
     for col in 0..n {
         let pivot = (col..n).max_by(|&i, &j| m[i][col].abs().total_cmp(&m[j][col].abs()))?;

@@ -24,6 +24,7 @@ pub mod keypoint_net;
 pub mod model;
 pub mod pose;
 pub mod record;
+pub mod refine;
 pub mod regressor;
 pub mod source;
 pub mod train;

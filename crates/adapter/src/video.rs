@@ -6,12 +6,15 @@ use pa_core::{Adapter, AdapterOutput, Error, Result, Trajectory, Video};
 use crate::detector::KeypointDetector;
 use crate::features::features;
 use crate::model::AdapterModel;
+use crate::refine::JointRefiner;
 
-/// A keypoint detector plus the trained model.
+/// A keypoint detector plus the trained model, and optionally the joints
+/// refined by reprojection ([`crate::refine`]).
 pub struct KeypointAdapter {
     detector: Box<dyn KeypointDetector>,
     model: AdapterModel,
     skeleton: Vec<pa_core::SkeletonEdge>,
+    refiner: Option<JointRefiner>,
 }
 
 impl KeypointAdapter {
@@ -46,7 +49,15 @@ impl KeypointAdapter {
             detector,
             model,
             skeleton: e.skeleton.clone(),
+            refiner: None,
         })
+    }
+
+    /// The same adapter, each frame's joints refined by reprojection through
+    /// `refiner`'s camera.
+    pub fn refined_by(mut self, refiner: JointRefiner) -> Self {
+        self.refiner = Some(refiner);
+        self
     }
 }
 
@@ -60,7 +71,13 @@ impl Adapter for KeypointAdapter {
         let keypoints_px = self.detector.detect_video(&video.frames)?;
         let positions = keypoints_px
             .iter()
-            .map(|k| self.model.predict(&features(k, &self.skeleton)))
+            .map(|k| {
+                let predicted = self.model.predict(&features(k, &self.skeleton));
+                match &self.refiner {
+                    Some(r) => r.refine(&predicted, k),
+                    None => predicted,
+                }
+            })
             .collect();
         Ok(AdapterOutput {
             trajectory: Trajectory {

@@ -30,6 +30,12 @@ pub struct RunArgs {
     /// report DIR` builds the page later).
     #[arg(long, value_name = "full|minimal", default_value = "full")]
     record: RecordDetail,
+    /// Refine each frame's joints by reprojection: the adapter's joints moved
+    /// until the robot's keypoints, seen through the calibrated camera, land
+    /// where they were detected (not in the paper's pipeline; helps arms
+    /// whose joint errors add up along a long chain).
+    #[arg(long)]
+    refine_joints: bool,
     /// Seed of the scene and of the imagined videos.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -201,6 +207,7 @@ pub fn run(args: RunArgs) -> Result<()> {
             robot: robot.clone(),
             keypoints: keypoints.clone(),
             record: args.record,
+            refine_joints: args.refine_joints,
         };
         eprintln!(
             "running \"{}\" (seed {}) ...",

@@ -335,3 +335,40 @@ fn inspect_shows_what_the_file_makes_of_the_robot_and_solves_a_ready_pose() {
         "{stderr}"
     );
 }
+
+/// A seven-joint arm whose link frames coincide in pairs, as a Panda's do
+/// (`tests/data/panda`, from Franka's published kinematics): with keypoints
+/// set off the coinciding frames and a camera that sees the arm's plane
+/// obliquely, its adapter reads the joints better than the shipped UR3
+/// pair's does at the same sample count, and it picks the cube.
+#[test]
+fn a_seven_joint_arm_whose_frames_coincide_in_pairs_picks_the_cube() {
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/panda/panda.toml");
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    for seed in ["1", "2", "3"] {
+        let (stdout, _) = succeeded(
+            &bin()
+                .args(["run", "--task", "pick_cube", "--seed", seed])
+                .args(["--adapter-samples", "2000", "--record", "minimal"])
+                .arg("--embodiment")
+                .arg(&file)
+                .arg("--data")
+                .arg(&data)
+                .arg("--out")
+                .arg(dir.path().join("runs"))
+                .output()
+                .unwrap(),
+        );
+        assert!(
+            stdout.contains("pick_cube: success"),
+            "seed {seed}: {stdout}"
+        );
+    }
+    let metrics = json(&data.join("adapters/panda/third-person/metrics.json"));
+    let mae = metrics["mean_revolute_mae_rad"].as_f64().unwrap();
+    eprintln!("the 7-DoF arm's mean revolute joint error: {mae:.4} rad");
+    // The UR3 pair's, by the same command at 2000 samples: 0.157 rad.
+    assert!(mae < 1.5 * 0.157, "{mae} rad");
+    assert!(mae < 0.1, "{mae} rad");
+}

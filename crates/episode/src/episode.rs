@@ -111,6 +111,9 @@ pub struct Episode {
     pub keypoints: KeypointSource,
     /// How much the run folder keeps (without videos, no report page either).
     pub record: RecordDetail,
+    /// Each frame's joints refined by reprojection through the view's
+    /// camera ([`pa_adapter::refine`]).
+    pub refine_joints: bool,
 }
 
 /// Runs `episode` on embodiment `e` with the adapter `model`, writing its
@@ -133,8 +136,14 @@ pub fn run_episode(
     let render_options = RenderOptions {
         markers: episode.keypoints.markers_drawn(),
     };
-    let detector_name = detector.describe();
-    let adapter = pa_adapter::KeypointAdapter::with_detector(e, detector, model)?;
+    let mut detector_name = detector.describe();
+    let mut adapter = pa_adapter::KeypointAdapter::with_detector(e, detector, model)?;
+    if episode.refine_joints {
+        let refiner = pa_adapter::refine::JointRefiner::new(e, &episode.view)
+            .map_err(EpisodeError::Camera)?;
+        adapter = adapter.refined_by(refiner);
+        detector_name.push_str("; joints refined by reprojection");
+    }
     let world = pa_sim::shared_world(e.clone(), task, episode.seed);
     // The instruction names what the scene's variation chose (which drawer).
     let instruction = pa_sim::robot::lock(&world)

@@ -199,6 +199,7 @@ fn run_one(
         robot: Default::default(),
         keypoints: cell.keypoints.clone(),
         record: options.record,
+        refine_joints: false,
     };
     let (summary, dir) = run_episode(
         &episode,
