@@ -38,6 +38,10 @@ pub struct CalibrateArgs {
     /// Poses to visit.
     #[arg(long, default_value_t = 24)]
     poses: usize,
+    /// On a real robot, the fraction of the joint speed and acceleration
+    /// limits the moves between poses may use (0.25 unless given).
+    #[arg(long)]
+    speed_scale: Option<f64>,
     /// Seed of the random poses.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -129,7 +133,7 @@ pub fn run(args: CalibrateArgs) -> Result<()> {
             &collection,
             &choice,
             None,
-            None,
+            args.speed_scale,
         )?;
     } else {
         // The simulator's camera: where the file says, or displaced.

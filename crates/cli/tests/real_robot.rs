@@ -373,3 +373,97 @@ fn a_collection_is_recorded_on_a_ros2_robot_in_the_simulator_s_layout() {
     assert_eq!(meta["recorded_on_robot"], true);
     assert_eq!(meta["samples"], 5);
 }
+
+/// `calibrate --robot ros2`: the fake ros2_control films the UR3 pair at its
+/// joints of the moment from a camera 3 cm and 2 degrees off the file's
+/// (the shipped embodiment file); calibration moves it through its poses
+/// over ROS 2, takes a frame after each motion has ended, and finds that
+/// camera again.
+#[test]
+fn a_camera_is_calibrated_on_a_ros2_robot() {
+    let e = ur3();
+    let dir = tempfile::tempdir().unwrap();
+    let file_camera = e.camera_for("third-person").unwrap().clone();
+    let mut truth = file_camera.clone();
+    truth.camera.world_from_camera =
+        glam::DMat4::from_translation(glam::DVec3::new(0.02, -0.02, 0.01))
+            * file_camera.camera.world_from_camera
+            * glam::DMat4::from_rotation_y(2f64.to_radians());
+    let (seen_by, true_pose) = (e.clone(), truth.camera.world_from_camera);
+    let camera: pa_testkit::ros2_control::FakeCamera = Box::new(move |q| {
+        let mut joints = seen_by.ready_joints();
+        for (k, name) in seen_by.joint_names().iter().enumerate() {
+            if let Some(v) = q.get(name) {
+                joints[k] = *v;
+            }
+        }
+        let scene = pa_sim::scene::SceneState {
+            gripper_closed: vec![false; seen_by.arms.len()],
+            joints: joints.clone(),
+            ..Default::default()
+        };
+        let placed = seen_by.place_camera(&truth, &joints);
+        let frame = pa_sim::render::render(&seen_by, &scene, &placed, Default::default());
+        (frame.width, frame.height, frame.rgb)
+    });
+    let _fake = FakeRos2Control::start_filming(66, topics(&e), ready(&e), camera);
+    let config = settings_file(dir.path(), 66);
+    let out = dir.path().join("calibrated.toml");
+    let file = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../embodiment/robots/ur3-bimanual/embodiment.toml");
+    let run = bin()
+        .args(["calibrate", "--embodiment"])
+        .arg(&file)
+        .args([
+            "--view",
+            "third-person",
+            "--poses",
+            "10",
+            "--speed-scale",
+            "1",
+        ])
+        .args([
+            "--keypoints",
+            "markers",
+            "--robot",
+            "ros2",
+            "--robot-config",
+        ])
+        .arg(&config)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        run.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let fixed = pa_embodiment::load(&out).unwrap();
+    let got = fixed
+        .camera_for("third-person")
+        .unwrap()
+        .camera
+        .world_from_camera;
+    let position_error_m = (got.w_axis - true_pose.w_axis).truncate().length();
+    let angle_error_deg = glam::DQuat::from_mat4(&got)
+        .angle_between(glam::DQuat::from_mat4(&true_pose))
+        .to_degrees();
+    eprintln!(
+        "on ROS 2: {:.2} mm and {:.3} degrees off: {stdout}",
+        position_error_m * 1000.0,
+        angle_error_deg
+    );
+    assert!(position_error_m < 0.005, "{position_error_m} m off");
+    assert!(angle_error_deg < 0.3, "{angle_error_deg} degrees off");
+    // Each frame shows the arm where its joints were read: with frames
+    // taken up to 0.1 s before a motion had ended, 0.34 px here.
+    let report: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("calibrated.calibration/calibration.json"))
+            .unwrap(),
+    )
+    .unwrap();
+    let rms_px = report["reprojection_rms_px"].as_f64().unwrap();
+    assert!(rms_px < 0.25, "{rms_px} px RMS");
+}

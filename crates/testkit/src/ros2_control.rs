@@ -4,7 +4,9 @@
 //! receives (linearly between points, as a position-only
 //! `joint_trajectory_controller` does), publishes `sensor_msgs/JointState`
 //! on `/joint_states` at 100 Hz (with one joint the robot under test does not
-//! have) and a 3 x 2 `bgr8` `sensor_msgs/Image` on [`IMAGE_TOPIC`] at 10 Hz.
+//! have) and a 3 x 2 `bgr8` `sensor_msgs/Image` on [`IMAGE_TOPIC`] at 10 Hz
+//! (or, filming, what a camera of the test's draws at the joints of the
+//! moment).
 //! Its message types are declared here, from the `.msg` files, apart from
 //! the driver's.
 
@@ -110,6 +112,10 @@ struct Controllers {
     inactive: bool,
 }
 
+/// A camera for the fake: the frame (width, height, `rgb8` pixels) that
+/// shows the robot at the given joints (by the robot's names).
+pub type FakeCamera = Box<dyn Fn(&BTreeMap<String, f64>) -> (u32, u32, Vec<u8>) + Send>;
+
 impl Controllers {
     /// Moves the joints along the active trajectory (linear between points,
     /// from where each joint was when it arrived), as the controller does.
@@ -180,6 +186,28 @@ impl FakeRos2Control {
         q: BTreeMap<String, f64>,
         stall_after_s: Option<f64>,
         inactive: bool,
+    ) -> Self {
+        Self::start_all(domain, topics, q, stall_after_s, inactive, None)
+    }
+
+    /// [`FakeRos2Control::start`], its image topic showing what `camera`
+    /// draws at the joints of the moment (10 Hz, as the tiny frame is).
+    pub fn start_filming(
+        domain: u16,
+        topics: Vec<String>,
+        q: BTreeMap<String, f64>,
+        camera: FakeCamera,
+    ) -> Self {
+        Self::start_all(domain, topics, q, None, false, Some(camera))
+    }
+
+    fn start_all(
+        domain: u16,
+        topics: Vec<String>,
+        q: BTreeMap<String, f64>,
+        stall_after_s: Option<f64>,
+        inactive: bool,
+        camera: Option<FakeCamera>,
     ) -> Self {
         let state = Arc::new(Mutex::new(Controllers {
             q,
@@ -253,6 +281,20 @@ impl FakeRos2Control {
                 });
                 drop(s);
                 if tick.is_multiple_of(10) {
+                    if let Some(camera) = &camera {
+                        let q = st.lock().unwrap().q.clone();
+                        let (width, height, data) = camera(&q);
+                        let _ = images.publish(Image {
+                            header: Header::default(),
+                            height,
+                            width,
+                            encoding: "rgb8".into(),
+                            is_bigendian: 0,
+                            step: 3 * width,
+                            data,
+                        });
+                        continue;
+                    }
                     // 3 x 2 pixels, bgr8, rows padded to 12 bytes.
                     let mut data = Vec::new();
                     for row in 0..2u8 {

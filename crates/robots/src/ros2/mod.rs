@@ -34,6 +34,10 @@ use crate::RobotError;
 /// How long the stop's hold trajectory takes to reach the held position, seconds.
 pub const STOP_DURATION_S: f64 = 0.2;
 
+/// How long after a motion a camera frame that arrived since its end is
+/// waited for, seconds (cameras publish at 10-60 Hz).
+pub const FRAME_AFTER_MOTION_WAIT_S: f64 = 1.0;
+
 /// The control period at which the smooth path sent to a controller is
 /// checked against the limits (ros2_control's usual 100 Hz), seconds.
 pub const CHECK_PERIOD_S: f64 = 0.01;
@@ -66,7 +70,11 @@ pub struct Ros2Robot {
     reported: Vec<bool>,
     /// When the newest joint state arrived, ns since the Unix epoch.
     last_state_ns: Option<i64>,
-    last_frame: Option<pa_core::Image>,
+    /// The newest camera frame and when it arrived, ns since the Unix epoch.
+    last_frame: Option<(pa_core::Image, i64)>,
+    /// When the last motion ended (ns since the Unix epoch): frames must
+    /// have arrived after it.
+    frame_after_ns: Option<i64>,
     /// Every message published, in order (for records and tests).
     sent: Vec<(String, msgs::JointTrajectory)>,
     /// The goals of the motion under way (action interface).
@@ -212,6 +220,7 @@ impl Ros2Robot {
             reported: vec![false; names.len()],
             last_state_ns: None,
             last_frame: None,
+            frame_after_ns: None,
             sent: Vec::new(),
             goals: Vec::new(),
         })
@@ -498,6 +507,17 @@ impl Robot for Ros2Robot {
     }
 
     fn execute(&mut self, t: &Trajectory) -> pa_core::Result<ExecutionReport> {
+        let report = self.execute_motion(t);
+        if self.link.is_some() {
+            self.frame_after_ns = Some(now_ns());
+        }
+        report
+    }
+}
+
+impl Ros2Robot {
+    /// Sends `t` and follows it to its end (the trait's `execute`).
+    fn execute_motion(&mut self, t: &Trajectory) -> pa_core::Result<ExecutionReport> {
         let measured = self.fresh_joints(self.settings.timeout_s * 4.0)?;
         if let Some(why) = self.refusal(t, &measured) {
             return Err(pa_core::Error::robot(

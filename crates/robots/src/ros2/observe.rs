@@ -97,28 +97,38 @@ impl Ros2Robot {
     pub(super) fn frame(&mut self) -> Result<pa_core::Image, RobotError> {
         if let Some(link) = self.link.as_ref().filter(|l| l.image.is_some()) {
             let sub = link.image.as_ref().expect("checked");
-            let deadline =
-                Instant::now() + Duration::from_secs_f64(self.settings.connect_timeout_s);
+            // A frame taken while the arm still moved does not show it where
+            // its joints are now: after a motion, only one that arrived
+            // since it ended will do.
+            let wait_s = match self.frame_after_ns {
+                Some(_) => super::FRAME_AFTER_MOTION_WAIT_S,
+                None => self.settings.connect_timeout_s,
+            };
+            let deadline = Instant::now() + Duration::from_secs_f64(wait_s);
             loop {
                 let mut newest = None;
-                while let Some((m, _)) = sub
+                while let Some((m, info)) = sub
                     .take()
                     .map_err(|e| RobotError::Camera(format!("{e:?}")))?
                 {
-                    newest = Some(m);
+                    newest = Some((m, crate::dds::arrival_ns(&info)));
                 }
-                if let Some(m) = newest {
-                    self.last_frame = Some(m.to_frame().map_err(RobotError::Camera)?);
+                if let Some((m, arrived_ns)) = newest {
+                    self.last_frame = Some((m.to_frame().map_err(RobotError::Camera)?, arrived_ns));
                 }
-                if let Some(f) = &self.last_frame {
-                    return Ok(f.clone());
+                if let Some((f, arrived_ns)) = &self.last_frame {
+                    if self.frame_after_ns.is_none_or(|after| *arrived_ns >= after) {
+                        return Ok(f.clone());
+                    }
                 }
                 if Instant::now() > deadline {
-                    return Err(RobotError::Camera(format!(
-                        "no frame on {} after {} s",
-                        self.settings.image_topic.as_deref().unwrap_or_default(),
-                        self.settings.connect_timeout_s
-                    )));
+                    let topic = self.settings.image_topic.as_deref().unwrap_or_default();
+                    return Err(RobotError::Camera(match self.frame_after_ns {
+                        Some(_) => format!(
+                            "no frame on {topic} within {wait_s} s of the motion's end (has the camera stopped?)"
+                        ),
+                        None => format!("no frame on {topic} after {wait_s} s"),
+                    }));
                 }
                 std::thread::sleep(Duration::from_millis(5));
             }
