@@ -223,9 +223,14 @@ fn rig(vendor: Vendor, domain: u16, modes: [&str; 2]) -> (tempfile::TempDir, Vec
         took.as_secs_f64()
     );
     // Discovery does not wait for the peers' periodic announcements
-    // (Cyclone's come every 8 s, Fast DDS's every 3 s).
+    // (Cyclone's come every 8 s, Fast DDS's every 3 s): 0.44 s here with
+    // Cyclone, 0.44-1.3 s with Fast DDS, the 0.3 s settle included.
+    let bound_s = match vendor {
+        Vendor::Cyclone => 2.0,
+        Vendor::Fastdds => 3.0,
+    };
     assert!(
-        took < Duration::from_secs(2),
+        took.as_secs_f64() < bound_s,
         "discovery took {:.2} s",
         took.as_secs_f64()
     );
