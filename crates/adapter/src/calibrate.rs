@@ -17,6 +17,7 @@ use serde::Serialize;
 
 use crate::collect::{load_frame, read_csv};
 use crate::detector::KeypointDetector;
+use crate::least_squares;
 use crate::AdapterError;
 
 /// What one calibration pose gave: the joints it stood at and the
@@ -230,100 +231,21 @@ impl<'a> Problem<'a> {
 /// Levenberg-Marquardt from `start` over the six pose parameters, and the
 /// focal length too when `free` is 7.
 fn refine(problem: &Problem, start: Estimate, used: &[Vec<bool>], free: usize) -> Estimate {
-    let cost = |m: &Estimate| {
-        problem
-            .residuals(m, used)
-            .iter()
-            .map(|r| r * r)
-            .sum::<f64>()
-    };
-    let mut estimate = start;
-    let mut current = cost(&estimate);
-    let mut lambda = 1e-3;
-    for _ in 0..200 {
-        let r0 = problem.residuals(&estimate, used);
-        let n = r0.len();
-        if n < free {
-            break;
-        }
-        // Numeric Jacobian, central differences.
-        let step = 1e-6;
-        let mut jacobian = vec![vec![0.0; free]; n];
-        for j in 0..free {
-            let mut p = vec![0.0; free];
-            p[j] = step;
-            let plus = problem.residuals(&perturbed(&estimate, &p), used);
-            p[j] = -step;
-            let minus = problem.residuals(&perturbed(&estimate, &p), used);
-            for i in 0..n {
-                jacobian[i][j] = (plus[i] - minus[i]) / (2.0 * step);
-            }
-        }
-        let mut jtj = vec![vec![0.0; free]; free];
-        let mut jtr = vec![0.0; free];
-        for (row, r) in jacobian.iter().zip(&r0) {
-            for a in 0..free {
-                jtr[a] += row[a] * r;
-                for b in 0..free {
-                    jtj[a][b] += row[a] * row[b];
-                }
-            }
-        }
-        let mut improved = false;
-        for _ in 0..10 {
-            let mut m = jtj.clone();
-            for (a, row) in m.iter_mut().enumerate() {
-                row[a] += lambda * (jtj[a][a] + 1e-12);
-            }
-            let Some(delta) = solve(m, jtr.iter().map(|v| -v).collect()) else {
-                lambda *= 10.0;
-                continue;
-            };
-            let candidate = perturbed(&estimate, &delta);
-            let c = cost(&candidate);
-            if c < current {
-                let tiny = delta.iter().map(|d| d.abs()).fold(0.0, f64::max) < 1e-12;
-                estimate = candidate;
-                current = c;
-                lambda = (lambda / 3.0).max(1e-12);
-                improved = !tiny;
-                break;
-            }
-            lambda *= 4.0;
-        }
-        if !improved {
-            break;
-        }
-    }
-    estimate
-}
-
-/// Solves the square system `m x = b` by Gaussian elimination with partial
-/// pivoting; `None` when it is singular.
-pub(crate) fn solve(mut m: Vec<Vec<f64>>, mut b: Vec<f64>) -> Option<Vec<f64>> {
-    let n = b.len();
-    for col in 0..n {
-        let pivot = (col..n).max_by(|&i, &j| m[i][col].abs().total_cmp(&m[j][col].abs()))?;
-        if m[pivot][col].abs() < 1e-300 {
-            return None;
-        }
-        m.swap(col, pivot);
-        b.swap(col, pivot);
-        let (pivot_row, pivot_b) = (m[col].clone(), b[col]);
-        for row in col + 1..n {
-            let f = m[row][col] / pivot_row[col];
-            for (x, p) in m[row].iter_mut().zip(&pivot_row).skip(col) {
-                *x -= f * p;
-            }
-            b[row] -= f * pivot_b;
-        }
-    }
-    let mut x = vec![0.0; n];
-    for row in (0..n).rev() {
-        let s: f64 = (row + 1..n).map(|k| m[row][k] * x[k]).sum();
-        x[row] = (b[row] - s) / m[row][row];
-    }
-    Some(x)
+    least_squares::minimize(
+        start,
+        free,
+        |e| problem.residuals(e, used),
+        perturbed,
+        |_| {},
+        &least_squares::Settings {
+            iterations: 200,
+            lambda: 1e-3,
+            lambda_floor: 1e-12,
+            diagonal_epsilon: 1e-12,
+            tries: 10,
+            stop: least_squares::Stop::StepBelow(1e-12),
+        },
+    )
 }
 
 /// RMS of residual pairs.
@@ -421,11 +343,14 @@ pub fn fit_camera(
             rms(&r)
         })
         .collect();
-    let fx_px = named.camera.fx_px * fitted.focal_scale;
+    let fitted_camera = PinholeCamera {
+        fx_px: named.camera.fx_px * fitted.focal_scale,
+        ..named.camera.clone()
+    };
     Ok(CameraFit {
         mount_from_camera: fitted.mount_from_camera,
         horizontal_fov_deg: refine_focal_length
-            .then(|| (2.0 * (named.camera.width_px as f64 / (2.0 * fx_px)).atan()).to_degrees()),
+            .then(|| fitted_camera.horizontal_fov_rad().to_degrees()),
         rms_px: rms(&problem.residuals(&fitted, &kept)),
         initial_rms_px,
         per_pose_rms_px,
@@ -474,28 +399,5 @@ mod tests {
         assert!(again
             .world_from_camera
             .abs_diff_eq(c.world_from_camera, 1e-12));
-    }
-
-    #[test]
-    fn the_normal_equations_are_solved() {
-        let mut m = vec![vec![0.0; 6]; 6];
-        for (i, row) in m.iter_mut().enumerate() {
-            for (j, v) in row.iter_mut().enumerate() {
-                *v = if i == j {
-                    4.0
-                } else {
-                    1.0 / (1.0 + i as f64 + j as f64)
-                };
-            }
-        }
-        let x = [1.0, -2.0, 0.5, 3.0, 0.0, -1.0];
-        let b: Vec<f64> = (0..6)
-            .map(|i| (0..6).map(|j| m[i][j] * x[j]).sum())
-            .collect();
-        let got = solve(m, b).unwrap();
-        for (g, w) in got.iter().zip(x) {
-            assert!((g - w).abs() < 1e-12);
-        }
-        assert!(solve(vec![vec![0.0; 6]; 6], vec![1.0; 6]).is_none());
     }
 }

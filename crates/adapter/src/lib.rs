@@ -21,6 +21,7 @@ pub mod features;
 pub mod imputer;
 #[cfg(feature = "keypoint-net")]
 pub mod keypoint_net;
+pub mod least_squares;
 pub mod model;
 pub mod pose;
 pub mod record;

@@ -15,6 +15,7 @@ use pa_core::embodiment::NamedCamera;
 use pa_core::{Embodiment, JointLimits};
 
 use crate::detector::Keypoints;
+use crate::least_squares;
 
 /// How far from the regressor's answer a joint may move for the cost of
 /// one pixel of reprojection error: radians, and metres for the grippers.
@@ -77,78 +78,27 @@ impl JointRefiner {
         if detected.iter().flatten().count() < 3 || predicted.len() != self.limits.len() {
             return predicted.to_vec();
         }
-        let clamp = |q: &mut [f64]| {
+        let clamp = |q: &mut Vec<f64>| {
             for (v, l) in q.iter_mut().zip(&self.limits) {
                 *v = v.clamp(l.lower, l.upper);
             }
         };
         let mut q = predicted.to_vec();
         clamp(&mut q);
-        let cost = |q: &[f64]| {
-            self.residuals(q, predicted, detected)
-                .iter()
-                .map(|r| r * r)
-                .sum::<f64>()
-        };
-        let n = q.len();
-        let mut current = cost(&q);
-        let mut lambda = 1e-2;
-        for _ in 0..50 {
-            let r0 = self.residuals(&q, predicted, detected);
-            let step = 1e-6;
-            let columns: Vec<Vec<f64>> = (0..n)
-                .map(|j| {
-                    let mut plus = q.clone();
-                    plus[j] += step;
-                    let mut minus = q.clone();
-                    minus[j] -= step;
-                    let (a, b) = (
-                        self.residuals(&plus, predicted, detected),
-                        self.residuals(&minus, predicted, detected),
-                    );
-                    a.iter()
-                        .zip(&b)
-                        .map(|(a, b)| (a - b) / (2.0 * step))
-                        .collect()
-                })
-                .collect();
-            let mut jtj = vec![vec![0.0; n]; n];
-            let mut jtr = vec![0.0; n];
-            for a in 0..n {
-                jtr[a] = columns[a].iter().zip(&r0).map(|(j, r)| j * r).sum();
-                for b in a..n {
-                    let v: f64 = columns[a].iter().zip(&columns[b]).map(|(x, y)| x * y).sum();
-                    jtj[a][b] = v;
-                    jtj[b][a] = v;
-                }
-            }
-            let mut improved = false;
-            for _ in 0..8 {
-                let mut m = jtj.clone();
-                for (a, row) in m.iter_mut().enumerate() {
-                    row[a] += lambda * (jtj[a][a] + 1e-9);
-                }
-                let Some(delta) = crate::calibrate::solve(m, jtr.iter().map(|v| -v).collect())
-                else {
-                    lambda *= 10.0;
-                    continue;
-                };
-                let mut candidate: Vec<f64> = q.iter().zip(&delta).map(|(q, d)| q + d).collect();
-                clamp(&mut candidate);
-                let c = cost(&candidate);
-                if c < current {
-                    improved = (current - c) > 1e-9 * current.max(1e-12);
-                    q = candidate;
-                    current = c;
-                    lambda = (lambda / 3.0).max(1e-9);
-                    break;
-                }
-                lambda *= 4.0;
-            }
-            if !improved {
-                break;
-            }
-        }
-        q
+        least_squares::minimize(
+            q,
+            predicted.len(),
+            |q| self.residuals(q, predicted, detected),
+            |q, delta| q.iter().zip(delta).map(|(q, d)| q + d).collect(),
+            clamp,
+            &least_squares::Settings {
+                iterations: 50,
+                lambda: 1e-2,
+                lambda_floor: 1e-9,
+                diagonal_epsilon: 1e-9,
+                tries: 8,
+                stop: least_squares::Stop::DecreaseBelow(1e-9),
+            },
+        )
     }
 }

@@ -67,11 +67,6 @@ fn displaced(mount_from_camera: &DMat4, error: &[f64; 4]) -> DMat4 {
         * DMat4::from_rotation_y(error[3].to_radians())
 }
 
-/// A camera's horizontal field of view, degrees.
-fn fov_deg(c: &pa_core::PinholeCamera) -> f64 {
-    (2.0 * (c.width_px as f64 / (2.0 * c.fx_px)).atan()).to_degrees()
-}
-
 /// Angle between two rotations, degrees.
 fn angle_deg(a: &DMat4, b: &DMat4) -> f64 {
     let qa = glam::DQuat::from_mat4(a);
@@ -143,8 +138,11 @@ pub fn run(args: CalibrateArgs) -> Result<()> {
             true_pose = Some(moved);
             if let Some(c) = seen_by.cameras.iter_mut().find(|c| c.view == args.view) {
                 c.camera.world_from_camera = moved;
-                let fov_deg = fov_deg(&camera.camera) + dfov_deg;
-                let fx = c.camera.width_px as f64 / 2.0 / (fov_deg.to_radians() / 2.0).tan();
+                let fov_deg = camera.camera.horizontal_fov_rad().to_degrees() + dfov_deg;
+                let fx = pa_core::PinholeCamera::focal_px_for_fov(
+                    c.camera.width_px,
+                    fov_deg.to_radians(),
+                );
                 c.camera.fx_px = fx;
                 c.camera.fy_px = fx;
             }
@@ -173,12 +171,8 @@ pub fn run(args: CalibrateArgs) -> Result<()> {
     let fit = fit_camera(&e, &args.view, &poses, args.refine_focal_length)?;
     // Written in the frame the file gives the camera in (its link's, or
     // the world's at the ready pose).
-    let mount_from_file_frame = e
-        .camera_for(&args.view)
-        .map_err(anyhow::Error::msg)?
-        .mount_from_file_frame;
     let (eye, target, up) = eye_target_up(
-        &(mount_from_file_frame.inverse() * fit.mount_from_camera),
+        &(camera.mount_from_file_frame.inverse() * fit.mount_from_camera),
         1.0,
     );
     let text = pa_embodiment::with_camera(
@@ -195,12 +189,12 @@ pub fn run(args: CalibrateArgs) -> Result<()> {
     let turned_deg = angle_deg(&fit.mount_from_camera, &file_pose);
     let truth = true_pose.map(|t| {
         let (moved, dfov_deg) = error.unwrap_or_default();
-        let true_fov_deg = fov_deg(&camera.camera) + dfov_deg;
+        let true_fov_deg = camera.camera.horizontal_fov_rad().to_degrees() + dfov_deg;
         json!({
             "sim_camera_error": moved.iter().chain([&dfov_deg]).collect::<Vec<_>>(),
             "position_error_m": (fit.mount_from_camera.w_axis - t.w_axis).truncate().length(),
             "angle_error_deg": angle_deg(&fit.mount_from_camera, &t),
-            "horizontal_fov_error_deg": fit.horizontal_fov_deg.unwrap_or(fov_deg(&camera.camera)) - true_fov_deg,
+            "horizontal_fov_error_deg": fit.horizontal_fov_deg.unwrap_or(camera.camera.horizontal_fov_rad().to_degrees()) - true_fov_deg,
         })
     });
     let report = json!({
@@ -218,7 +212,7 @@ pub fn run(args: CalibrateArgs) -> Result<()> {
         "eye_m": eye,
         "target_m": target,
         "up": up,
-        "horizontal_fov_deg": fit.horizontal_fov_deg.unwrap_or(fov_deg(&camera.camera)),
+        "horizontal_fov_deg": fit.horizontal_fov_deg.unwrap_or(camera.camera.horizontal_fov_rad().to_degrees()),
         "focal_length_fitted": args.refine_focal_length,
         "simulated_truth": truth,
     });

@@ -37,7 +37,7 @@ impl PinholeCamera {
         let right = forward.cross(up).normalize();
         let down = forward.cross(right);
         let rotation = DMat3::from_cols(right, down, forward);
-        let fx = width_px as f64 / 2.0 / (horizontal_fov_rad / 2.0).tan();
+        let fx = Self::focal_px_for_fov(width_px, horizontal_fov_rad);
         Self {
             width_px,
             height_px,
@@ -47,6 +47,17 @@ impl PinholeCamera {
             cy_px: height_px as f64 / 2.0,
             world_from_camera: DMat4::from_mat3_translation(rotation, eye),
         }
+    }
+
+    /// The focal length, pixels, that gives an image `width_px` wide a
+    /// horizontal field of view of `horizontal_fov_rad`.
+    pub fn focal_px_for_fov(width_px: u32, horizontal_fov_rad: f64) -> f64 {
+        width_px as f64 / 2.0 / (horizontal_fov_rad / 2.0).tan()
+    }
+
+    /// The horizontal field of view, radians.
+    pub fn horizontal_fov_rad(&self) -> f64 {
+        2.0 * (self.width_px as f64 / (2.0 * self.fx_px)).atan()
     }
 
     /// World point in camera coordinates (metres, z is depth).

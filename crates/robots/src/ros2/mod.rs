@@ -134,14 +134,14 @@ impl Ros2Robot {
                     for service in action::SERVICES {
                         let request = action::request_topic(&name, service);
                         let reply = action::reply_topic(&name, service);
-                        let (found, what) = if !link.node.wait_for_dds_reader(&request, wait) {
-                            (false, format!("nothing reads {request}"))
+                        let missing = if !link.node.wait_for_dds_reader(&request, wait) {
+                            Some(format!("nothing reads {request}"))
                         } else if !link.node.wait_for_dds_writer(&reply, wait) {
-                            (false, format!("nothing writes {reply}"))
+                            Some(format!("nothing writes {reply}"))
                         } else {
-                            (true, String::new())
+                            None
                         };
-                        if !found {
+                        if let Some(what) = missing {
                             return Err(RobotError::Connection(format!(
                                 "no action server {name} after {wait} s ({what}): is the controller loaded? (`control = \"topic\"` in the robot config uses its topic instead)"
                             )));
