@@ -46,6 +46,7 @@ impl Cluster {
             .env("RAY_AUTH_MODE", "token")
             .env("RAY_AUTH_TOKEN", token)
             .env("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
+            .env("RAY_TMPDIR", temp)
             .env("RAY_USAGE_STATS_ENABLED", "0")
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())

@@ -4,16 +4,21 @@ node (2 CPUs and the custom resource `pa_worker`), with Ray's own
 `ray.cluster_utils.Cluster`. Everything listens on 127.0.0.1 (the test sets
 RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0, without which Ray binds the machine's
 outward address). Prints "ready" once both nodes are up, and shuts the
-cluster down when its standard input closes.
+cluster down when its standard input closes. The test points RAY_TMPDIR at
+its own folder; Ray writes the cluster's address into `$RAY_TMPDIR/ray`
+whatever `temp_dir` says, and does not make that folder itself.
 
     python3 ray_cluster.py DASHBOARD_PORT TEMP_DIR
 """
 
+import os
 import sys
 
+from ray._common.utils import get_default_ray_temp_dir
 from ray.cluster_utils import Cluster
 
 port, temp_dir = int(sys.argv[1]), sys.argv[2]
+os.makedirs(get_default_ray_temp_dir(), exist_ok=True)
 cluster = Cluster(
     initialize_head=True,
     head_node_args={
