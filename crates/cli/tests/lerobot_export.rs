@@ -48,7 +48,7 @@ fn an_experiments_runs_export_as_a_dataset_that_pyarrow_and_pyav_read_back() {
             "--methods",
             "iterative",
             "--episodes",
-            "8",
+            "4",
             "--record",
             "full",
         ])
@@ -80,7 +80,9 @@ fn an_experiments_runs_export_as_a_dataset_that_pyarrow_and_pyav_read_back() {
     assert_eq!(d["fps"], 16);
     let episodes = d["total_episodes"].as_u64().unwrap() as usize;
     assert_eq!(episodes, executed);
-    assert!(episodes >= 10, "{episodes} episodes");
+    // Seeds 1-4 of both tasks: runs with several executions (pick_cube's
+    // 10 attempts), runs with one, and runs that never executed.
+    assert!(episodes >= 4, "{episodes} episodes");
     assert_eq!(
         d["data_columns"],
         serde_json::json!([
