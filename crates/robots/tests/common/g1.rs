@@ -1,0 +1,76 @@
+//! Helpers shared by the G1 driver's tests.
+
+use pa_core::Trajectory;
+use pa_robots::camera::ImageSource;
+use pa_robots::dds::DdsNetwork;
+use pa_robots::g1::G1Settings;
+
+/// The shipped G1 description.
+pub fn g1() -> pa_core::Embodiment {
+    pa_embodiment::shipped("g1").unwrap()
+}
+
+/// The ready pose by vendor index.
+pub fn ready_vendor(e: &pa_core::Embodiment) -> [f32; 35] {
+    let names = e.joint_names();
+    let ready = e.ready_joints();
+    let mut q = [0.0f32; 35];
+    for (k, v) in pa_robots::g1::VENDOR_ARM_SDK_NAMES.iter().enumerate() {
+        let c = names.iter().position(|n| n == v).unwrap();
+        q[12 + k] = ready[c] as f32;
+    }
+    q
+}
+
+/// A still 4 x 3 frame for the driver's camera.
+pub fn camera(dir: &tempfile::TempDir) -> ImageSource {
+    let path = dir.path().join("frame.png");
+    image::save_buffer(
+        &path,
+        &[90u8; 4 * 3 * 3],
+        4,
+        3,
+        image::ExtendedColorType::Rgb8,
+    )
+    .unwrap();
+    ImageSource::open(&path).unwrap()
+}
+
+/// The driver on `domain` of the loopback network, 0.2 s ramps, kp 40.
+pub fn settings(domain: u16) -> G1Settings {
+    G1Settings {
+        network: DdsNetwork::loopback(domain),
+        ramp_s: 0.2,
+        kp: 40.0,
+        ..Default::default()
+    }
+}
+
+/// A smooth move of the left shoulder pitch by `delta_rad`.
+pub fn move_left_shoulder(
+    e: &pa_core::Embodiment,
+    start: &[f64],
+    delta_rad: f64,
+    duration_s: f64,
+) -> Trajectory {
+    let k = e
+        .joint_names()
+        .iter()
+        .position(|n| n == "left_shoulder_pitch_joint")
+        .unwrap();
+    let n = 21;
+    Trajectory {
+        joint_names: e.joint_names(),
+        times_s: (0..n)
+            .map(|i| duration_s * i as f64 / (n - 1) as f64)
+            .collect(),
+        positions: (0..n)
+            .map(|i| {
+                let u = i as f64 / (n - 1) as f64;
+                let mut row = start.to_vec();
+                row[k] += delta_rad * (3.0 * u * u - 2.0 * u * u * u);
+                row
+            })
+            .collect(),
+    }
+}
