@@ -17,9 +17,8 @@ use ros2_client::{
 };
 use serde::{Deserialize, Serialize};
 
-#[path = "common/g1.rs"]
-mod g1_common;
-use g1_common::{camera, g1, move_left_shoulder, ready_vendor, settings};
+mod common;
+use common::g1::{camera, connect_refusal, g1, move_left_shoulder, ready_vendor, settings};
 
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize)]
 struct Motor {
@@ -433,12 +432,7 @@ fn a_state_with_a_wrong_crc_is_not_believed() {
     let e = g1();
     let dir = tempfile::tempdir().unwrap();
     let _fake = FakeG1::start(54, ready_vendor(&e), None, true);
-    let mut s = settings(54);
-    s.connect_timeout_s = 1.0;
-    let err = G1Robot::connect(&e, s, camera(&dir), 0.25, Cancel::new())
-        .err()
-        .unwrap()
-        .to_string();
+    let err = connect_refusal(&e, 54, &dir);
     assert!(err.contains("dropped for a wrong CRC"), "{err}");
 }
 

@@ -19,9 +19,8 @@ use std::time::{Duration, Instant};
 use pa_core::{Cancel, Robot};
 use pa_robots::g1::G1Robot;
 
-#[path = "common/g1.rs"]
-mod g1_common;
-use g1_common::{camera, g1, move_left_shoulder, ready_vendor, settings};
+mod common;
+use common::g1::{camera, connect_refusal, g1, move_left_shoulder, ready_vendor, settings};
 
 fn peer() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/peers/g1_unitree_sdk.py")
@@ -157,11 +156,6 @@ fn a_state_the_sdk_s_crc_refuses_is_not_believed() {
     let e = g1();
     let dir = tempfile::tempdir().unwrap();
     let _vendor = VendorG1::start(59, &ready_vendor(&e), true);
-    let mut s = settings(59);
-    s.connect_timeout_s = 1.0;
-    let err = G1Robot::connect(&e, s, camera(&dir), 0.25, Cancel::new())
-        .err()
-        .unwrap()
-        .to_string();
+    let err = connect_refusal(&e, 59, &dir);
     assert!(err.contains("dropped for a wrong CRC"), "{err}");
 }

@@ -285,19 +285,10 @@ fn a_controller_nobody_runs_and_an_unreported_joint_are_clear_errors() {
 fn a_dry_run_checks_and_reports_without_a_network() {
     let e = ur3();
     let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("frame.png");
-    image::save_buffer(
-        &path,
-        &[90u8; 4 * 3 * 3],
-        4,
-        3,
-        image::ExtendedColorType::Rgb8,
-    )
-    .unwrap();
+    let camera = common::still_camera(dir.path(), 4, 3);
     let mut s = Ros2Settings::for_embodiment(&e);
     s.image_topic = None;
-    let mut robot =
-        Ros2Robot::dry_run(&e, s, Some(ImageSource::open(&path).unwrap()), 0.25).unwrap();
+    let mut robot = Ros2Robot::dry_run(&e, s, Some(camera), 0.25).unwrap();
     assert!(robot.name().contains("dry run"));
     let q = robot.observe().unwrap().joints.positions;
     assert_eq!(q, e.ready_joints());

@@ -23,6 +23,8 @@ use pa_core::{Cancel, FaultKind, Robot, Trajectory};
 use pa_robots::camera::ImageSource;
 use pa_robots::ur::{UrConnection, UrRobot};
 
+mod common;
+
 /// What the controller's program is doing.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 enum Program {
@@ -470,16 +472,7 @@ fn wait_for_stop(fake: &FakeUr) {
 
 fn camera() -> (tempfile::TempDir, ImageSource) {
     let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("frame.png");
-    image::save_buffer(
-        &path,
-        &[90u8; 8 * 6 * 3],
-        8,
-        6,
-        image::ExtendedColorType::Rgb8,
-    )
-    .unwrap();
-    let source = ImageSource::open(&path).unwrap();
+    let source = common::still_camera(dir.path(), 8, 6);
     (dir, source)
 }
 

@@ -1,9 +1,10 @@
 //! Helpers shared by the G1 driver's tests.
 
+use pa_core::Cancel;
 use pa_core::Trajectory;
 use pa_robots::camera::ImageSource;
 use pa_robots::dds::DdsNetwork;
-use pa_robots::g1::G1Settings;
+use pa_robots::g1::{G1Robot, G1Settings};
 
 /// The shipped G1 description.
 pub fn g1() -> pa_core::Embodiment {
@@ -24,16 +25,7 @@ pub fn ready_vendor(e: &pa_core::Embodiment) -> [f32; 35] {
 
 /// A still 4 x 3 frame for the driver's camera.
 pub fn camera(dir: &tempfile::TempDir) -> ImageSource {
-    let path = dir.path().join("frame.png");
-    image::save_buffer(
-        &path,
-        &[90u8; 4 * 3 * 3],
-        4,
-        3,
-        image::ExtendedColorType::Rgb8,
-    )
-    .unwrap();
-    ImageSource::open(&path).unwrap()
+    super::still_camera(dir.path(), 4, 3)
 }
 
 /// The driver on `domain` of the loopback network, 0.2 s ramps, kp 40.
@@ -58,19 +50,17 @@ pub fn move_left_shoulder(
         .iter()
         .position(|n| n == "left_shoulder_pitch_joint")
         .unwrap();
-    let n = 21;
-    Trajectory {
-        joint_names: e.joint_names(),
-        times_s: (0..n)
-            .map(|i| duration_s * i as f64 / (n - 1) as f64)
-            .collect(),
-        positions: (0..n)
-            .map(|i| {
-                let u = i as f64 / (n - 1) as f64;
-                let mut row = start.to_vec();
-                row[k] += delta_rad * (3.0 * u * u - 2.0 * u * u * u);
-                row
-            })
-            .collect(),
-    }
+    let mut delta = vec![0.0; start.len()];
+    delta[k] = delta_rad;
+    super::smooth_by(e.joint_names(), start, &delta, duration_s, 21)
+}
+
+/// Why the driver will not connect to the robot on `domain` (it waits 1 s).
+pub fn connect_refusal(e: &pa_core::Embodiment, domain: u16, dir: &tempfile::TempDir) -> String {
+    let mut s = settings(domain);
+    s.connect_timeout_s = 1.0;
+    G1Robot::connect(e, s, camera(dir), 0.25, Cancel::new())
+        .err()
+        .unwrap()
+        .to_string()
 }

@@ -1,20 +1,24 @@
-//! Helpers shared by the ROS 2 driver's tests.
+//! Helpers shared by the drivers' tests; each test file uses some of them.
+#![allow(dead_code)]
+
+pub mod g1;
+
+use std::path::Path;
 
 use pa_core::Trajectory;
+use pa_robots::camera::ImageSource;
 
-/// A smooth move of every arm joint (not the grippers) by `delta_rad`.
-pub fn smooth_move(
-    e: &pa_core::Embodiment,
+/// `n` points over `duration_s` moving each joint from `start` by its
+/// `delta_rad`, with a smooth start and stop (s(u) = 3u^2 - 2u^3).
+pub fn smooth_by(
+    joint_names: Vec<String>,
     start: &[f64],
-    delta_rad: f64,
+    delta_rad: &[f64],
     duration_s: f64,
+    n: usize,
 ) -> Trajectory {
-    let n = 31;
-    let grippers: Vec<usize> = (0..e.arms.len())
-        .map(|a| e.arm_offset(a) + e.arms[a].joint_names.len())
-        .collect();
     Trajectory {
-        joint_names: e.joint_names(),
+        joint_names,
         times_s: (0..n)
             .map(|i| duration_s * i as f64 / (n - 1) as f64)
             .collect(),
@@ -24,16 +28,41 @@ pub fn smooth_move(
                 let s = 3.0 * u * u - 2.0 * u * u * u;
                 start
                     .iter()
-                    .enumerate()
-                    .map(|(k, q)| {
-                        if grippers.contains(&k) {
-                            *q
-                        } else {
-                            q + delta_rad * s
-                        }
-                    })
+                    .zip(delta_rad)
+                    .map(|(q, d)| q + d * s)
                     .collect()
             })
             .collect(),
     }
+}
+
+/// A smooth move of every arm joint (not the grippers) by `delta_rad`.
+pub fn smooth_move(
+    e: &pa_core::Embodiment,
+    start: &[f64],
+    delta_rad: f64,
+    duration_s: f64,
+) -> Trajectory {
+    let grippers: Vec<usize> = (0..e.arms.len())
+        .map(|a| e.arm_offset(a) + e.arms[a].joint_names.len())
+        .collect();
+    let delta: Vec<f64> = (0..start.len())
+        .map(|k| {
+            if grippers.contains(&k) {
+                0.0
+            } else {
+                delta_rad
+            }
+        })
+        .collect();
+    smooth_by(e.joint_names(), start, &delta, duration_s, 31)
+}
+
+/// A camera that always shows one grey `width` x `height` frame, written
+/// into `dir`.
+pub fn still_camera(dir: &Path, width: u32, height: u32) -> ImageSource {
+    let path = dir.join("frame.png");
+    let grey = vec![90u8; (width * height * 3) as usize];
+    image::save_buffer(&path, &grey, width, height, image::ExtendedColorType::Rgb8).unwrap();
+    ImageSource::open(&path).unwrap()
 }
