@@ -1,16 +1,16 @@
 """Prints each dependency whose features differ between the default test
-build and the featured one (`.ci/run`'s FEATURES), host side (proc-macros,
-build scripts) and target side apart, from `cargo tree`; exits 1 if any
-does. An entry it names belongs in `crates/workspace-hack/Cargo.toml`.
+build and one with FEATURES (`.ci/run` passes its own), host side
+(proc-macros, build scripts) and target side apart, from `cargo tree`;
+exits 1 if any does. An entry it names belongs in
+`crates/workspace-hack/Cargo.toml`.
 
-    python3 crates/workspace-hack/feature-gap.py [FEATURES]
+    python3 crates/workspace-hack/feature-gap.py FEATURES
 """
 
 import re
 import subprocess
 import sys
 
-FEATURES = "physical-agent/onnx,physical-agent/learned-detector,physical-agent/lerobot"
 OURS = re.compile(r"^(pa-[a-z-]+|physical-agent) ")
 
 
@@ -44,8 +44,9 @@ def features_by_side(features):
 
 
 def main():
-    features = sys.argv[1] if len(sys.argv) > 1 else FEATURES
-    default, featured = features_by_side(None), features_by_side(features)
+    if len(sys.argv) != 2:
+        sys.exit(__doc__)
+    default, featured = features_by_side(None), features_by_side(sys.argv[1])
     gaps = [
         f"{side} {name}: + {', '.join(sorted(featured[(side, name)] - feats))}"
         for (side, name), feats in sorted(default.items())
