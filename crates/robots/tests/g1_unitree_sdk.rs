@@ -56,10 +56,7 @@ impl VendorG1 {
             .arg(peer())
             .arg(domain.to_string())
             .args(corrupt_state_crc.then_some("--corrupt-state-crc"))
-            .env(
-                "CYCLONEDDS_URI",
-                "<CycloneDDS><Domain><General><Interfaces><NetworkInterface address=\"127.0.0.1\"/></Interfaces></General></Domain></CycloneDDS>",
-            )
+            .env("CYCLONEDDS_URI", common::CYCLONE_ON_LOOPBACK)
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .spawn()

@@ -160,10 +160,7 @@ impl Peer {
         match vendor {
             // Cyclone on the loopback interface only, as the driver is, with
             // its default discovery settings otherwise.
-            Vendor::Cyclone => command.env(
-                "CYCLONEDDS_URI",
-                "<CycloneDDS><Domain><General><Interfaces><NetworkInterface address=\"127.0.0.1\"/></Interfaces></General></Domain></CycloneDDS>",
-            ),
+            Vendor::Cyclone => command.env("CYCLONEDDS_URI", common::CYCLONE_ON_LOOPBACK),
             Vendor::Fastdds => command.env("FASTDDS_BRIDGE", fastdds_bridge().unwrap()),
         };
         let mut child = command.spawn().unwrap();

@@ -8,6 +8,9 @@ use std::path::Path;
 use pa_core::Trajectory;
 use pa_robots::camera::ImageSource;
 
+/// `CYCLONEDDS_URI` for a Cyclone DDS peer: its defaults, on 127.0.0.1 only.
+pub const CYCLONE_ON_LOOPBACK: &str = "<CycloneDDS><Domain><General><Interfaces><NetworkInterface address=\"127.0.0.1\"/></Interfaces></General></Domain></CycloneDDS>";
+
 /// `n` points over `duration_s` moving each joint from `start` by its
 /// `delta_rad`, with a smooth start and stop (s(u) = 3u^2 - 2u^3).
 pub fn smooth_by(
