@@ -261,7 +261,7 @@ impl MadeFrom {
                 save_frames: true,
                 ..options.clone()
             },
-            keypoints: format!("{source:?}"),
+            keypoints: source.recorded(),
             by_hand: false,
         }
     }

@@ -18,7 +18,7 @@ use pa_core::{Embodiment, PinholeCamera};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Normal};
+use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 use crate::detector::MarkerDetector;
@@ -142,9 +142,10 @@ fn sample_arm(e: &Embodiment, arm: usize, seed_q: &[f64], rng: &mut ChaCha8Rng) 
         let yaw = ready_yaw + rng.random_range(-PI / 2.0..PI / 2.0);
         let target = tcp_pointing_down(p, yaw) * tilt;
         if let Some(mut q) = solve_tcp(e, arm, &target, seed_q) {
-            let noise = Normal::new(0.0, 0.04).expect("positive sigma");
+            // N(0, 0.04), drawn as `Normal` draws it.
             for (j, v) in q.iter_mut().enumerate() {
-                *v = (*v + noise.sample(rng)).clamp(a.limits[j].lower, a.limits[j].upper);
+                *v = (*v + 0.04 * rng.sample::<f64, _>(StandardNormal))
+                    .clamp(a.limits[j].lower, a.limits[j].upper);
             }
             return q;
         }

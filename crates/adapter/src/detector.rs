@@ -48,6 +48,16 @@ pub trait KeypointDetector: Send + Sync {
     }
     /// What it is, for records.
     fn describe(&self) -> String;
+    /// What it is as it runs on frames of `frame_px` (width, height), for
+    /// messages about what it found there: by default [`describe`]; a pose
+    /// model names its file and the input size such frames are run at
+    /// (`pose model best.onnx at 640x384 px`).
+    ///
+    /// [`describe`]: KeypointDetector::describe
+    fn describe_at(&self, frame_px: [u32; 2]) -> String {
+        let _ = frame_px;
+        self.describe()
+    }
 }
 
 impl KeypointDetector for MarkerDetector {

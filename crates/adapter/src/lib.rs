@@ -10,6 +10,9 @@
 //! a keypoint network here, for frames without markers (feature
 //! `keypoint-net`); [`source`] picks one of them by name and [`cache`]
 //! keeps a trained adapter per embodiment and view.
+// No panic on data, a peer or the system reaches a user: the
+// few exceptions carry an `allow` with their reason.
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
 
 pub mod cache;
 pub mod calibrate;

@@ -90,4 +90,8 @@ impl Adapter for KeypointAdapter {
             keypoints_px,
         })
     }
+
+    fn keypoint_source(&self, frame_px: [u32; 2]) -> Option<String> {
+        Some(self.detector.describe_at(frame_px))
+    }
 }

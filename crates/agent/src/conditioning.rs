@@ -16,6 +16,16 @@ pub const GRIPPER_CLOSED_BELOW: f64 = 0.7;
 pub const GRIPPER_OPEN_ABOVE: f64 = 0.85;
 /// Consecutive waypoints past a threshold before the command changes.
 pub const GRIPPER_DEBOUNCE_WAYPOINTS: usize = 3;
+/// An open gripper whose imagined opening falls to the video's end by this
+/// fraction of its widest (and ends under [`GRIPPER_OPEN_ABOVE`]) is
+/// closing, though it has not reached [`GRIPPER_CLOSED_BELOW`] yet. (The
+/// adapter reads a 3 cm closing of a UR3 gripper at 0.1 m/s, all a video
+/// may show of it, as 1.2 to 1.8 cm; a gripper closed by mistake at the
+/// end of a motion closes in the air.)
+pub const GRIPPER_TREND_DROP: f64 = 0.1;
+/// A rise smaller than this fraction of the widest opening between two
+/// frames is noise, not the end of a fall.
+pub const GRIPPER_TREND_NOISE: f64 = 0.01;
 
 /// How the raw trajectory is conditioned.
 #[derive(Clone, Debug, PartialEq)]
@@ -92,6 +102,44 @@ pub fn limit_ratios(t: &Trajectory, model: &JointModel) -> (f64, f64) {
     (v_max, a_max)
 }
 
+/// Where a closing that the video ends in began, if it ends in one: the
+/// last `streak` readings (of an open gripper's smoothed openings, widest
+/// `max`) are past the closing threshold, or the readings fall (none more
+/// than [`GRIPPER_TREND_NOISE`] of the widest opening above an earlier one)
+/// over at least two frames to the end by [`GRIPPER_TREND_DROP`] of it, the
+/// last under [`GRIPPER_OPEN_ABOVE`]. The closing began where the fall,
+/// from its highest reading, had gone a quarter of its way (where the
+/// readings leave the noise of an open gripper behind).
+fn closing_at_end(readings: &[f64], max: f64, streak: usize) -> Option<usize> {
+    let n = readings.len();
+    let last = *readings.last()?;
+    // The fall that ends the video, back to where it began: no reading in
+    // it more than the noise above one before it (so slow rises do not add
+    // up to a fall).
+    let mut from = n - 1;
+    let mut highest_after = readings[from];
+    while from > 0 && readings[from - 1] >= highest_after - GRIPPER_TREND_NOISE * max {
+        from -= 1;
+        highest_after = highest_after.max(readings[from]);
+    }
+    // Its highest reading (the last of equals).
+    let peak = (from..n)
+        .max_by(|a, b| readings[*a].total_cmp(&readings[*b]))
+        .unwrap_or(n - 1);
+    let drop = readings[peak] - last;
+    let falling =
+        n - 1 - peak >= 2 && drop >= GRIPPER_TREND_DROP * max && last < GRIPPER_OPEN_ABOVE * max;
+    let began = (peak + 1..n)
+        .find(|k| readings[peak] - readings[*k] >= drop / 4.0)
+        .unwrap_or(n - 1);
+    match (falling, streak > 0) {
+        (true, true) => Some(began.min(n - streak)),
+        (true, false) => Some(began),
+        (false, true) => Some(n - streak),
+        (false, false) => None,
+    }
+}
+
 /// Conditions `raw` for execution from the measured joints `start`.
 /// Returns the trajectory and a note per correction made.
 pub fn condition(
@@ -142,6 +190,7 @@ pub fn condition(
         ));
     }
     for &(g, max) in &model.grippers {
+        let readings: Vec<f64> = positions.iter().map(|r| r[g]).collect();
         // From the measured state, with hysteresis and a short debounce.
         let mut closed = start
             .get(g)
@@ -159,6 +208,24 @@ pub fn condition(
                 streak = 0;
             }
             row[g] = if closed { 0.0 } else { max };
+        }
+        // A closing the video ends in is a closing, however few frames
+        // follow it: a slow gripper passes the threshold late (or not at
+        // all before the video ends), and the frames the debounce would
+        // wait for are not there. It closes from where the closing began.
+        // (An opening is still debounced: a noisy last frame must not drop
+        // what the gripper holds.)
+        if !closed {
+            if let Some(from) = closing_at_end(&readings, max, streak) {
+                for row in &mut positions[from..] {
+                    row[g] = 0.0;
+                }
+                notes.push(format!(
+                    "closed the gripper (column {g}) from {} frame{} before the video's end: its closing runs to the end",
+                    n - from,
+                    if n - from == 1 { "" } else { "s" }
+                ));
+            }
         }
     }
     let mut clamped = 0;
@@ -343,6 +410,125 @@ mod tests {
         let (t, _) = condition(&closing, &[0.0, 0.1], &model(), &settings);
         let commands: Vec<f64> = t.positions.iter().map(|r| r[1]).collect();
         assert_eq!(commands, [0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.0, 0.0]);
+    }
+
+    #[test]
+    fn a_slow_closing_that_the_video_ends_in_closes_the_gripper() {
+        // A gripper closing at 0.1 m/s, filmed at 10 frames a second: the
+        // video ends two frames after the reading passes 0.07.
+        let readings = [0.1, 0.1, 0.1, 0.09, 0.08, 0.07, 0.06, 0.05];
+        let raw = Trajectory {
+            joint_names: vec!["j".into(), "g".into()],
+            times_s: (0..readings.len()).map(|k| k as f64 * 0.1).collect(),
+            positions: readings.iter().map(|g| vec![0.0, *g]).collect(),
+        };
+        let settings = ConditioningSettings {
+            smoothing_window: 1,
+            ..Default::default()
+        };
+        let (t, notes) = condition(&raw, &[0.0, 0.1], &model(), &settings);
+        let commands: Vec<f64> = t.positions.iter().map(|r| r[1]).collect();
+        // Closed from where the fall had gone a quarter of its way, 0.08
+        // (the approach point first).
+        assert_eq!(commands, [0.1, 0.1, 0.1, 0.1, 0.1, 0.0, 0.0, 0.0, 0.0]);
+        assert!(
+            notes.iter().any(|n| n.contains("runs to the end")),
+            "{notes:?}"
+        );
+        // A slower one, smoothed, that the video ends before it passes 0.07.
+        let slower = Trajectory {
+            positions: [
+                0.1, 0.1, 0.1, 0.1, 0.099, 0.097, 0.093, 0.088, 0.082, 0.079, 0.076,
+            ]
+            .iter()
+            .map(|g| vec![0.0, *g])
+            .collect(),
+            times_s: (0..11).map(|k| k as f64 * 0.1).collect(),
+            ..raw.clone()
+        };
+        let (t, _) = condition(&slower, &[0.0, 0.1], &model(), &settings);
+        let commands: Vec<f64> = t.positions.iter().map(|r| r[1]).collect();
+        assert_eq!(
+            commands,
+            [0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0]
+        );
+        // A dip long before the end, the readings creeping back up after it,
+        // is not where the closing at the end began.
+        let creeping = Trajectory {
+            positions: [
+                0.09, 0.09, 0.08, 0.0845, 0.085, 0.0853, 0.0858, 0.0865, 0.087, 0.087, 0.087, 0.08,
+                0.072, 0.065,
+            ]
+            .iter()
+            .map(|g| vec![0.0, *g])
+            .collect(),
+            times_s: (0..14).map(|k| k as f64 * 0.1).collect(),
+            ..raw.clone()
+        };
+        let (t, _) = condition(&creeping, &[0.0, 0.1], &model(), &settings);
+        let commands: Vec<f64> = t.positions.iter().map(|r| r[1]).collect();
+        assert_eq!(commands[..12], [0.1; 12]);
+        assert_eq!(commands[12..], [0.0; 3]);
+        // As the adapter read a 0.1 m/s closing the video ends in (1.8 cm
+        // of the 3 cm it showed), smoothed as usual.
+        let read = Trajectory {
+            positions: [
+                0.094, 0.094, 0.094, 0.094, 0.094, 0.094, 0.093, 0.089, 0.089, 0.089, 0.08, 0.076,
+            ]
+            .iter()
+            .map(|g| vec![0.0, *g])
+            .collect(),
+            times_s: (0..12).map(|k| k as f64 * 0.1).collect(),
+            ..raw.clone()
+        };
+        let (t, _) = condition(&read, &[0.0, 0.1], &model(), &Default::default());
+        assert_eq!(t.positions.last().unwrap()[1], 0.0);
+        assert_eq!(t.positions[6][1], 0.1);
+        // An open gripper's noise is no fall.
+        let noisy = Trajectory {
+            positions: [0.09, 0.095, 0.088, 0.093, 0.09, 0.094, 0.089, 0.092, 0.087]
+                .iter()
+                .map(|g| vec![0.0, *g])
+                .collect(),
+            times_s: (0..9).map(|k| k as f64 * 0.1).collect(),
+            ..raw.clone()
+        };
+        let (t, _) = condition(&noisy, &[0.0, 0.1], &model(), &settings);
+        assert!(t.positions.iter().all(|r| r[1] == 0.1));
+        // One frame past the threshold is enough at the end of a video...
+        let last = Trajectory {
+            positions: [0.1, 0.1, 0.09, 0.08, 0.065]
+                .iter()
+                .map(|g| vec![0.0, *g])
+                .collect(),
+            times_s: (0..5).map(|k| k as f64 * 0.1).collect(),
+            ..raw.clone()
+        };
+        let (t, _) = condition(&last, &[0.0, 0.1], &model(), &settings);
+        assert_eq!(t.positions.last().unwrap()[1], 0.0);
+        // ... but a dip in the middle is still noise.
+        let dip = Trajectory {
+            positions: [0.1, 0.06, 0.06, 0.1, 0.1, 0.1]
+                .iter()
+                .map(|g| vec![0.0, *g])
+                .collect(),
+            times_s: (0..6).map(|k| k as f64 * 0.1).collect(),
+            ..raw.clone()
+        };
+        let (t, _) = condition(&dip, &[0.0, 0.1], &model(), &settings);
+        assert!(t.positions.iter().all(|r| r[1] == 0.1));
+        // And a held object is not dropped by a last frame past the opening
+        // threshold.
+        let held = Trajectory {
+            positions: [0.06, 0.06, 0.06, 0.09]
+                .iter()
+                .map(|g| vec![0.0, *g])
+                .collect(),
+            times_s: (0..4).map(|k| k as f64 * 0.1).collect(),
+            ..raw
+        };
+        let (t, _) = condition(&held, &[0.0, 0.06], &model(), &settings);
+        assert!(t.positions.iter().all(|r| r[1] == 0.0));
     }
 
     #[test]

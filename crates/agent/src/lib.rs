@@ -1,6 +1,9 @@
 //! The agent: the Perceive -> Plan -> Reason -> Act loop ([`run_loop`]),
 //! trajectory conditioning ([`conditioning`]), the limits [`verifier`], and
 //! the record it writes through [`pa_record`].
+// No panic on data, a peer or the system reaches a user: the
+// few exceptions carry an `allow` with their reason.
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
 
 pub mod ahead;
 pub mod conditioning;

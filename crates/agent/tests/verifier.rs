@@ -274,3 +274,52 @@ fn a_link_driven_into_the_table_is_named_as_its_description_names_it() {
         r.findings
     );
 }
+
+#[test]
+fn keypoints_the_head_camera_cannot_see_are_not_counted_missing() {
+    // From the G1's head camera, at its ready pose, several keypoints (the
+    // shoulders) lie outside the image: a video that finds every other one
+    // is to be trusted.
+    let e = pa_embodiment::shipped("g1").unwrap();
+    let camera = e.named_camera("egocentric").unwrap().clone();
+    let q = e.ready_joints();
+    let cam = e.camera_at("egocentric", &q).unwrap();
+    let seen: Vec<Option<[f64; 2]>> = e
+        .keypoints_world(&q)
+        .into_iter()
+        .map(|p| {
+            cam.project(p)
+                .filter(|(px, _)| cam.in_image(*px))
+                .map(|(px, _)| [px.x, px.y])
+        })
+        .collect();
+    let out_of_view = seen.iter().filter(|p| p.is_none()).count();
+    assert!(
+        out_of_view as f64 > 0.3 * seen.len() as f64,
+        "{out_of_view} of {} out of view",
+        seen.len()
+    );
+    let still = moving(&e, &q, &q, 2.5);
+    let kps = vec![seen.clone(); 40];
+    let workspace = pa_sim::scene::workspace();
+    // Counting every keypoint, as a verifier that knows no camera does.
+    let blind = SafetyVerifier::new(&e, 1.0).with_workspace(workspace.clone());
+    refused_for(&check(&blind, &still, &kps), "were not found");
+    // Through the camera, only the keypoints it could see count.
+    let v = SafetyVerifier::new(&e, 1.0)
+        .with_workspace(workspace)
+        .with_camera(camera);
+    let r = check(&v, &still, &kps);
+    assert!(r.accepted, "{:?}", r.findings);
+    // A keypoint it could see and the video lacks still counts: half of
+    // those in view lost is too many.
+    let mut lost = kps.clone();
+    for frame in lost.iter_mut() {
+        for p in frame.iter_mut().filter(|p| p.is_some()).step_by(2) {
+            *p = None;
+        }
+    }
+    let r = check(&v, &still, &lost);
+    refused_for(&r, "the camera could see were not found");
+    refused_for(&r, "out of the camera's view and not counted");
+}

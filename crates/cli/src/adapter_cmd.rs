@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::ProgressBar;
 use pa_adapter::cache::{save_trained, CollectionInfo, MadeFrom};
 use pa_adapter::regressor::GbmParams;
 use pa_adapter::source::KeypointSource;
@@ -12,15 +12,10 @@ use pa_core::Embodiment;
 
 use crate::registry;
 
+/// A bar for a long stage (collecting, training): drawn on a terminal, a
+/// line every 10 s off one.
 pub fn progress(label: &str) -> ProgressBar {
-    let bar = ProgressBar::new(0);
-    bar.set_style(
-        ProgressStyle::with_template("{msg:>12} [{bar:40}] {pos}/{len} ({eta} left)")
-            .expect("valid template")
-            .progress_chars("=> "),
-    );
-    bar.set_message(label.to_string());
-    bar
+    crate::progress::bar(label, 0, std::time::Duration::from_secs(10))
 }
 
 /// Collects a dataset for `embodiment` into `out`.

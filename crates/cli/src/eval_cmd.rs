@@ -4,10 +4,10 @@
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::Arc;
+use std::time::Duration;
 
 use anyhow::{bail, Result};
 use clap::{Args, Subcommand};
-use indicatif::{ProgressBar, ProgressStyle};
 use pa_eval::experiment::{
     break_even, compare_methods, list, parse_method, plot_critic_accuracy, plot_exp1, plot_exp2,
     published_curves, report_exp1, report_exp2, report_first_attempt, write_results, EpisodeResult,
@@ -189,7 +189,6 @@ pub fn run(command: EvalCommand) -> Result<()> {
         EvalCommand::Exp2(args) => experiment(args, Experiment::Two),
         EvalCommand::FirstAttempt(args) => experiment(args, Experiment::FirstAttempt),
         EvalCommand::Merge { out, shards } => {
-            let started = std::time::Instant::now();
             // The merged folder gets a manifest of its own: it must not be a shard's.
             if let Ok(o) = std::fs::canonicalize(&out) {
                 if shards
@@ -206,7 +205,7 @@ pub fn run(command: EvalCommand) -> Result<()> {
             std::fs::create_dir_all(&out)?;
             ShardManifest::new(&config, Shard::WHOLE, &config.grid()).write(&out)?;
             // Pages are not built for every run here: `report DIR` does.
-            finish(&config, &out, &results, RunPages::LinkExisting, started)
+            finish(&config, &out, &results, RunPages::LinkExisting, None)
         }
     }
 }
@@ -296,6 +295,11 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
             args.adapter_samples.to_string(),
         ),
     ]);
+    // A pose model run at another size finds other keypoints (none given
+    // adds nothing, so older folders still resume).
+    if let Some(px) = args.keypoints.pose_imgsz {
+        settings.insert("pose_imgsz".to_string(), px.to_string());
+    }
     // Episodes judged with other models are other episodes (the stand-ins
     // add nothing, so older folders still resume).
     if models.reasoner.provider != pa_models::ReasonerProvider::Oracle
@@ -333,6 +337,12 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
     let plan = config.shard(shard)?;
     // Refused before any adapter is trained.
     pa_eval::sweep::check_resume(&args.out, &config)?;
+    if let Some(url) = &args.ray {
+        if args.shards.is_none() {
+            bail!("--ray needs --shards N: how many jobs to cut the experiment into");
+        }
+        crate::ray_cmd::check_cluster(&args, url)?;
+    }
     let mut cells = BTreeMap::new();
     for (name, view) in &config.cells {
         let e = registry::embodiment(name)?;
@@ -356,29 +366,35 @@ fn experiment(args: ExperimentArgs, which: Experiment) -> Result<()> {
     }
     std::fs::create_dir_all(&args.out)?;
     ShardManifest::new(&config, shard, &plan).write(&args.out)?;
-    let bar = ProgressBar::new(plan.len() as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{msg:>10} [{bar:40}] {pos}/{len} ({eta} left)")
-            .expect("valid template")
-            .progress_chars("=> "),
-    );
-    bar.set_message("episodes");
+    // Off a terminal, a line per finished episode.
+    let bar = crate::progress::Progress::new("episodes", plan.len() as u64, Duration::ZERO);
     let options = SweepOptions {
         in_flight: args.concurrency,
         record: args.record,
         models,
     };
-    let results = run_sweep(&config, &plan, &cells, &args.out, &options, &|| bar.inc(1))?;
+    let results = run_sweep(&config, &plan, &cells, &args.out, &options, &|| bar.inc())?;
     bar.finish();
     if shard.count > 1 {
         println!(
-            "shard {shard}: {} episodes in {}; when every shard is done: physical-agent eval merge --out DIR SHARD_DIR...",
-            results.len(),
+            "shard {shard}: {} in {}; when every shard is done: physical-agent eval merge --out DIR SHARD_DIR...",
+            crate::progress::episodes_in(results.len(), Some(started.elapsed())),
             args.out.display()
         );
+        // A shard's job succeeds (so Ray does not run it again); the merge
+        // exits 1 naming these.
+        for line in pa_eval::experiment::error_lines(&results) {
+            eprintln!("ended in an error: {line}");
+        }
         return Ok(());
     }
-    finish(&config, &args.out, &results, args.run_pages(), started)
+    finish(
+        &config,
+        &args.out,
+        &results,
+        args.run_pages(),
+        Some(started.elapsed()),
+    )
 }
 
 /// Writes an experiment's results, plots, report and index page, and prints
@@ -388,18 +404,26 @@ pub(crate) fn finish(
     out: &std::path::Path,
     results: &[EpisodeResult],
     pages: RunPages,
-    started: std::time::Instant,
+    ran: Option<Duration>,
 ) -> Result<()> {
     write_results(out, results)?;
     let report = match config.experiment.as_str() {
         "exp1" => {
             plot_exp1(out, results)?;
+            std::fs::write(
+                out.join("statistics.json"),
+                serde_json::to_string_pretty(&pa_eval::experiment::exp1_statistics(results))?,
+            )?;
             report_exp1(results, &|id| {
                 pa_sim::Task::find(id).map(|t| t.info().short.to_string())
             })
         }
         "exp2" => {
             plot_exp2(out, results)?;
+            std::fs::write(
+                out.join("statistics.json"),
+                serde_json::to_string_pretty(&pa_eval::experiment::exp2_statistics(results))?,
+            )?;
             report_exp2(results)
         }
         "first-attempt" => {
@@ -423,13 +447,19 @@ pub(crate) fn finish(
     std::fs::write(out.join("report.md"), &report)?;
     pa_report::write_eval_report(out, &crate::registry::skeleton, pages)?;
     print!("{report}");
-    let wall = started.elapsed().as_secs_f64();
     println!(
-        "{} episodes in {:.1} s ({:.2} episodes/s); results in {}",
-        results.len(),
-        wall,
-        results.len() as f64 / wall,
+        "{}; results in {}",
+        crate::progress::episodes_in(results.len(), ran),
         out.display()
     );
+    let errors = pa_eval::experiment::error_lines(results);
+    if !errors.is_empty() {
+        bail!(
+            "{} of {} episodes ended in an error (left out of the rates; the report lists them):\n  {}",
+            errors.len(),
+            results.len(),
+            errors.join("\n  ")
+        );
+    }
     Ok(())
 }

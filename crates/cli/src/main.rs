@@ -1,5 +1,8 @@
 //! `physical-agent`: run the Perceive -> Plan -> Reason -> Act loop, collect
 //! and train the adapter, list tasks.
+// No panic on data, a peer or the system reaches a user: the
+// few exceptions carry an `allow` with their reason.
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
 
 mod adapter_cmd;
 mod calibrate_cmd;
@@ -9,6 +12,7 @@ mod eval_cmd;
 mod export_cmd;
 mod keypoints_args;
 mod models_args;
+mod progress;
 mod ray_cmd;
 mod registry;
 #[cfg(feature = "rerun")]

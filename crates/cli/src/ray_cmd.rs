@@ -6,7 +6,6 @@ use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use indicatif::{ProgressBar, ProgressStyle};
 use pa_cluster::{JobStatus, Placement, RayJobs, ShardJob, ShardJobs};
 use pa_eval::sweep::{check_resume, Shard, ShardManifest, SweepConfig};
 
@@ -27,8 +26,48 @@ const SUBMITTER_FLAGS: [&str; 7] = [
 /// How often the jobs are asked how they are.
 const POLL: Duration = Duration::from_secs(1);
 
-/// After this long, a job still pending gets a hint about its resources.
-const PENDING_HINT_AFTER: Duration = Duration::from_secs(60);
+/// After this long, a job still pending gets a hint about its resources
+/// (`PHYSICAL_AGENT_RAY_PENDING_HINT_S` sets other seconds).
+fn pending_hint_after() -> Duration {
+    std::env::var("PHYSICAL_AGENT_RAY_PENDING_HINT_S")
+        .ok()
+        .and_then(|s| s.parse::<f64>().ok())
+        .filter(|s| s.is_finite() && *s >= 0.0)
+        .map_or(Duration::from_secs(60), Duration::from_secs_f64)
+}
+
+/// How long the cluster has to answer before anything is prepared.
+const CHECK_WITHIN: Duration = Duration::from_secs(2);
+
+/// Checks the cluster's address and token and the placement flags before
+/// any adapter is collected or trained: a wrong one fails in seconds.
+pub fn check_cluster(args: &ExperimentArgs, url: &str) -> Result<()> {
+    placement(args)?;
+    RayJobs::new(url)?.check(CHECK_WITHIN).with_context(|| {
+        format!(
+            "checking the Ray cluster at {url} (within {} s) before any work starts",
+            CHECK_WITHIN.as_secs()
+        )
+    })?;
+    Ok(())
+}
+
+/// Where each job goes: the CPUs and custom resources it reserves.
+fn placement(args: &ExperimentArgs) -> Result<Placement> {
+    if !(args.ray_cpus >= 0.0 && args.ray_cpus.is_finite()) {
+        bail!(
+            "--ray-cpus must be a non-negative number, got {}",
+            args.ray_cpus
+        );
+    }
+    Ok(Placement {
+        cpus: args.ray_cpus,
+        resources: match &args.ray_resources {
+            Some(r) => parse_resources(r)?,
+            None => BTreeMap::new(),
+        },
+    })
+}
 
 /// Submits (or finds) the shards' jobs, shows their progress, and merges.
 pub fn run_on_ray(
@@ -47,19 +86,7 @@ pub fn run_on_ray(
     command.extend(without_flags(own_arguments()?, &SUBMITTER_FLAGS));
     command.push("--data".into());
     command.push(data.display().to_string());
-    if !(args.ray_cpus >= 0.0 && args.ray_cpus.is_finite()) {
-        bail!(
-            "--ray-cpus must be a non-negative number, got {}",
-            args.ray_cpus
-        );
-    }
-    let placement = Placement {
-        cpus: args.ray_cpus,
-        resources: match &args.ray_resources {
-            Some(r) => parse_resources(r)?,
-            None => BTreeMap::new(),
-        },
-    };
+    let placement = placement(args)?;
     let shard_jobs = ShardJobs::new(config, count, &out, command, &cwd, placement)?;
     for dir in shard_jobs.dirs() {
         check_resume(&dir, config)?;
@@ -76,13 +103,12 @@ pub fn run_on_ray(
         };
         println!("shard {}: job {} {what}", job.shard, job.id);
     }
-    let bar = ProgressBar::new(shard_jobs.episodes() as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{msg:>24} [{bar:40}] {pos}/{len} ({eta} left)")
-            .expect("valid template")
-            .progress_chars("=> "),
-    );
+    // Off a terminal, a line when an episode finishes or a job changes.
+    let progress =
+        crate::progress::Progress::new("episodes", shard_jobs.episodes() as u64, Duration::ZERO);
+    let bar = progress.bar();
     let watching = Instant::now();
+    let hint_after = pending_hint_after();
     let mut hinted = false;
     loop {
         bar.set_position(shard_jobs.finished() as u64);
@@ -90,13 +116,14 @@ pub fn run_on_ray(
         if state.iter().all(|j| j.status.is_terminal()) {
             break;
         }
-        if !hinted && watching.elapsed() > PENDING_HINT_AFTER {
+        if !hinted && watching.elapsed() > hint_after {
             if let Some(j) = state.iter().find(|j| j.status == JobStatus::Pending) {
-                bar.println(format!(
-                    "shard {} is still pending after {} s: does a node have what it asks for ({} CPUs{})?",
+                progress.say(&format!(
+                    "shard {} is still pending after {} s: does a node have what it asks for ({} CPU{}{})?",
                     j.shard,
-                    PENDING_HINT_AFTER.as_secs(),
+                    hint_after.as_secs_f64(),
                     args.ray_cpus,
+                    if args.ray_cpus == 1.0 { "" } else { "s" },
                     args.ray_resources
                         .as_deref()
                         .map(|r| format!(", {r}"))
@@ -109,7 +136,7 @@ pub fn run_on_ray(
         shard_jobs.poll(&jobs, &mut state)?;
     }
     bar.set_position(shard_jobs.finished() as u64);
-    bar.finish();
+    progress.finish();
     let unfinished: Vec<&ShardJob> = state
         .iter()
         .filter(|j| j.status != JobStatus::Succeeded)
@@ -137,7 +164,13 @@ pub fn run_on_ray(
     }
     let (config, results) = pa_eval::sweep::merge(&shard_jobs.dirs())?;
     ShardManifest::new(&config, Shard::WHOLE, &config.grid()).write(&out)?;
-    finish(&config, &out, &results, args.run_pages(), started)
+    finish(
+        &config,
+        &out,
+        &results,
+        args.run_pages(),
+        Some(started.elapsed()),
+    )
 }
 
 /// "2 running, 1 pending, 1 done".

@@ -117,9 +117,14 @@ fn shards_run_as_ray_jobs_merge_into_the_unsharded_results_and_resume() {
         "--ray-resources",
         "pa_worker=1",
     ];
-    let said = ok(&eval(&data, &on_ray, &ray, token));
+    let first = eval(&data, &on_ray, &ray, token);
+    let said = ok(&first);
     assert_eq!(said.matches(" submitted").count(), 2, "{said}");
     assert_eq!(results(&on_ray), results(&whole));
+    // Its output is no terminal: the progress comes as lines, the last
+    // with every episode.
+    let progress = String::from_utf8_lossy(&first.stderr);
+    assert!(progress.contains("episodes: 8/8"), "{progress}");
     for shard in ["0", "1"] {
         let episodes = std::fs::read_dir(on_ray.join("shards").join(shard).join("episodes"))
             .unwrap()
@@ -149,10 +154,54 @@ fn shards_run_as_ray_jobs_merge_into_the_unsharded_results_and_resume() {
     assert!(lost.exists());
     assert_eq!(results(&on_ray), results(&whole));
 
-    // The wrong token is refused with what to do.
+    // The wrong token is refused with what to do, before any work.
     let o = eval(&data, &on_ray, &ray, "not-the-token");
     assert!(!o.status.success());
     let e = String::from_utf8_lossy(&o.stderr);
-    assert!(e.contains("RAY_AUTH_TOKEN"), "{e}");
+    assert!(
+        e.contains("RAY_AUTH_TOKEN") && e.contains("before any work starts"),
+        "{e}"
+    );
+
+    // Jobs no node can take stay pending: off a terminal, the hint about
+    // their resources still reaches the log (after 2 s here, a minute by
+    // default).
+    let log = dir.path().join("pending.log");
+    let mut pending = Command::new(env!("CARGO_BIN_EXE_physical-agent"))
+        .args(["eval", "exp1", "--tasks", "push_cube,pick_cube"])
+        .args([
+            "--methods",
+            "single,iterative",
+            "--episodes",
+            "2",
+            "--noise",
+            "2",
+        ])
+        .args(["--adapter-samples", "400", "--data"])
+        .arg(&data)
+        .arg("--out")
+        .arg(dir.path().join("pending"))
+        .args(["--ray", cluster.dashboard.as_str(), "--shards", "2"])
+        .args(["--ray-resources", "no_such_node=1"])
+        .env("RAY_AUTH_TOKEN", token)
+        .env("PHYSICAL_AGENT_RAY_PENDING_HINT_S", "2")
+        .stdout(std::fs::File::create(&log).unwrap())
+        .stderr(std::fs::File::create(dir.path().join("pending.err")).unwrap())
+        .spawn()
+        .unwrap();
+    let until = Instant::now() + Duration::from_secs(60);
+    let read = || {
+        std::fs::read_to_string(&log).unwrap_or_default()
+            + &std::fs::read_to_string(dir.path().join("pending.err")).unwrap_or_default()
+    };
+    while !read().contains("is still pending after") && Instant::now() < until {
+        std::thread::sleep(Duration::from_millis(250));
+    }
+    let _ = pending.kill();
+    let _ = pending.wait();
+    let said = read();
+    assert!(said.contains("is still pending after 2 s"), "{said}");
+    assert!(said.contains("(1 CPU, no_such_node=1)"), "{said}");
+    assert!(said.contains("episodes: 0/8 (2 pending)"), "{said}");
     drop(cluster);
 }

@@ -119,7 +119,12 @@ pub struct RayJobs {
     agent: ureq::Agent,
     address: String,
     token: Option<String>,
+    /// The deadline of each request as a whole (connect, send, answer).
+    deadline: Duration,
 }
+
+/// The deadline of a request to the cluster as a whole.
+const REQUEST_DEADLINE: Duration = Duration::from_secs(30);
 
 impl std::fmt::Debug for RayJobs {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -128,6 +133,16 @@ impl std::fmt::Debug for RayJobs {
             .field("token", &self.token.as_ref().map(|_| "***"))
             .finish()
     }
+}
+
+/// An HTTP agent whose every request must be answered whole within `deadline`.
+fn agent(deadline: Duration) -> ureq::Agent {
+    ureq::Agent::config_builder()
+        .http_status_as_error(false)
+        .timeout_global(Some(deadline))
+        .user_agent(concat!("physical-agent/", env!("CARGO_PKG_VERSION")))
+        .build()
+        .into()
 }
 
 impl RayJobs {
@@ -139,12 +154,7 @@ impl RayJobs {
 
     /// The API at `address` with `token` (or none).
     pub fn with_token(address: &str, token: Option<String>) -> Self {
-        let agent = ureq::Agent::config_builder()
-            .http_status_as_error(false)
-            .timeout_global(Some(Duration::from_secs(30)))
-            .user_agent(concat!("physical-agent/", env!("CARGO_PKG_VERSION")))
-            .build()
-            .into();
+        let agent = agent(REQUEST_DEADLINE);
         let address = address.trim_end_matches('/');
         let address = if address.contains("://") {
             address.to_string()
@@ -155,7 +165,22 @@ impl RayJobs {
             agent,
             address,
             token,
+            deadline: REQUEST_DEADLINE,
         }
+    }
+
+    /// Whether the API answers, and takes the token, within `within`:
+    /// asked before any work starts, so a wrong address or token is found
+    /// in seconds, not after the adapters are trained.
+    pub fn check(&self, within: Duration) -> Result<(), RayError> {
+        let quick = Self {
+            agent: agent(within),
+            address: self.address.clone(),
+            token: self.token.clone(),
+            deadline: within,
+        };
+        let (status, text) = quick.call("GET", "/api/jobs/", None)?;
+        quick.expect_ok(status, &text, "the list of jobs")
     }
 
     /// The dashboard's address.
@@ -256,9 +281,16 @@ impl RayJobs {
     }
 
     fn connect(&self, e: impl std::fmt::Display) -> RayError {
+        let mut message = e.to_string();
+        if message.contains("timeout") || message.contains("timed out") {
+            message.push_str(&format!(
+                " (no whole answer within the deadline of {} s)",
+                self.deadline.as_secs_f64()
+            ));
+        }
         RayError::Connect {
             address: self.address.clone(),
-            message: e.to_string(),
+            message,
         }
     }
 

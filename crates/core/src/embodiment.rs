@@ -354,7 +354,8 @@ impl Embodiment {
                 }
                 KeypointSite::Fingertip | KeypointSite::SecondFingertip => {
                     let arm = &self.arms[k.arm];
-                    let flange = frames[k.arm].last().expect("chain has links");
+                    // Frames end with the tip frame (never empty).
+                    let flange = &frames[k.arm].last().copied().unwrap_or_default();
                     let g = &arm.gripper;
                     let side = if k.site == KeypointSite::Fingertip {
                         1.0

@@ -4,6 +4,9 @@
 //! embodiments) and the five stage traits: [`Reasoner`], [`WorldModel`],
 //! [`Adapter`], [`Verifier`] and [`Robot`]. Units: metres, radians, seconds,
 //! pixels. No I/O lives here.
+// No panic on data, a peer or the system reaches a user: the
+// few exceptions carry an `allow` with their reason.
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
 
 pub mod camera;
 pub mod cancel;

@@ -146,6 +146,13 @@ pub struct AdapterOutput {
 pub trait Adapter: Send {
     /// Detects keypoints in every frame and regresses joint positions.
     fn video_to_trajectory(&self, video: &Video) -> Result<AdapterOutput>;
+    /// What finds the keypoints in frames of `frame_px` (width, height),
+    /// for messages about what it found, such as `pose model best.onnx at
+    /// 640x384 px`; `None` (the default) when the adapter does not say.
+    fn keypoint_source(&self, frame_px: [u32; 2]) -> Option<String> {
+        let _ = frame_px;
+        None
+    }
 }
 
 /// The verifier's findings on a trajectory, before anything moves.

@@ -2,10 +2,14 @@
 //!
 //! ```text
 //! meta/info.json                     features (dtype, shape, names), fps, counts, paths
-//! meta/stats.json                    min, max, mean, std and count of every feature
-//! meta/tasks.parquet                 task_index, task (the instruction)
+//! meta/stats.json                    of every feature: min, max, mean, std, count
+//!                                    and the quantiles q01, q10, q50, q90, q99
+//!                                    (the camera's per channel, shaped [3, 1, 1])
+//! meta/tasks.parquet                 task_index, and the task (the instruction)
+//!                                    as the pandas index, as LeRobot writes it
 //! meta/episodes/chunk-000/file-000.parquet   one row per episode: length, task,
-//!                                    where its rows and its video are, its stats
+//!                                    where its rows and its video are, the
+//!                                    joints' stats (as in stats.json, less count)
 //! data/chunk-000/file-000.parquet    one row per frame: observation.state (measured
 //!                                    joints), action (commanded joints), timestamp,
 //!                                    frame_index, episode_index, index, task_index
@@ -16,7 +20,6 @@
 //! dataset's rate over what the robot did (the measured joints, the joints
 //! it was sent at the same instant, the frame its camera filmed then).
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use pa_core::{Image, Trajectory, Video};
@@ -24,7 +27,7 @@ use pa_record::files::step;
 use pa_record::RunFolder;
 use serde_json::{json, Value};
 
-use crate::parquet_table::{write_table, Column};
+use crate::parquet_table::{write_indexed_table, write_table, Column};
 use crate::DatasetError;
 
 /// The layout version written.
@@ -135,7 +138,7 @@ pub fn export(
     let mut table = Table::default();
     let mut tasks: Vec<String> = Vec::new();
     let mut episodes_meta = EpisodesMeta::default();
-    let mut stats = Stats::default();
+    let mut stats = ImageStats::default();
     for dir in &runs {
         let mut episode = match read_episode(dir, settings, &mut fps, &mut shape) {
             Ok(Some(e)) => e,
@@ -185,8 +188,8 @@ pub fn export(
             from_index,
             to_index: table.rows(),
             duration_s: length as f64 / fps,
-            state: numeric_stats(&episode.states),
-            action: numeric_stats(&episode.actions),
+            state: numeric_stats(dimensions(&episode.states)),
+            action: numeric_stats(dimensions(&episode.actions)),
         });
         summary.episodes += 1;
         summary.frames += length;
@@ -214,17 +217,17 @@ pub fn export(
         table.write(out, chunk)?;
     }
     episodes_meta.write(out, &key)?;
-    write_table(
+    // As LeRobot writes it (a DataFrame indexed by the task) and reads it
+    // (the index is the task).
+    write_indexed_table(
         &out.join("meta/tasks.parquet"),
         &[
             ("task_index", Column::I64((0..tasks.len() as i64).collect())),
             ("task", Column::Text(tasks.clone())),
         ],
+        "task",
     )?;
-    write_json(
-        &out.join("meta/stats.json"),
-        &stats.json(&key, &table, summary.frames),
-    )?;
+    write_json(&out.join("meta/stats.json"), &stats.json(&key, &table))?;
     write_json(
         &out.join("meta/info.json"),
         &info(&shape, &key, fps, &summary, tasks.len()),
@@ -419,120 +422,211 @@ impl Table {
     }
 }
 
-/// Per dimension: min, max, mean, std.
+/// The quantiles LeRobot keeps of every feature (pi0.5 normalises by the
+/// first and last), by the names it gives them.
+const QUANTILES: [(&str, f64); 5] = [
+    ("q01", 0.01),
+    ("q10", 0.10),
+    ("q50", 0.50),
+    ("q90", 0.90),
+    ("q99", 0.99),
+];
+
+/// Per dimension: min, max, mean, std and the [`QUANTILES`].
 #[derive(Clone, Debug, Default)]
 struct NumericStats {
-    min: Vec<f32>,
-    max: Vec<f32>,
-    mean: Vec<f32>,
-    std: Vec<f32>,
+    min: Vec<f64>,
+    max: Vec<f64>,
+    mean: Vec<f64>,
+    std: Vec<f64>,
+    /// Per quantile of [`QUANTILES`], per dimension.
+    quantiles: Vec<Vec<f64>>,
     count: usize,
 }
 
-fn numeric_stats(rows: &[Vec<f32>]) -> NumericStats {
+/// Each dimension of `rows` (a row a frame) as its column of values.
+fn dimensions(rows: &[Vec<f32>]) -> Vec<Vec<f64>> {
     let n = rows.first().map_or(0, Vec::len);
-    let count = rows.len();
+    (0..n)
+        .map(|d| {
+            rows.iter()
+                .map(|r| r.get(d).map_or(f64::NAN, |v| f64::from(*v)))
+                .collect()
+        })
+        .collect()
+}
+
+/// The statistics of each dimension's values (`dims[d]`, a value a frame).
+fn numeric_stats(dims: Vec<Vec<f64>>) -> NumericStats {
     let mut s = NumericStats {
-        min: vec![f32::INFINITY; n],
-        max: vec![f32::NEG_INFINITY; n],
-        mean: vec![0.0; n],
-        std: vec![0.0; n],
-        count,
+        count: dims.first().map_or(0, Vec::len),
+        quantiles: vec![Vec::new(); QUANTILES.len()],
+        ..NumericStats::default()
     };
-    for d in 0..n {
-        let values = rows.iter().map(|r| r[d] as f64);
-        let mean = values.clone().sum::<f64>() / count.max(1) as f64;
-        let var = values.clone().map(|v| (v - mean).powi(2)).sum::<f64>() / count.max(1) as f64;
-        s.mean[d] = mean as f32;
-        s.std[d] = var.sqrt() as f32;
-        for v in values {
-            s.min[d] = s.min[d].min(v as f32);
-            s.max[d] = s.max[d].max(v as f32);
+    for mut values in dims {
+        let n = values.len().max(1) as f64;
+        let mean = values.iter().sum::<f64>() / n;
+        let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+        values.sort_by(f64::total_cmp);
+        s.min.push(values.first().copied().unwrap_or(0.0));
+        s.max.push(values.last().copied().unwrap_or(0.0));
+        s.mean.push(mean);
+        s.std.push(var.sqrt());
+        for (q, (_, at)) in s.quantiles.iter_mut().zip(QUANTILES) {
+            q.push(quantile(values.len(), at, |k| values[k]));
         }
     }
     s
 }
 
+/// The `q` quantile of `n` sorted values (`value(k)` the k-th smallest),
+/// interpolated between neighbours as numpy's `quantile` does by default.
+fn quantile(n: usize, q: f64, value: impl Fn(usize) -> f64) -> f64 {
+    if n == 0 {
+        return 0.0;
+    }
+    let at = q * (n - 1) as f64;
+    let (lo, hi) = (value(at.floor() as usize), value(at.ceil() as usize));
+    (lo + at.fract() * (hi - lo)).clamp(lo, hi)
+}
+
 impl NumericStats {
-    fn json(&self) -> Value {
-        json!({"min": self.min, "max": self.max, "mean": self.mean, "std": self.std, "count": [self.count]})
+    /// Each per-dimension statistic, by LeRobot's name for it.
+    fn named(&self) -> Vec<(&'static str, &[f64])> {
+        let mut named = vec![
+            ("min", self.min.as_slice()),
+            ("max", &self.max),
+            ("mean", &self.mean),
+            ("std", &self.std),
+        ];
+        named.extend(
+            QUANTILES
+                .iter()
+                .map(|(n, _)| *n)
+                .zip(self.quantiles.iter().map(Vec::as_slice)),
+        );
+        named
+    }
+
+    /// As stats.json holds it: each statistic a list (through `shape`), the
+    /// count a list of one.
+    fn json(&self, shape: impl Fn(&[f64]) -> Value) -> Value {
+        let mut m: serde_json::Map<String, Value> = self
+            .named()
+            .into_iter()
+            .map(|(name, values)| (name.to_string(), shape(values)))
+            .collect();
+        m.insert("count".into(), json!([self.count]));
+        Value::Object(m)
     }
 }
 
-/// Whole-dataset image statistics, built as episodes are read (the joints'
-/// come from the frame table at the end).
-#[derive(Default)]
-struct Stats {
-    /// Per channel, over every pixel, in 0..1.
-    pixels: [ChannelStats; 3],
-    pixel_count: f64,
+/// Whole-dataset image statistics, built as episodes are read (the other
+/// features' come from the frame table at the end): per colour channel,
+/// how many pixels have each value, over every frame.
+struct ImageStats {
+    counts: [[u64; 256]; 3],
+    frames: usize,
 }
 
-/// One colour channel's running sums.
-#[derive(Clone, Copy, Debug)]
-struct ChannelStats {
-    sum: f64,
-    sum_of_squares: f64,
-    min: f64,
-    max: f64,
-}
-
-impl Default for ChannelStats {
+impl Default for ImageStats {
     fn default() -> Self {
         Self {
-            sum: 0.0,
-            sum_of_squares: 0.0,
-            min: f64::INFINITY,
-            max: f64::NEG_INFINITY,
+            counts: [[0; 256]; 3],
+            frames: 0,
         }
     }
 }
 
-impl Stats {
+impl ImageStats {
     fn add(&mut self, e: &Episode) {
         for f in &e.frames {
             for p in f.rgb.chunks_exact(3) {
-                for (c, v) in p.iter().enumerate() {
-                    let x = *v as f64 / 255.0;
-                    let s = &mut self.pixels[c];
-                    s.sum += x;
-                    s.sum_of_squares += x * x;
-                    s.min = s.min.min(x);
-                    s.max = s.max.max(x);
+                for (counts, v) in self.counts.iter_mut().zip(p) {
+                    counts[*v as usize] += 1;
                 }
             }
-            self.pixel_count += (f.rgb.len() / 3) as f64;
         }
+        self.frames += e.frames.len();
     }
 
-    fn json(&self, key: &str, table: &Table, frames: usize) -> Value {
-        let n = self.pixel_count.max(1.0);
-        // LeRobot keeps image statistics per channel, shaped [3, 1, 1].
-        let channel = |f: &dyn Fn(&ChannelStats) -> f64| -> Value {
-            json!(self
-                .pixels
-                .iter()
-                .map(|s| json!([[f(s)]]))
-                .collect::<Vec<_>>())
+    /// Per channel, in 0..1, as LeRobot has them (from every pixel here,
+    /// where LeRobot samples frames).
+    fn stats(&self) -> NumericStats {
+        let mut s = NumericStats {
+            count: self.frames,
+            quantiles: vec![Vec::new(); QUANTILES.len()],
+            ..NumericStats::default()
         };
-        let index_stats = |max: f64| json!({"min": [0], "max": [max], "mean": [max / 2.0], "std": [0.0], "count": [frames]});
+        let value = |v: usize| v as f64 / 255.0;
+        for counts in &self.counts {
+            let n: u64 = counts.iter().sum();
+            let total = n.max(1) as f64;
+            let mean = counts
+                .iter()
+                .enumerate()
+                .map(|(v, c)| value(v) * *c as f64)
+                .sum::<f64>()
+                / total;
+            let var = counts
+                .iter()
+                .enumerate()
+                .map(|(v, c)| (value(v) - mean).powi(2) * *c as f64)
+                .sum::<f64>()
+                / total;
+            // The k-th smallest pixel value.
+            let sorted = |k: usize| {
+                let mut below = 0u64;
+                for (v, c) in counts.iter().enumerate() {
+                    below += c;
+                    if below > k as u64 {
+                        return value(v);
+                    }
+                }
+                1.0
+            };
+            let present = |v: &usize| counts[*v] > 0;
+            s.min.push((0..256).find(present).map_or(0.0, value));
+            s.max.push((0..256).rev().find(present).map_or(0.0, value));
+            s.mean.push(mean);
+            s.std.push(var.sqrt());
+            for (q, (_, at)) in s.quantiles.iter_mut().zip(QUANTILES) {
+                q.push(quantile(n as usize, at, sorted));
+            }
+        }
+        s
+    }
+
+    /// stats.json: every feature's statistics, the camera's per channel
+    /// shaped [3, 1, 1] as LeRobot keeps them, the scalars' as lists of one.
+    fn json(&self, key: &str, table: &Table) -> Value {
+        let plain = |v: &[f64]| json!(v);
+        let ints = |v: &[i64]| numeric_stats(vec![v.iter().map(|x| *x as f64).collect()]);
+        let index: Vec<i64> = (0..table.rows() as i64).collect();
         let mut stats = serde_json::Map::new();
         stats.insert(
             "observation.state".into(),
-            numeric_stats(&table.state).json(),
+            numeric_stats(dimensions(&table.state)).json(plain),
         );
-        stats.insert("action".into(), numeric_stats(&table.action).json());
+        stats.insert(
+            "action".into(),
+            numeric_stats(dimensions(&table.action)).json(plain),
+        );
         stats.insert(
             key.into(),
-            json!({
-                "min": channel(&|s| s.min),
-                "max": channel(&|s| s.max),
-                "mean": channel(&|s| s.sum / n),
-                "std": channel(&|s| (s.sum_of_squares / n - (s.sum / n).powi(2)).max(0.0).sqrt()),
-                "count": [frames],
-            }),
+            self.stats()
+                .json(|v| json!(v.iter().map(|x| json!([[x]])).collect::<Vec<_>>())),
         );
-        stats.insert("index".into(), index_stats(frames.saturating_sub(1) as f64));
+        let timestamps = vec![table.timestamp.iter().map(|t| f64::from(*t)).collect()];
+        stats.insert("timestamp".into(), numeric_stats(timestamps).json(plain));
+        for (name, values) in [
+            ("frame_index", &table.frame_index),
+            ("episode_index", &table.episode_index),
+            ("index", &index),
+            ("task_index", &table.task_index),
+        ] {
+            stats.insert(name.into(), ints(values).json(plain));
+        }
         Value::Object(stats)
     }
 }
@@ -595,29 +689,24 @@ impl EpisodesMeta {
             ("meta/episodes/chunk_index", ints(&|_| 0)),
             ("meta/episodes/file_index", ints(&|_| 0)),
         ];
-        let stat_names: BTreeMap<&str, (&str, &str)> = BTreeMap::from([
-            ("stats/observation.state/min", ("state", "min")),
-            ("stats/observation.state/max", ("state", "max")),
-            ("stats/observation.state/mean", ("state", "mean")),
-            ("stats/observation.state/std", ("state", "std")),
-            ("stats/action/min", ("action", "min")),
-            ("stats/action/max", ("action", "max")),
-            ("stats/action/mean", ("action", "mean")),
-            ("stats/action/std", ("action", "std")),
-        ]);
-        for (name, (which, stat)) in &stat_names {
+        // The joints' statistics, a column each, as LeRobot flattens them.
+        let stat_columns: Vec<(String, bool, &str)> =
+            [("observation.state", true), ("action", false)]
+                .into_iter()
+                .flat_map(|(feature, state)| {
+                    ["min", "max", "mean", "std"]
+                        .into_iter()
+                        .chain(QUANTILES.iter().map(|(q, _)| *q))
+                        .map(move |stat| (format!("stats/{feature}/{stat}"), state, stat))
+                })
+                .collect();
+        for (name, state, stat) in &stat_columns {
             let pick = |r: &EpisodeRow| {
-                let s = if *which == "state" {
-                    &r.state
-                } else {
-                    &r.action
-                };
-                match *stat {
-                    "min" => s.min.clone(),
-                    "max" => s.max.clone(),
-                    "mean" => s.mean.clone(),
-                    _ => s.std.clone(),
-                }
+                let s = if *state { &r.state } else { &r.action };
+                s.named()
+                    .into_iter()
+                    .find(|(n, _)| n == stat)
+                    .map_or_else(Vec::new, |(_, v)| v.iter().map(|x| *x as f32).collect())
             };
             columns.push((name, lists(&pick)));
         }
@@ -686,4 +775,47 @@ fn info(shape: &Shape, key: &str, fps: f64, summary: &ExportSummary, tasks: usiz
         "video_path": "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4",
         "features": features,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quantiles_interpolate_between_sorted_values_as_numpy_does() {
+        let s = numeric_stats(vec![vec![4.0, 1.0, 3.0, 2.0, 5.0]]);
+        assert_eq!((s.min[0], s.max[0], s.mean[0]), (1.0, 5.0, 3.0));
+        // numpy.quantile([1, 2, 3, 4, 5], [.01, .1, .5, .9, .99])
+        let q: Vec<f64> = s.quantiles.iter().map(|q| q[0]).collect();
+        for (got, want) in q.iter().zip([1.04, 1.4, 3.0, 4.6, 4.96]) {
+            assert!((got - want).abs() < 1e-12, "{q:?}");
+        }
+        assert_eq!(s.count, 5);
+    }
+
+    #[test]
+    fn image_stats_are_per_channel_in_0_to_1_with_the_quantiles() {
+        let mut stats = ImageStats::default();
+        let frame = Image {
+            width: 2,
+            height: 1,
+            rgb: vec![0, 255, 51, 255, 255, 51],
+        };
+        stats.add(&Episode {
+            task: "t".into(),
+            states: vec![],
+            actions: vec![],
+            frames: vec![frame],
+        });
+        let s = stats.stats();
+        assert_eq!(s.count, 1);
+        assert_eq!((s.min[0], s.max[0], s.mean[0]), (0.0, 1.0, 0.5));
+        assert_eq!((s.min[1], s.std[1]), (1.0, 0.0));
+        assert!(s.quantiles.iter().all(|q| (q[2] - 0.2).abs() < 1e-12));
+        assert!((s.quantiles[2][0] - 0.5).abs() < 1e-12);
+        let v = s.json(|v| json!(v.iter().map(|x| json!([[x]])).collect::<Vec<_>>()));
+        assert_eq!(v["q99"].as_array().map(Vec::len), Some(3));
+        assert_eq!(v["q01"][0], json!([[0.01]]));
+        assert_eq!(v["count"], json!([1]));
+    }
 }

@@ -5,6 +5,9 @@
 //! Policy, pi0 or SmolVLA train from. The data come from what was executed
 //! (`executed.json`, `trajectory.json`, `executed.mp4`), never from the
 //! imagined videos.
+// No panic on data, a peer or the system reaches a user: the
+// few exceptions carry an `allow` with their reason.
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
 
 pub mod lerobot;
 pub mod parquet_table;

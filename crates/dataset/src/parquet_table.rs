@@ -2,7 +2,10 @@
 //! group), through the parquet crate's column writers: numbers, strings,
 //! and lists of floats or strings as Parquet's standard three-level LIST,
 //! which pyarrow and LeRobot read as list columns (of nullable elements,
-//! as the Hugging Face writers declare them).
+//! as the Hugging Face writers declare them). A table may name one of its
+//! columns the pandas index ([`write_indexed_table`]), as pandas'
+//! `DataFrame.to_parquet` does, so that `pandas.read_parquet` gives it back
+//! as the DataFrame's index.
 
 use std::fs::File;
 use std::path::Path;
@@ -10,9 +13,12 @@ use std::sync::Arc;
 
 use parquet::basic::{LogicalType, Repetition, Type as Physical};
 use parquet::data_type::{ByteArray, ByteArrayType, DoubleType, FloatType, Int64Type};
+use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
 use parquet::file::writer::SerializedFileWriter;
 use parquet::schema::types::{Type, TypePtr};
+
+use serde_json::{json, Value};
 
 use crate::DatasetError;
 
@@ -42,6 +48,19 @@ impl Column {
             Self::Text(v) => v.len(),
             Self::F32List(v) => v.len(),
             Self::TextList(v) => v.len(),
+        }
+    }
+
+    /// The column's `pandas_type` and `numpy_type`, as pyarrow names them
+    /// in the `pandas` metadata.
+    fn pandas_types(&self) -> (&'static str, &'static str) {
+        match self {
+            Self::F32(_) => ("float32", "float32"),
+            Self::F64(_) => ("float64", "float64"),
+            Self::I64(_) => ("int64", "int64"),
+            Self::Text(_) => ("unicode", "object"),
+            Self::F32List(_) => ("list[float32]", "object"),
+            Self::TextList(_) => ("list[unicode]", "object"),
         }
     }
 
@@ -109,6 +128,69 @@ fn list_levels<T>(rows: &[Vec<T>]) -> (Vec<i16>, Vec<i16>) {
 
 /// Writes `columns` (name, values; all of as many rows) to `path`.
 pub fn write_table(path: &Path, columns: &[(&str, Column)]) -> Result<(), DatasetError> {
+    write(path, columns, None)
+}
+
+/// Writes `columns` to `path` as pandas writes a DataFrame whose index is
+/// the column `index` (a named index): the index column last, and the
+/// `pandas` key of the file's metadata saying which column it is.
+pub fn write_indexed_table(
+    path: &Path,
+    columns: &[(&str, Column)],
+    index: &str,
+) -> Result<(), DatasetError> {
+    let (Some(at), true) = (
+        columns.iter().position(|(name, _)| *name == index),
+        columns.len() > 1,
+    ) else {
+        return Err(DatasetError::Internal(format!(
+            "{}: the index {index} is not one of several columns",
+            path.display()
+        )));
+    };
+    let mut ordered: Vec<(&str, Column)> = columns.to_vec();
+    let last = ordered.remove(at);
+    ordered.push(last);
+    let metadata = pandas_metadata(&ordered, index);
+    write(path, &ordered, Some(metadata))
+}
+
+/// The `pandas` metadata of a table whose column `index` is the index.
+fn pandas_metadata(columns: &[(&str, Column)], index: &str) -> String {
+    let column = |name: &str, c: &Column| {
+        let (pandas_type, numpy_type) = c.pandas_types();
+        json!({
+            "name": name,
+            "field_name": name,
+            "pandas_type": pandas_type,
+            "numpy_type": numpy_type,
+            "metadata": Value::Null,
+        })
+    };
+    json!({
+        "index_columns": [index],
+        "column_indexes": [{
+            "name": Value::Null,
+            "field_name": Value::Null,
+            "pandas_type": "unicode",
+            "numpy_type": "object",
+            "metadata": {"encoding": "UTF-8"},
+        }],
+        "columns": columns.iter().map(|(n, c)| column(n, c)).collect::<Vec<_>>(),
+        "attributes": {},
+        "creator": {"library": "physical-agent", "version": env!("CARGO_PKG_VERSION")},
+        // The layout of pandas 2.2 (the oldest LeRobot 0.7 takes), which
+        // later pandas read too.
+        "pandas_version": "2.2.3",
+    })
+    .to_string()
+}
+
+fn write(
+    path: &Path,
+    columns: &[(&str, Column)],
+    pandas: Option<String>,
+) -> Result<(), DatasetError> {
     let rows = columns.first().map_or(0, |(_, c)| c.rows());
     if let Some((name, _)) = columns.iter().find(|(_, c)| c.rows() != rows) {
         return Err(DatasetError::Internal(format!(
@@ -135,6 +217,7 @@ pub fn write_table(path: &Path, columns: &[(&str, Column)]) -> Result<(), Datase
     let file = File::create(path).map_err(|e| DatasetError::io(path, e))?;
     let properties = WriterProperties::builder()
         .set_created_by(concat!("physical-agent ", env!("CARGO_PKG_VERSION")).into())
+        .set_key_value_metadata(pandas.map(|p| vec![KeyValue::new("pandas".into(), p)]))
         .build();
     let mut writer =
         SerializedFileWriter::new(file, Arc::new(schema), Arc::new(properties)).map_err(io)?;
@@ -200,5 +283,38 @@ mod tests {
         )
         .unwrap_err();
         assert!(e.to_string().contains("column b"), "{e}");
+    }
+
+    #[test]
+    fn an_indexed_table_puts_its_index_last_and_names_it_in_the_pandas_metadata() {
+        use parquet::file::reader::{FileReader, SerializedFileReader};
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("t.parquet");
+        let columns = [
+            ("task", Column::Text(vec!["push".into(), "pick".into()])),
+            ("task_index", Column::I64(vec![0, 1])),
+        ];
+        write_indexed_table(&path, &columns, "task").unwrap();
+        let reader = SerializedFileReader::new(File::open(&path).unwrap()).unwrap();
+        let meta = reader.metadata().file_metadata();
+        let names: Vec<&str> = meta
+            .schema()
+            .get_fields()
+            .iter()
+            .map(|f| f.name())
+            .collect();
+        assert_eq!(names, ["task_index", "task"]);
+        let pandas = meta
+            .key_value_metadata()
+            .and_then(|kv| kv.iter().find(|kv| kv.key == "pandas"))
+            .and_then(|kv| kv.value.clone())
+            .unwrap();
+        let m: Value = serde_json::from_str(&pandas).unwrap();
+        assert_eq!(m["index_columns"], json!(["task"]));
+        assert_eq!(m["columns"][0]["numpy_type"], "int64");
+        assert_eq!(m["columns"][1]["name"], "task");
+        assert_eq!(m["columns"][1]["pandas_type"], "unicode");
+        let e = write_indexed_table(&dir.path().join("u.parquet"), &columns, "other").unwrap_err();
+        assert!(e.to_string().contains("other"), "{e}");
     }
 }

@@ -5,6 +5,9 @@
 //!
 //! The three robots of the paper ship with the crate: `ur3-bimanual`, `g1`
 //! and `gr1` (files under `robots/`).
+// No panic on data, a peer or the system reaches a user: the
+// few exceptions carry an `allow` with their reason.
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
 
 mod file;
 mod urdf;
@@ -181,8 +184,12 @@ pub fn from_text(
         })?;
         robots.push((robot, source));
     }
-    let robot = if robots.len() == 1 && robots[0].1.prefix.is_empty() {
-        robots.pop().map(|(r, _)| r).expect("one robot")
+    let single = match robots.as_slice() {
+        [(robot, source)] if source.prefix.is_empty() => Some(robot.clone()),
+        _ => None,
+    };
+    let robot = if let Some(robot) = single {
+        robot
     } else {
         urdf::compose(
             &parsed.name,

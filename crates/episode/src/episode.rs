@@ -228,8 +228,9 @@ pub fn run_episode(
                 .ok_or(EpisodeError::CriticNeedsReasoner)?,
         )),
     };
-    let verifier =
-        SafetyVerifier::new(e, episode.speed_scale).with_workspace(pa_sim::scene::workspace());
+    let verifier = SafetyVerifier::new(e, episode.speed_scale)
+        .with_workspace(pa_sim::scene::workspace())
+        .with_camera(camera.clone());
     let settings = LoopSettings {
         max_attempts: episode.max_attempts,
         seed: episode.seed,

@@ -5,6 +5,9 @@
 //! settings and the run record with its report page. `run` and the
 //! experiments both run episodes through [`run_episode`]; [`sweep`] runs an
 //! experiment's grid (or one shard of it) in parallel, resumably.
+// No panic on data, a peer or the system reaches a user: the
+// few exceptions carry an `allow` with their reason.
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
 
 mod episode;
 pub mod policy;

@@ -144,6 +144,7 @@ pub fn run_policy_episode(
     };
     let mut history = Vec::new();
     let mut error = None;
+    let mut error_stage = None;
     let mut success = false;
     for chunk in 1..=episode.max_chunks {
         let t0 = Instant::now();
@@ -173,10 +174,12 @@ pub fn run_policy_episode(
             }
             Err(StepError::Before(why)) => {
                 error = Some(format!("chunk {chunk}: {why}"));
+                error_stage = Some(pa_record::ErrorStage::Policy);
                 (Verdict::new(VerdictKind::Abort, why), false)
             }
             Err(StepError::After(e)) => {
                 error = Some(format!("chunk {chunk}: {e}"));
+                error_stage = Some(pa_record::ErrorStage::Execution);
                 (Verdict::new(VerdictKind::Abort, e.clone()), true)
             }
         };
@@ -217,6 +220,7 @@ pub fn run_policy_episode(
             (None, false) => Ending::OutOfAttempts,
         },
         error,
+        error_stage,
         robot_failure: None,
         history,
         wall_time_s: started.elapsed().as_secs_f64(),

@@ -9,10 +9,10 @@ use std::sync::Arc;
 use pa_adapter::source::KeypointSource;
 use pa_adapter::AdapterModel;
 use pa_core::{Embodiment, VerdictKind};
-use pa_eval::experiment::{parse_method, policy_address, EpisodeResult, ExperimentError};
+use pa_eval::experiment::{parse_method, policy_address, EpisodeResult, ExperimentError, Outcome};
 use pa_eval::sweep::{episode_path, finished, EpisodeKey, SweepConfig, EPISODES_DIR};
 use pa_models::ModelsConfig;
-use pa_record::{Latency, RecordDetail, RunSummary};
+use pa_record::{Ending, Latency, RecordDetail, RunSummary};
 use rayon::prelude::*;
 
 use crate::policy::{run_policy_episode, PolicyEpisode};
@@ -214,7 +214,20 @@ fn run_one(
 
 /// The experiment's line for an episode's run.
 fn result_of(key: &EpisodeKey, s: RunSummary, run_dir: PathBuf) -> EpisodeResult {
+    let outcome = match (&s.ending, &s.error) {
+        (Ending::Error, error) => Outcome::Error {
+            kind: match (s.error_stage, s.robot_failure) {
+                (_, Some(robot)) => format!("robot ({})", robot_failure_name(robot)),
+                (Some(stage), None) => stage.as_str().to_string(),
+                (None, None) => "unknown".into(),
+            },
+            message: error.clone().unwrap_or_default(),
+        },
+        _ if s.success => Outcome::Success,
+        _ => Outcome::Failure,
+    };
     EpisodeResult {
+        outcome: Some(outcome),
         method: key.method.clone(),
         task: s.task,
         embodiment: s.embodiment,
@@ -234,4 +247,12 @@ fn result_of(key: &EpisodeKey, s: RunSummary, run_dir: PathBuf) -> EpisodeResult
         wall_time_s: s.wall_time_s,
         run_dir,
     }
+}
+
+/// A robot failure's name as `summary.json` writes it (`stalled`).
+fn robot_failure_name(kind: pa_core::RobotFailure) -> String {
+    serde_json::to_value(kind)
+        .ok()
+        .and_then(|v| v.as_str().map(String::from))
+        .unwrap_or_else(|| format!("{kind:?}"))
 }

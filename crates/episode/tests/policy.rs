@@ -3,7 +3,9 @@
 //! receives the frame, the joints and the prompt and answers action
 //! chunks, which are executed and recorded; a server that disconnects,
 //! answers garbage, reports an error or stalls ends the episode with a
-//! clear error, not a hang.
+//! clear error, not a hang; so does one that stops answering but keeps the
+//! connection alive with websocket keepalive pings (the timeout is a
+//! deadline for the whole answer, which pings do not extend).
 //!
 //! Needs `python3` with `openpi-client` and `websockets`; without them the
 //! test says so and passes, unless `PHYSICAL_AGENT_REQUIRE_OPENPI` is set
@@ -62,6 +64,15 @@ impl Server {
 
     fn seen(&self) -> Vec<serde_json::Value> {
         serde_json::from_str(&std::fs::read_to_string(&self.record).unwrap_or("[]".into())).unwrap()
+    }
+
+    /// In the pinging modes: the round trip of the last keepalive ping the
+    /// client answered, seconds (0 until one was).
+    fn ping_latency_s(&self) -> f64 {
+        let text = std::fs::read_to_string(&self.record).unwrap_or("{}".into());
+        serde_json::from_str::<serde_json::Value>(&text).unwrap()["ping_latency_s"]
+            .as_f64()
+            .unwrap_or(0.0)
     }
 }
 
@@ -163,4 +174,125 @@ fn a_served_policy_acts_and_broken_servers_end_the_episode_clearly() {
         RecordDetail::Minimal
     )
     .is_err());
+}
+
+/// The observation the peer reads: an image, the joints and the prompt.
+fn small_observation() -> Vec<(&'static str, pa_policy::Field)> {
+    use pa_policy::{Array, Field};
+    vec![
+        (
+            "observation/image",
+            Field::Array(Array::U8 {
+                data: vec![0; 4 * 4 * 3],
+                shape: vec![4, 4, 3],
+            }),
+        ),
+        (
+            "observation/state",
+            Field::Array(Array::F32 {
+                data: vec![0.0; 14],
+                shape: vec![14],
+            }),
+        ),
+        ("prompt", Field::Text("push the cube".into())),
+    ]
+}
+
+#[test]
+fn a_server_that_stalls_but_keeps_pinging_fails_by_the_deadline() {
+    if !server_available() {
+        return;
+    }
+    use pa_policy::PolicyClient;
+    // A 2 s deadline; the server pings every 0.25 s, so a per-read timeout
+    // would never run out. Failing takes the deadline and a little more.
+    let timeout = Duration::from_secs(2);
+    let margin = Duration::from_millis(1500);
+    let in_time = |took: Duration, what: &str| {
+        eprintln!("{what}: failed after {:.2} s", took.as_secs_f64());
+        assert!(
+            took >= timeout - Duration::from_millis(50),
+            "{what}: {took:?}"
+        );
+        assert!(took < timeout + margin, "{what} took {took:?}");
+    };
+    let dir = tempfile::tempdir().unwrap();
+
+    // The handshake is answered, the metadata never comes.
+    let silent = Server::start("ping-silent", dir.path());
+    let started = Instant::now();
+    let error = PolicyClient::connect(&silent.address(""), timeout)
+        .unwrap_err()
+        .to_string();
+    in_time(started.elapsed(), "client, metadata");
+    assert!(
+        error.contains("no answer within 2 s of connecting"),
+        "{error}"
+    );
+    assert!(error.contains(&silent.address("")), "{error}");
+    assert!(silent.ping_latency_s() > 0.0, "the client answered no ping");
+
+    // The metadata comes, the action chunk never does.
+    let stall = Server::start("ping-stall", dir.path());
+    let mut client = PolicyClient::connect(&stall.address(""), timeout).unwrap();
+    let started = Instant::now();
+    let error = client.infer(&small_observation()).unwrap_err().to_string();
+    in_time(started.elapsed(), "client, action chunk");
+    assert!(
+        error.contains("no answer within 2 s of sending the observation"),
+        "{error}"
+    );
+    assert!(error.contains(&stall.address("")), "{error}");
+    assert!(stall.ping_latency_s() > 0.0, "the client answered no ping");
+    drop(client);
+
+    // An episode: the chunk ends as an error with the message, in
+    // summary.json too.
+    let e = pa_sim::ur3::embodiment();
+    let stall = Server::start("ping-stall", dir.path());
+    let started = Instant::now();
+    let (summary, run) =
+        run_policy_episode(&episode(&stall.address("?timeout_s=2")), &e, dir.path()).unwrap();
+    assert!(
+        started.elapsed() < Duration::from_secs(30),
+        "the episode hung"
+    );
+    let error = summary.error.clone().unwrap_or_default();
+    assert!(
+        error.contains("no answer within 2 s of sending the observation"),
+        "{error}"
+    );
+    assert!(error.contains(&stall.address("")), "{error}");
+    assert_eq!(summary.ending, pa_record::Ending::Error);
+    assert_eq!(summary.executions, 0);
+    in_time(
+        Duration::from_secs_f64(summary.history[0].wall_time_s),
+        "episode, chunk 1",
+    );
+    let written: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(written["ending"], "error");
+    assert!(
+        written["error"]
+            .as_str()
+            .unwrap()
+            .contains("no answer within 2 s"),
+        "{written}"
+    );
+
+    // An episode whose server never sends its metadata: no run starts.
+    let silent = Server::start("ping-silent", dir.path());
+    let started = Instant::now();
+    let error = run_policy_episode(&episode(&silent.address("?timeout_s=2")), &e, dir.path())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        started.elapsed() < Duration::from_secs(30),
+        "the episode hung"
+    );
+    assert!(
+        error.contains("no answer within 2 s of connecting"),
+        "{error}"
+    );
+    assert!(error.contains(&silent.address("")), "{error}");
 }

@@ -3,7 +3,10 @@
 use serde::{Deserialize, Serialize};
 
 use crate::published::{MAX_ATTEMPTS, TABLE_I, TABLE_II, TABLE_III};
-use crate::stats::{kaplan_meier, mean_t_interval, one_way_anova, Anova, Interval, SurvivalStep};
+use crate::stats::{
+    defined_or_why, kaplan_meier, mean, mean_t_interval, one_way_anova, show, Anova, Interval,
+    Stat, SurvivalStep,
+};
 
 /// Iterative-trial statistics of one platform (Table III).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -16,10 +19,12 @@ pub struct TrialSummary {
     pub tasks: usize,
     /// Tasks solved at the first attempt.
     pub first_attempt_successes: usize,
-    /// Mean attempts over the solved tasks.
-    pub mean_attempts_over_successes: f64,
+    /// Mean attempts over the solved tasks (not defined when none was).
+    #[serde(with = "defined_or_why")]
+    pub mean_attempts_over_successes: Stat<f64>,
     /// Fraction of tasks still unsolved after each attempt.
-    pub survival: Vec<SurvivalStep>,
+    #[serde(with = "defined_or_why")]
+    pub survival: Stat<Vec<SurvivalStep>>,
 }
 
 impl TrialSummary {
@@ -39,11 +44,12 @@ impl TrialSummary {
             successes: solved.len(),
             tasks: attempts.len(),
             first_attempt_successes: solved.iter().filter(|&&n| n == 1).count(),
-            mean_attempts_over_successes: if solved.is_empty() {
-                f64::NAN
-            } else {
-                solved.iter().sum::<u32>() as f64 / solved.len() as f64
-            },
+            mean_attempts_over_successes: mean(
+                &solved.iter().map(|&n| f64::from(n)).collect::<Vec<_>>(),
+            )
+            .map_err(|_| crate::stats::NotDefined {
+                why: "no task was solved".into(),
+            }),
             survival: kaplan_meier(&observations, 0.95),
         }
     }
@@ -53,9 +59,11 @@ impl TrialSummary {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PaperStatistics {
     /// One-way ANOVA of success rate by method (Table I).
-    pub method_effect: Anova,
+    #[serde(with = "defined_or_why")]
+    pub method_effect: Stat<Anova>,
     /// One-way ANOVA of success rate by platform (Table II).
-    pub platform_effect: Anova,
+    #[serde(with = "defined_or_why")]
+    pub platform_effect: Stat<Anova>,
     /// Mean success rate over tasks per method, with a t-based 95% CI (percent).
     pub method_means: Vec<(String, Interval)>,
     /// The same per platform.
@@ -68,19 +76,15 @@ pub struct PaperStatistics {
 pub fn recompute() -> PaperStatistics {
     let groups =
         |rows: &[(&str, [f64; 13])]| rows.iter().map(|(_, r)| r.to_vec()).collect::<Vec<_>>();
+    // Thirteen published rates a row: every mean has its interval.
     let means = |rows: &[(&str, [f64; 13])]| {
         rows.iter()
-            .map(|(name, r)| {
-                (
-                    name.to_string(),
-                    mean_t_interval(r, 0.95).expect("13 values"),
-                )
-            })
+            .filter_map(|(name, r)| Some((name.to_string(), mean_t_interval(r, 0.95).ok()?)))
             .collect()
     };
     PaperStatistics {
-        method_effect: one_way_anova(&groups(&TABLE_I)).expect("five groups of 13"),
-        platform_effect: one_way_anova(&groups(&TABLE_II)).expect("three groups of 13"),
+        method_effect: one_way_anova(&groups(&TABLE_I)),
+        platform_effect: one_way_anova(&groups(&TABLE_II)),
         method_means: means(&TABLE_I),
         platform_means: means(&TABLE_II),
         trials: TABLE_III
@@ -94,12 +98,7 @@ impl PaperStatistics {
     /// The report printed by `eval paper`.
     pub fn text(&self) -> String {
         let mut s = String::new();
-        let anova = |name: &str, a: &Anova| {
-            format!(
-                "{name}: F({}, {}) = {:.2}, p = {:.4}\n",
-                a.df_between, a.df_within, a.f, a.p
-            )
-        };
+        let anova = |name: &str, a: &Stat<Anova>| format!("{name}: {}\n", show(a, anova_text));
         s.push_str("One-way ANOVA over the 13 RLBench2 tasks (published success rates)\n");
         s.push_str(&anova("  method effect (Table I)", &self.method_effect));
         s.push_str(&anova(
@@ -116,11 +115,16 @@ impl PaperStatistics {
         s.push_str("\nIterative physical trials (Table III)\n");
         for t in &self.trials {
             s.push_str(&format!(
-                "  {}: final success {}/{}, first-attempt {}/{}, mean attempts over successes {:.2}\n",
-                t.platform, t.successes, t.tasks, t.first_attempt_successes, t.tasks, t.mean_attempts_over_successes
+                "  {}: final success {}/{}, first-attempt {}/{}, mean attempts over successes {}\n",
+                t.platform,
+                t.successes,
+                t.tasks,
+                t.first_attempt_successes,
+                t.tasks,
+                show(&t.mean_attempts_over_successes, |m| format!("{m:.2}"))
             ));
             s.push_str("    fraction unsolved after attempt n (95% band):");
-            for k in &t.survival {
+            for k in t.survival.iter().flatten() {
                 s.push_str(&format!(
                     " n={}: {:.2} [{:.2}, {:.2}];",
                     k.time, k.survival, k.lower, k.upper
@@ -132,6 +136,14 @@ impl PaperStatistics {
     }
 }
 
+/// "F(4, 60) = 5.04, p = 0.0014".
+pub fn anova_text(a: &Anova) -> String {
+    format!(
+        "F({}, {}) = {:.2}, p = {:.4}",
+        a.df_between, a.df_within, a.f, a.p
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -139,23 +151,23 @@ mod tests {
     #[test]
     fn reproduces_the_papers_reported_statistics() {
         let p = recompute();
-        let m = p.method_effect;
+        let m = p.method_effect.clone().unwrap();
         assert_eq!((m.df_between, m.df_within), (4, 60));
         assert!((m.f - 5.04).abs() < 0.005, "{m:?}");
         assert!((m.p - 0.0014).abs() < 0.00005, "{m:?}");
-        let pl = p.platform_effect;
+        let pl = p.platform_effect.clone().unwrap();
         assert_eq!((pl.df_between, pl.df_within), (2, 36));
         assert!((pl.f - 2.01).abs() < 0.005, "{pl:?}");
         assert!((pl.p - 0.1485).abs() < 0.00005, "{pl:?}");
         let ur3 = &p.trials[0];
         assert_eq!((ur3.successes, ur3.first_attempt_successes), (8, 3));
-        assert!((ur3.mean_attempts_over_successes - 2.25).abs() < 1e-12);
+        assert!((ur3.mean_attempts_over_successes.clone().unwrap() - 2.25).abs() < 1e-12);
         let g1 = &p.trials[1];
         assert_eq!((g1.successes, g1.first_attempt_successes), (8, 2));
-        assert!((g1.mean_attempts_over_successes - 2.75).abs() < 1e-12);
+        assert!((g1.mean_attempts_over_successes.clone().unwrap() - 2.75).abs() < 1e-12);
         // Two failures each: the curves end at 0.2 unsolved.
-        assert!((ur3.survival.last().unwrap().survival - 0.2).abs() < 1e-12);
-        assert!((g1.survival.last().unwrap().survival - 0.2).abs() < 1e-12);
+        assert!((ur3.survival.as_ref().unwrap().last().unwrap().survival - 0.2).abs() < 1e-12);
+        assert!((g1.survival.as_ref().unwrap().last().unwrap().survival - 0.2).abs() < 1e-12);
         let text = p.text();
         assert!(text.contains("F(4, 60) = 5.04, p = 0.0014"), "{text}");
         assert!(text.contains("F(2, 36) = 2.01, p = 0.1485"), "{text}");

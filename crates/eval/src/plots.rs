@@ -425,7 +425,7 @@ mod tests {
         let curves: Vec<(String, Vec<SurvivalStep>)> = p
             .trials
             .iter()
-            .map(|t| (t.platform.clone(), t.survival.clone()))
+            .map(|t| (t.platform.clone(), t.survival.clone().unwrap_or_default()))
             .collect();
         survival_curves(
             &dir.path().join("survival"),

@@ -8,6 +8,9 @@
 //! ([`http`]: timeouts, retries, cancellation, secrets kept out of errors)
 //! and an on-disk answer cache ([`cache`]). [`config`] reads the choice of
 //! models from a TOML file and the environment.
+// No panic on data, a peer or the system reaches a user: the
+// few exceptions carry an `allow` with their reason.
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
 
 pub mod answer;
 pub mod cache;

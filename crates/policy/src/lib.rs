@@ -4,10 +4,18 @@
 //! packs them: a map with the binary keys `__ndarray__` (true), `data` (the
 //! raw bytes), `dtype` (numpy's type string, such as `<f4`) and `shape`.
 //! Every wait has a limit: a server that stalls, closes or answers what is
-//! not an action chunk is a clear error, never a hang.
+//! not an action chunk is a clear error, never a hang. The limit is a
+//! deadline for the answer as a whole (from connecting to the metadata, and
+//! from sending an observation to its complete action chunk), not for each
+//! read: a server that stops answering but keeps the connection alive with
+//! websocket pings still runs out of time.
+// No panic on data, a peer or the system reaches a user: the
+// few exceptions carry an `allow` with their reason.
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
 
+use std::io::{Read, Write};
 use std::net::{TcpStream, ToSocketAddrs};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use rmpv::Value;
 use tungstenite::{Message, WebSocket};
@@ -26,13 +34,16 @@ pub enum PolicyError {
         /// What happened.
         message: String,
     },
-    /// No answer within the limit.
-    #[error("policy server {url}: no answer within {seconds} s")]
+    /// No complete answer within the deadline (pings and other control
+    /// frames do not extend it).
+    #[error("policy server {url}: no answer within {seconds} s {waiting}")]
     Stalled {
         /// The server.
         url: String,
-        /// The limit.
+        /// The deadline, seconds.
         seconds: f64,
+        /// What the deadline was for, such as "of sending the observation".
+        waiting: &'static str,
     },
     /// The server closed the connection.
     #[error("policy server {url} closed the connection{}", reason.as_deref().map(|r| format!(": {r}")).unwrap_or_default())]
@@ -88,10 +99,66 @@ pub enum Field {
     Text(String),
 }
 
+/// What the connect deadline covers.
+const CONNECTING: &str = "of connecting (the websocket handshake and the server's metadata)";
+/// What an answer's deadline covers.
+const ANSWERING: &str =
+    "of sending the observation (a deadline for the whole answer, which pings do not extend)";
+
+/// A TCP stream on which every read and write ends by one deadline: each
+/// sets the socket's timeout to the time left, so however many reads an
+/// answer takes (pings between them included), the answer as a whole waits
+/// no longer than the deadline.
+#[derive(Debug)]
+struct DeadlineStream {
+    stream: TcpStream,
+    deadline: Instant,
+}
+
+impl DeadlineStream {
+    /// The time left, or `TimedOut` once the deadline has passed.
+    fn left(&self) -> std::io::Result<Duration> {
+        self.deadline
+            .checked_duration_since(Instant::now())
+            .filter(|d| !d.is_zero())
+            .ok_or_else(|| std::io::Error::from(std::io::ErrorKind::TimedOut))
+    }
+}
+
+/// A socket timeout (`WouldBlock` on Unix, `TimedOut` on Windows) is the
+/// deadline passing.
+fn timed_out(e: std::io::Error) -> std::io::Error {
+    if e.kind() == std::io::ErrorKind::WouldBlock {
+        std::io::Error::from(std::io::ErrorKind::TimedOut)
+    } else {
+        e
+    }
+}
+
+impl Read for DeadlineStream {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let left = self.left()?;
+        self.stream.set_read_timeout(Some(left))?;
+        self.stream.read(buf).map_err(timed_out)
+    }
+}
+
+impl Write for DeadlineStream {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let left = self.left()?;
+        self.stream.set_write_timeout(Some(left))?;
+        self.stream.write(buf).map_err(timed_out)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.stream.flush()
+    }
+}
+
 /// A connection to a policy server.
 pub struct PolicyClient {
     url: String,
-    socket: WebSocket<TcpStream>,
+    socket: WebSocket<DeadlineStream>,
     timeout: Duration,
     metadata: Value,
 }
@@ -106,8 +173,9 @@ impl std::fmt::Debug for PolicyClient {
 
 impl PolicyClient {
     /// Connects to `url` (`ws://HOST:PORT`) and reads the server's metadata,
-    /// waiting at most `timeout` for each.
+    /// all within `timeout`; each later answer has `timeout` too.
     pub fn connect(url: &str, timeout: Duration) -> Result<Self, PolicyError> {
+        let deadline = Instant::now() + timeout;
         let rest = url
             .strip_prefix("ws://")
             .ok_or_else(|| PolicyError::Address(url.to_string()))?;
@@ -116,25 +184,45 @@ impl PolicyClient {
             url: url.to_string(),
             message,
         };
+        let stalled = || PolicyError::Stalled {
+            url: url.to_string(),
+            seconds: timeout.as_secs_f64(),
+            waiting: CONNECTING,
+        };
         let addr = host_port
             .to_socket_addrs()
             .map_err(|_| PolicyError::Address(url.to_string()))?
             .next()
             .ok_or_else(|| PolicyError::Address(url.to_string()))?;
-        let stream =
-            TcpStream::connect_timeout(&addr, timeout).map_err(|e| connect(e.to_string()))?;
-        stream
-            .set_read_timeout(Some(timeout))
-            .and_then(|_| stream.set_write_timeout(Some(timeout)))
-            .map_err(|e| connect(e.to_string()))?;
-        let (socket, _) = tungstenite::client(url, stream).map_err(|e| connect(e.to_string()))?;
+        let left = deadline
+            .checked_duration_since(Instant::now())
+            .filter(|d| !d.is_zero())
+            .ok_or_else(stalled)?;
+        let stream = TcpStream::connect_timeout(&addr, left).map_err(|e| {
+            if e.kind() == std::io::ErrorKind::TimedOut {
+                stalled()
+            } else {
+                connect(e.to_string())
+            }
+        })?;
+        let stream = DeadlineStream { stream, deadline };
+        let socket = match tungstenite::client(url, stream) {
+            Ok((socket, _)) => socket,
+            Err(tungstenite::HandshakeError::Interrupted(_)) => return Err(stalled()),
+            Err(tungstenite::HandshakeError::Failure(tungstenite::Error::Io(io)))
+                if is_timeout(&io) =>
+            {
+                return Err(stalled())
+            }
+            Err(tungstenite::HandshakeError::Failure(e)) => return Err(connect(e.to_string())),
+        };
         let mut client = Self {
             url: url.to_string(),
             socket,
             timeout,
             metadata: Value::Nil,
         };
-        let first = client.receive()?;
+        let first = client.receive(CONNECTING)?;
         client.metadata =
             decode(&first).map_err(|m| client.protocol(format!("its metadata: {m}")))?;
         Ok(client)
@@ -145,21 +233,25 @@ impl PolicyClient {
         &self.metadata
     }
 
-    /// The action chunk for `observation`: `[horizon][action_dim]`.
+    /// The action chunk for `observation`: `[horizon][action_dim]`, the
+    /// whole of it within the client's timeout of sending the observation.
     pub fn infer(&mut self, observation: &[(&str, Field)]) -> Result<Vec<Vec<f64>>, PolicyError> {
         let message = encode_observation(observation);
+        self.socket.get_mut().deadline = Instant::now() + self.timeout;
         self.socket
             .send(Message::binary(message))
-            .map_err(|e| self.transport(e))?;
-        let bytes = self.receive()?;
+            .map_err(|e| self.transport(e, ANSWERING))?;
+        let bytes = self.receive(ANSWERING)?;
         let reply = decode(&bytes).map_err(|m| self.protocol(m))?;
         actions_of(&reply).map_err(|m| self.protocol(m))
     }
 
-    /// The next binary message, with text as the server's error.
-    fn receive(&mut self) -> Result<Vec<u8>, PolicyError> {
+    /// The next binary message, with text as the server's error, by the
+    /// stream's deadline: control frames are answered (tungstenite queues
+    /// the pong) and skipped, but the deadline stays where it was.
+    fn receive(&mut self, waiting: &'static str) -> Result<Vec<u8>, PolicyError> {
         loop {
-            let message = self.socket.read().map_err(|e| self.transport(e))?;
+            let message = self.socket.read().map_err(|e| self.transport(e, waiting))?;
             match message {
                 Message::Binary(b) => return Ok(b.to_vec()),
                 Message::Text(t) => {
@@ -181,20 +273,14 @@ impl PolicyClient {
         }
     }
 
-    fn transport(&self, e: tungstenite::Error) -> PolicyError {
+    fn transport(&self, e: tungstenite::Error, waiting: &'static str) -> PolicyError {
         use tungstenite::Error as E;
         match e {
-            E::Io(io)
-                if matches!(
-                    io.kind(),
-                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
-                ) =>
-            {
-                PolicyError::Stalled {
-                    url: self.url.clone(),
-                    seconds: self.timeout.as_secs_f64(),
-                }
-            }
+            E::Io(io) if is_timeout(&io) => PolicyError::Stalled {
+                url: self.url.clone(),
+                seconds: self.timeout.as_secs_f64(),
+                waiting,
+            },
             E::ConnectionClosed | E::AlreadyClosed => PolicyError::Closed {
                 url: self.url.clone(),
                 reason: None,
@@ -218,9 +304,19 @@ impl PolicyClient {
     }
 }
 
+/// Whether an I/O error is a deadline passing.
+fn is_timeout(e: &std::io::Error) -> bool {
+    matches!(
+        e.kind(),
+        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+    )
+}
+
 impl Drop for PolicyClient {
-    /// Says goodbye with a close frame, as a well-behaved client does.
+    /// Says goodbye with a close frame, as a well-behaved client does (a
+    /// second at most, even after a stall).
     fn drop(&mut self) {
+        self.socket.get_mut().deadline = Instant::now() + self.timeout.min(Duration::from_secs(1));
         let _ = self.socket.close(None);
         let _ = self.socket.flush();
     }
@@ -383,6 +479,81 @@ mod tests {
         assert!(actions_of(&Value::Map(vec![]))
             .unwrap_err()
             .contains("no \"actions\""));
+    }
+
+    /// A server that answers the websocket handshake, sends its metadata
+    /// unless `silent`, and then never answers, pinging every 100 ms until
+    /// the client goes. Returns its address and, once the client has gone,
+    /// how many pings the client answered.
+    fn pinging_server(silent: bool) -> (String, std::thread::JoinHandle<usize>) {
+        let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        let url = format!("ws://{}", listener.local_addr().unwrap());
+        let server = std::thread::spawn(move || {
+            let (stream, _) = listener.accept().unwrap();
+            let mut ws = tungstenite::accept(stream).unwrap();
+            ws.get_ref()
+                .set_read_timeout(Some(Duration::from_millis(100)))
+                .unwrap();
+            if !silent {
+                ws.send(Message::binary(encode_observation(&[(
+                    "policy",
+                    Field::Text("stuck".into()),
+                )])))
+                .unwrap();
+            }
+            let started = Instant::now();
+            let mut pongs = 0;
+            while started.elapsed() < Duration::from_secs(20) {
+                if ws.send(Message::Ping(Vec::new().into())).is_err() {
+                    break;
+                }
+                match ws.read() {
+                    Ok(Message::Pong(_)) => pongs += 1,
+                    Ok(Message::Close(_)) => break,
+                    Ok(_) => {}
+                    Err(tungstenite::Error::Io(e)) if is_timeout(&e) => {}
+                    Err(_) => break,
+                }
+            }
+            pongs
+        });
+        (url, server)
+    }
+
+    #[test]
+    fn pings_do_not_extend_the_deadline_of_an_answer() {
+        let timeout = Duration::from_secs(1);
+        let in_time = |took: Duration| {
+            assert!(took >= timeout, "{took:?}");
+            assert!(took < timeout + Duration::from_millis(800), "{took:?}");
+        };
+        // No metadata after the handshake.
+        let (url, server) = pinging_server(true);
+        let started = Instant::now();
+        let e = PolicyClient::connect(&url, timeout).unwrap_err();
+        in_time(started.elapsed());
+        let said = e.to_string();
+        assert!(
+            said.contains(&url) && said.contains("no answer within 1 s of connecting"),
+            "{said}"
+        );
+        assert!(server.join().unwrap() >= 3, "the client answered the pings");
+        // The metadata, then no action chunk.
+        let (url, server) = pinging_server(false);
+        let mut client = PolicyClient::connect(&url, timeout).unwrap();
+        let started = Instant::now();
+        let e = client
+            .infer(&[("prompt", Field::Text("push".into()))])
+            .unwrap_err();
+        in_time(started.elapsed());
+        let said = e.to_string();
+        assert!(
+            said.contains(&url) && said.contains("no answer within 1 s of sending the observation"),
+            "{said}"
+        );
+        assert!(matches!(e, PolicyError::Stalled { seconds, .. } if seconds == 1.0));
+        drop(client);
+        assert!(server.join().unwrap() >= 3, "the client answered the pings");
     }
 
     #[test]

@@ -231,6 +231,57 @@ pub struct StepRecord {
     pub from_ahead: bool,
 }
 
+/// Where a run that ended in an error broke.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ErrorStage {
+    /// The reasoner (a VLM or its stand-in).
+    Reasoner,
+    /// The world model.
+    WorldModel,
+    /// The adapter (video to joints).
+    Adapter,
+    /// The robot refused, stalled or could not be reached.
+    Robot,
+    /// The robot did not follow what it was sent.
+    Execution,
+    /// Input of the wrong shape (sizes, names, ranges).
+    Input,
+    /// File or stream I/O.
+    Io,
+    /// Another policy (its server or its answers).
+    Policy,
+}
+
+impl ErrorStage {
+    /// The stage of a stage error.
+    pub fn of(e: &pa_core::Error) -> Self {
+        match e {
+            pa_core::Error::Reasoner(_) => Self::Reasoner,
+            pa_core::Error::WorldModel(_) => Self::WorldModel,
+            pa_core::Error::Adapter(_) => Self::Adapter,
+            pa_core::Error::Robot { .. } => Self::Robot,
+            pa_core::Error::Execution(_) => Self::Execution,
+            pa_core::Error::Invalid(_) => Self::Input,
+            pa_core::Error::Io(_) => Self::Io,
+        }
+    }
+
+    /// Its name as `summary.json` writes it (`world_model`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Reasoner => "reasoner",
+            Self::WorldModel => "world_model",
+            Self::Adapter => "adapter",
+            Self::Robot => "robot",
+            Self::Execution => "execution",
+            Self::Input => "input",
+            Self::Io => "io",
+            Self::Policy => "policy",
+        }
+    }
+}
+
 /// How a run ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -271,6 +322,9 @@ pub struct RunSummary {
     pub ending: Ending,
     /// Error message when `ending` is `error`.
     pub error: Option<String>,
+    /// Where it broke, when `ending` is `error` (absent in older folders).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error_stage: Option<ErrorStage>,
     /// Which way the robot failed, when a robot error ended the run (a
     /// stall, a lost connection, a robot not at its ready pose).
     #[serde(default, skip_serializing_if = "Option::is_none")]

@@ -255,6 +255,7 @@ mod tests {
             executions: 1,
             ending: Ending::PlanCompleted,
             error: None,
+            error_stage: None,
             robot_failure: None,
             history: Vec::new(),
             wall_time_s: 1.5,
@@ -267,6 +268,41 @@ mod tests {
         assert_eq!(f.config().unwrap().seed, 3);
         assert_eq!(f.summary(), Some(&summary));
         assert!(f.plans().unwrap().is_empty());
+    }
+
+    #[test]
+    fn runs_started_at_once_each_get_a_folder_of_their_own() {
+        // 32 runs of one task in the same second: check-then-create gave
+        // two of them one folder, with both journals in it.
+        let root = tempfile::tempdir().unwrap();
+        let start = std::sync::Barrier::new(32);
+        let dirs: Vec<std::path::PathBuf> = std::thread::scope(|s| {
+            let runs: Vec<_> = (0..32u64)
+                .map(|seed| {
+                    let (root, start) = (root.path(), &start);
+                    s.spawn(move || {
+                        start.wait();
+                        let mut r = RunRecord::create(root, "pick the cube").unwrap();
+                        let mut c = config();
+                        c.seed = seed;
+                        r.write_config(&c).unwrap();
+                        r.event("run_started", serde_json::json!({"seed": seed}))
+                            .unwrap();
+                        r.dir().to_path_buf()
+                    })
+                })
+                .collect();
+            runs.into_iter().map(|h| h.join().unwrap()).collect()
+        });
+        let distinct: std::collections::BTreeSet<_> = dirs.iter().collect();
+        assert_eq!(distinct.len(), 32);
+        assert_eq!(std::fs::read_dir(root.path()).unwrap().count(), 32);
+        for (seed, dir) in dirs.iter().enumerate() {
+            let f = RunFolder::open(dir).unwrap();
+            assert_eq!(f.config().unwrap().seed, seed as u64, "{}", dir.display());
+            let journal = std::fs::read_to_string(dir.join(files::JOURNAL_FILE)).unwrap();
+            assert_eq!(journal.lines().count(), 1, "{}", dir.display());
+        }
     }
 
     #[test]

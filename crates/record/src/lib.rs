@@ -4,14 +4,17 @@
 //! the report page and `report DIR`. Folders carry a format version: older
 //! ones still load (fields added since have defaults), a newer or broken
 //! one is a clear error naming the file.
+// No panic on data, a peer or the system reaches a user: the
+// few exceptions carry an `allow` with their reason.
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
 
 pub mod files;
 pub mod folder;
 pub mod writer;
 
 pub use files::{
-    Ending, Keypoints, Latency, ModelCallLine, RecordDetail, RunConfig, RunSummary, StepRecord,
-    StepTrajectory,
+    Ending, ErrorStage, Keypoints, Latency, ModelCallLine, RecordDetail, RunConfig, RunSummary,
+    StepRecord, StepTrajectory,
 };
 pub use folder::{RunFolder, StepFolder};
 pub use writer::{slug, RunRecord};

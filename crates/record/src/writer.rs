@@ -36,19 +36,28 @@ pub fn slug(text: &str) -> String {
 }
 
 impl RunRecord {
-    /// Creates `root/<UTC timestamp>-<name>/` (with a suffix if it exists).
+    /// Creates `root/<UTC timestamp>-<name>/`, or the same with `-2`,
+    /// `-3` ... when that is taken. Each name is created or refused in one
+    /// step (`create_dir`), so runs started at once in one process or many
+    /// never share a folder, and none adopts a folder another run made.
     pub fn create(root: &Path, name: &str) -> Result<Self, RecordError> {
         let stamp = chrono::Utc::now().format("%Y%m%dT%H%M%SZ");
         let base = format!("{stamp}-{}", slug(name));
-        let mut dir = root.join(&base);
+        fs::create_dir_all(root)?;
         let mut k = 1;
-        while dir.exists() {
-            k += 1;
-            dir = root.join(format!("{base}-{k}"));
-        }
-        fs::create_dir_all(&dir)?;
+        let dir = loop {
+            let dir = match k {
+                1 => root.join(&base),
+                _ => root.join(format!("{base}-{k}")),
+            };
+            match fs::create_dir(&dir) {
+                Ok(()) => break dir,
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => k += 1,
+                Err(e) => return Err(e.into()),
+            }
+        };
         let journal = OpenOptions::new()
-            .create(true)
+            .create_new(true)
             .append(true)
             .open(dir.join(files::JOURNAL_FILE))?;
         Ok(Self {

@@ -4,7 +4,7 @@
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
 
-use pa_eval::experiment::EpisodeResult;
+use pa_eval::experiment::{EpisodeResult, Outcome};
 
 use crate::html::{data_uri, esc, page};
 use crate::run_page::write_run_report;
@@ -45,11 +45,13 @@ pub fn write_eval_report(
         .map(|n| n.to_string_lossy().to_string())
         .unwrap_or_else(|| dir.display().to_string());
     let _ = write!(b, "<h1>Evaluation: {}</h1>", esc(&name));
-    let successes = results.iter().filter(|r| r.success).count();
+    let errors = results.iter().filter(|r| r.errored()).count();
+    let successes = results.iter().filter(|r| r.success && !r.errored()).count();
     let _ = write!(
         b,
-        "<section data-section=\"summary\"><p>{} episodes, {successes} successes.</p></section>",
-        results.len()
+        "<section data-section=\"summary\"><p>{} episodes: {successes} successes, {} failures, {errors} ended in an error.</p></section>",
+        results.len(),
+        results.len() - successes - errors
     );
     if let Ok(md) = std::fs::read_to_string(dir.join("report.md")) {
         let mut options = pulldown_cmark::Options::empty();
@@ -85,7 +87,7 @@ pub fn write_eval_report(
         }
         b.push_str("</div></section>");
     }
-    b.push_str("<section data-section=\"episodes\"><h2>Episodes</h2><table><tr><th>method</th><th>task</th><th>embodiment</th><th>view</th><th>seed</th><th>success</th><th>attempts</th><th>executions</th><th>wall time</th><th>run</th></tr>");
+    b.push_str("<section data-section=\"episodes\"><h2>Episodes</h2><table><tr><th>method</th><th>task</th><th>embodiment</th><th>view</th><th>seed</th><th>outcome</th><th>attempts</th><th>executions</th><th>wall time</th><th>run</th></tr>");
     for r in &results {
         let link = match locate(dir, &r.run_dir) {
             Some(run) => {
@@ -106,17 +108,22 @@ pub fn write_eval_report(
             }
             _ => "<span class=\"muted\">missing</span>".to_string(),
         };
-        let success = r.success;
+        let (badge, said, why) = match r.outcome() {
+            Outcome::Success => ("success", "yes".to_string(), String::new()),
+            Outcome::Failure => ("failure", "no".to_string(), String::new()),
+            Outcome::Error { kind, message } => ("error", format!("error ({kind})"), message),
+        };
         let _ = write!(
             b,
-            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td><span class=\"badge {}\">{}</span></td><td>{}</td><td>{}</td><td>{:.1} s</td><td>{link}</td></tr>",
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td><span class=\"badge {}\" title=\"{}\">{}</span></td><td>{}</td><td>{}</td><td>{:.1} s</td><td>{link}</td></tr>",
             esc(&r.method),
             esc(&r.task),
             esc(&r.embodiment),
             esc(&r.view),
             r.seed,
-            if success { "success" } else { "failure" },
-            if success { "yes" } else { "no" },
+            badge,
+            esc(&why),
+            esc(&said),
             r.attempts,
             r.executions,
             r.wall_time_s,

@@ -4,6 +4,9 @@
 //! verifier's findings, before and after, the verdict; a timeline), and an
 //! index page for an evaluation. Both open from disk with no server and no
 //! network: videos and images are embedded.
+// No panic on data, a peer or the system reaches a user: the
+// few exceptions carry an `allow` with their reason.
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
 
 pub mod eval_page;
 pub mod html;

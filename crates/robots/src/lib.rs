@@ -8,7 +8,9 @@
 //! Robots over RTDE with a URScript follower ([`ur`]); the Unitree G1's arms
 //! over its SDK topics on DDS ([`g1`]); [`open`] opens any of them from its
 //! address.
-
+// No panic on data, a peer or the system reaches a user: the
+// few exceptions carry an `allow` with their reason.
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
 // Faults (pa_core::ExecutionFault) are returned once per execution: their
 // size in the error slot costs nothing worth boxing them for.
 #![allow(clippy::result_large_err)]

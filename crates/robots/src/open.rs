@@ -117,6 +117,11 @@ impl DriverRequest {
                 }
             }
         }
+        if let (DriverAddress::UrRtde(hosts), false) = (&self.address, self.dry_run) {
+            for host in hosts {
+                answers(host, crate::ur::rtde::PORT)?;
+            }
+        }
         Ok(())
     }
 
@@ -177,6 +182,36 @@ impl DriverRequest {
     }
 }
 
+/// How long a controller has to accept a connection in the preflight.
+const PREFLIGHT_CONNECT: std::time::Duration = std::time::Duration::from_secs(2);
+
+/// Whether `host:port` accepts a TCP connection within [`PREFLIGHT_CONNECT`]
+/// (closed again at once): a wrong address is found before any adapter is
+/// trained, not after.
+fn answers(host: &str, port: u16) -> Result<(), RobotError> {
+    use std::net::ToSocketAddrs;
+    let refused = |why: String| {
+        RobotError::Connection(format!(
+            "{host}:{port} ({why}): is the controller on, and this machine on its network?"
+        ))
+    };
+    let addresses: Vec<_> = (host, port)
+        .to_socket_addrs()
+        .map_err(|e| refused(format!("not an address: {e}")))?
+        .collect();
+    let mut last = String::from("no address");
+    for a in addresses {
+        match std::net::TcpStream::connect_timeout(&a, PREFLIGHT_CONNECT) {
+            Ok(_) => return Ok(()),
+            Err(e) => last = e.to_string(),
+        }
+    }
+    Err(refused(format!(
+        "no connection within {} s: {last}",
+        PREFLIGHT_CONNECT.as_secs()
+    )))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -194,5 +229,19 @@ mod tests {
         );
         assert_eq!(DriverAddress::parse("ur-rtde://"), None);
         assert_eq!(DriverAddress::parse("kuka"), None);
+    }
+
+    #[test]
+    fn a_controller_that_does_not_answer_is_found_before_anything_starts() {
+        let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        let port = listener.local_addr().unwrap().port();
+        assert!(answers("127.0.0.1", port).is_ok());
+        drop(listener);
+        let e = answers("127.0.0.1", port).unwrap_err().to_string();
+        assert!(e.contains(&format!("127.0.0.1:{port}")), "{e}");
+        let e = answers("no such host.invalid", port)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("not an address"), "{e}");
     }
 }

@@ -6,6 +6,9 @@
 //! [`oracle`] reasoner and the [`imagination`] world model, which plays
 //! scripted [`demo`]nstrations. [`robot`] wraps the world as a
 //! [`pa_core::Robot`]; [`collection`] samples adapter training data.
+// No panic on data, a peer or the system reaches a user: the
+// few exceptions carry an `allow` with their reason.
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
 
 pub mod collection;
 pub mod critic;

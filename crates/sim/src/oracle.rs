@@ -13,6 +13,8 @@ use crate::tasks::{
     clearance_m, distance_xy_m, held_by_both, in_zone, put_in, wiped_fraction, Goal, Skill, Step,
     Task, DIRT,
 };
+use crate::world::{SimWorld, MIN_PAD_OVERLAP_M, PALM_DEPTH_M};
+use pa_core::kinematics::origin;
 
 /// The oracle over a shared simulator.
 pub struct OracleReasoner {
@@ -69,6 +71,130 @@ fn out_of_reach(e: &pa_core::Embodiment, scene: &SceneState, task: Task) -> Opti
             )
         })
     })
+}
+
+/// What became of a grasp that holds nothing, from the world as it is now:
+/// each gripper's command and opening, where its fingers are against the
+/// object and whether they touch it. "The left gripper never closed", "...
+/// was still closing", "... closed above the cube", "... closed beside the
+/// drawer's handle, 0.021 m from it", "... closed on nothing".
+fn missed_grasp(w: &SimWorld, scene: &SceneState, step: Step) -> String {
+    let e = w.embodiment();
+    let Some(i) = scene.object_index(step.object) else {
+        return format!("there is no {} to grasp", step.object);
+    };
+    let obj = &scene.objects[i];
+    let noun = if obj.joint.is_some() {
+        format!("{}'s handle", obj.name)
+    } else {
+        obj.name.clone()
+    };
+    let free: Vec<usize> = (0..e.arms.len())
+        .filter(|a| !scene.holds.iter().any(|h| h.involves(*a)))
+        .collect();
+    if step.skill == Skill::GraspBoth && e.arms.len() == 2 {
+        let body_inv = obj.pose().inverse();
+        let parts: Vec<String> = (0..2)
+            .map(|a| {
+                let name = &e.arms[a].name;
+                let tcp = e.tcp(a, &scene.joints);
+                let d = obj
+                    .shape
+                    .signed_distance_m(body_inv.transform_point3(origin(&tcp)));
+                if !scene.gripper_closed[a] {
+                    format!("the {name} gripper never closed")
+                } else if d > 0.03 && !w.gripper_touches(a, i) {
+                    format!("the {name} gripper closed {d:.3} m from the {noun}")
+                } else if d < -0.02 {
+                    format!("the {name} gripper pressed {:.3} m into the {noun}", -d)
+                } else {
+                    format!("the {name} gripper touches the {noun}")
+                }
+            })
+            .collect();
+        let touching = parts
+            .iter()
+            .all(|p| p.ends_with(&format!("touches the {noun}")));
+        return if touching {
+            format!("both grippers touch the {noun} but do not press it from opposite sides")
+        } else {
+            format!(
+                "the {noun} is not pressed between both grippers: {}",
+                parts.join("; ")
+            )
+        };
+    }
+    // The gripper nearest the object among those holding nothing.
+    let nearest = free.iter().copied().min_by(|a, b| {
+        let d = |k: usize| (origin(&e.tcp(k, &scene.joints)) - obj.position_m).length();
+        d(*a).total_cmp(&d(*b))
+    });
+    let Some(a) = nearest else {
+        return format!("no free gripper was left to grasp the {noun}");
+    };
+    let arm = &e.arms[a];
+    let g = &arm.gripper;
+    let opening = e.gripper_opening(a, &scene.joints);
+    let width = obj.shape.grasp_width_m();
+    let name = &arm.name;
+    if !scene.gripper_closed[a] {
+        return format!(
+            "the {name} gripper never closed (it is open, {opening:.3} m): the {noun} was not caught"
+        );
+    }
+    if opening > width + 0.006 {
+        return format!(
+            "the {name} gripper was still closing when the motion ended ({opening:.3} m open, the {noun} is {width:.3} m wide): the {noun} was not caught"
+        );
+    }
+    // The object in the tool frame: x across the fingers' width, y along
+    // their closing, z along them toward the tips.
+    let tcp = e.tcp(a, &scene.joints);
+    let pose = obj.pose();
+    let p = tcp.inverse().transform_point3(obj.position_m);
+    let across = obj.shape.half_extent_along(pose, tcp.x_axis.truncate());
+    let along = obj.shape.half_extent_along(pose, tcp.z_axis.truncate());
+    let pad_top = g.tcp_offset_m - PALM_DEPTH_M;
+    let pad_tip = g.finger_length_m - g.tcp_offset_m;
+    let within = p.x.abs() <= g.finger_width_m / 2.0 + across && p.y.abs() <= g.max_opening_m / 2.0;
+    let overlap = pad_tip.min(p.z + along) - (-pad_top).max(p.z - along);
+    // Over (or under) it, near enough that the fingers nearly reached it.
+    if within && overlap < MIN_PAD_OVERLAP_M.min(along) && overlap > -0.03 {
+        let side = if p.z > 0.0 { "above" } else { "below" };
+        return if overlap <= 0.0 {
+            format!(
+                "the {name} gripper closed {side} the {noun}: its fingers end {:.3} m from it",
+                -overlap
+            )
+        } else {
+            format!(
+                "the {name} gripper closed {side} the {noun}: its fingers overlap it by {overlap:.3} m, at least {:.3} m needed",
+                MIN_PAD_OVERLAP_M.min(along)
+            )
+        };
+    }
+    // How far the fingers (the tool axis along the pads) are from the surface.
+    let body_inv = pose.inverse();
+    let gap = (0..=8)
+        .map(|k| {
+            let z = -pad_top + (pad_top + pad_tip) * k as f64 / 8.0;
+            let at = tcp.transform_point3(glam::DVec3::new(0.0, 0.0, z));
+            obj.shape.signed_distance_m(body_inv.transform_point3(at))
+        })
+        .fold(f64::INFINITY, f64::min);
+    // The fingers' span: the closed fingers stand the finger's thickness
+    // either side of the axis.
+    let gap = (gap - g.finger_thickness_m).max(0.0);
+    let off_centre = p.truncate().length();
+    if w.gripper_touches(a, i) || gap < 0.005 {
+        format!(
+            "the {name} gripper closed beside the {noun}, touching it but not around it ({off_centre:.3} m off its centre)"
+        )
+    } else if gap < 0.04 {
+        format!("the {name} gripper closed beside the {noun}, {gap:.3} m from it")
+    } else {
+        format!("the {name} gripper closed on nothing: the {noun} is {gap:.3} m from its fingers")
+    }
 }
 
 /// What a task puts in a container ("the item").
@@ -278,17 +404,8 @@ impl Reasoner for OracleReasoner {
         }
         let verdict = match step.skill {
             Skill::Grasp | Skill::GraspBoth => {
-                let jointed = scene.object(o).is_some_and(|x| x.joint.is_some());
-                Verdict::new(
-                    VerdictKind::Retry,
-                    if jointed {
-                        format!("the grippers closed but missed the {o}'s handle")
-                    } else {
-                        format!(
-                            "the grippers closed but the {o} was not caught; it is still on the table"
-                        )
-                    },
-                )
+                let w = lock(&self.world)?;
+                Verdict::new(VerdictKind::Retry, missed_grasp(&w, &scene, step))
             }
             Skill::Lift if held == 0 => Verdict::new(
                 VerdictKind::Replan,

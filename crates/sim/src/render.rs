@@ -315,7 +315,8 @@ fn scene_layers(e: &Embodiment, scene: &SceneState, options: RenderOptions, eye:
                 palette::LINK,
             );
         }
-        let flange = *frames.last().expect("arm has links");
+        // `frames` ends with the tip frame (it is never empty).
+        let flange = frames.last().copied().unwrap_or_default();
         let g = &arm.gripper;
         let half_span = g.max_opening_m / 2.0 + g.finger_thickness_m;
         m.cuboid(

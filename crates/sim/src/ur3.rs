@@ -14,12 +14,20 @@ pub const FRAME_SIZE_PX: u32 = 384;
 
 /// The bimanual UR3 embodiment: 14 joints (6 + gripper per arm), 14 keypoints
 /// (6 joints + gripper per arm) and 12 skeleton edges, so 40 adapter features.
+#[allow(
+    clippy::expect_used,
+    reason = "the file is compiled in, and the embodiment tests load it"
+)]
 pub fn embodiment() -> Embodiment {
     pa_embodiment::shipped(NAME).expect("the shipped ur3-bimanual file loads (tested)")
 }
 
 /// The third-person camera: across the table from the robots, looking down at
 /// the workspace.
+#[allow(
+    clippy::expect_used,
+    reason = "the file is compiled in, and the embodiment tests load it"
+)]
 pub fn third_person_camera() -> NamedCamera {
     embodiment()
         .named_camera("third-person")

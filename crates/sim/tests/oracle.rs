@@ -182,3 +182,85 @@ fn an_object_out_of_reach_aborts_and_a_dropped_first_object_replans() {
     assert_eq!(v.kind, VerdictKind::Abort, "{}", v.reason);
     assert!(v.reason.contains("out of the arms' reach"), "{}", v.reason);
 }
+
+/// The pick-the-cube world with `arm`'s tool centre pointing down at
+/// `offset_m` from the cube's centre, its gripper commanded `closed` at
+/// `opening_m`, settled a few physics steps; and the arm.
+fn gripper_near_cube(
+    seed: u64,
+    offset_m: glam::DVec3,
+    closed: bool,
+    opening_m: f64,
+) -> (SharedWorld, usize) {
+    let world = shared_world(ur3::embodiment(), Task::PickCube, seed);
+    {
+        let mut w = lock(&world).unwrap();
+        let e = w.embodiment().clone();
+        let mut scene = w.snapshot();
+        let cube = scene.objects[0].position_m;
+        let arm = pa_sim::demo::arm_for(&e, cube.y);
+        let target = pa_sim::ik::tcp_pointing_down(cube + offset_m, std::f64::consts::FRAC_PI_2);
+        let q = pa_sim::ik::solve_tcp(&e, arm, &target, &scene.joints).expect("IK near the cube");
+        let o = e.arm_offset(arm);
+        scene.joints[o..o + q.len()].copy_from_slice(&q);
+        scene.joints[e.gripper_index(arm)] = opening_m;
+        scene.gripper_closed[arm] = closed;
+        *w = SimWorld::new(e, scene);
+        w.settle(3);
+    }
+    let arm = {
+        let w = lock(&world).unwrap();
+        let y = w.snapshot().objects[0].position_m.y;
+        pa_sim::demo::arm_for(w.embodiment(), y)
+    };
+    (world, arm)
+}
+
+fn grasp_verdict(world: &SharedWorld) -> pa_core::Verdict {
+    let mut oracle = OracleReasoner::new(world.clone());
+    let o = observation();
+    let grasp = Step::new(Skill::Grasp, "cube").subtask();
+    oracle.judge("pick the cube", &grasp, &o, &o).unwrap()
+}
+
+#[test]
+fn a_missed_grasp_says_whether_the_gripper_closed_and_where() {
+    let name = |arm: usize| if arm == 0 { "left" } else { "right" };
+    // Around the cube, but the gripper never closed.
+    let (world, arm) = gripper_near_cube(2, glam::DVec3::ZERO, false, 0.1);
+    let v = grasp_verdict(&world);
+    assert_eq!(v.kind, VerdictKind::Retry, "{}", v.reason);
+    assert!(
+        v.reason
+            .contains(&format!("the {} gripper never closed", name(arm))),
+        "{}",
+        v.reason
+    );
+    assert!(!v.reason.contains("closed but"), "{}", v.reason);
+    // Closed 4 cm beside the cube's face.
+    let (world, arm) = gripper_near_cube(2, glam::DVec3::new(0.06, 0.0, 0.0), true, 0.0);
+    let v = grasp_verdict(&world);
+    assert_eq!(v.kind, VerdictKind::Retry, "{}", v.reason);
+    assert!(
+        v.reason
+            .contains(&format!("the {} gripper closed beside the cube", name(arm))),
+        "{}",
+        v.reason
+    );
+    // Closed far from it, on nothing.
+    let (world, _) = gripper_near_cube(2, glam::DVec3::new(0.0, 0.0, 0.15), true, 0.0);
+    let v = grasp_verdict(&world);
+    assert!(v.reason.contains("closed on nothing"), "{}", v.reason);
+    // Closing, but not yet closed when the motion ended (a slow gripper).
+    let (world, _) = gripper_near_cube(2, glam::DVec3::new(0.0, 0.0, 0.15), true, 0.08);
+    let v = grasp_verdict(&world);
+    assert!(v.reason.contains("still closing"), "{}", v.reason);
+    // Closed above it: the fingertips end over its top.
+    let (world, _) = gripper_near_cube(2, glam::DVec3::new(0.0, 0.0, 0.05), true, 0.0);
+    let v = grasp_verdict(&world);
+    assert!(v.reason.contains("closed above the cube"), "{}", v.reason);
+    // At the ready pose nothing closed at all.
+    let world = shared_world(ur3::embodiment(), Task::PickCube, 2);
+    let v = grasp_verdict(&world);
+    assert!(v.reason.contains("never closed"), "{}", v.reason);
+}

@@ -1,13 +1,17 @@
 //! H.264 MP4 files for PhysicalAgent's videos: written for every imagined
 //! video of a run (playable by common players and browsers) and read back
 //! for tools that work from files.
+// No panic on data, a peer or the system reaches a user: the
+// few exceptions carry an `allow` with their reason.
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
 
 use std::fs::File;
 use std::io::{BufReader, BufWriter};
 use std::path::Path;
 
 use mp4::{
-    AvcConfig, MediaConfig, Mp4Config, Mp4Reader, Mp4Sample, Mp4Writer, TrackConfig, TrackType,
+    AvcConfig, FourCC, MediaConfig, Mp4Config, Mp4Reader, Mp4Sample, Mp4Writer, TrackConfig,
+    TrackType,
 };
 use openh264::decoder::Decoder;
 use openh264::encoder::{BitRate, Encoder, EncoderConfig, FrameRate, FrameType, RateControlMode};
@@ -123,11 +127,11 @@ pub fn write_mp4(video: &Video, path: &Path) -> Result<(), VideoError> {
     let mut writer = Mp4Writer::write_start(
         file,
         &Mp4Config {
-            major_brand: str::parse("isom").expect("valid fourcc"),
+            major_brand: FourCC::from(*b"isom"),
             minor_version: 512,
-            compatible_brands: ["isom", "iso2", "avc1", "mp41"]
-                .iter()
-                .map(|b| str::parse(b).expect("valid fourcc"))
+            compatible_brands: [*b"isom", *b"iso2", *b"avc1", *b"mp41"]
+                .into_iter()
+                .map(FourCC::from)
                 .collect(),
             timescale: 1000,
         },

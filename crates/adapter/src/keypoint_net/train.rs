@@ -274,7 +274,7 @@ fn initialise(vars: &VarMap, seed: u64) -> candle_core::Result<()> {
     let data = vars
         .data()
         .lock()
-        .expect("the variables are not shared yet");
+        .map_err(|_| candle_core::Error::Msg("the network's variables were poisoned".into()))?;
     let mut names: Vec<&String> = data.keys().collect();
     names.sort();
     for name in names {
@@ -286,7 +286,7 @@ fn initialise(vars: &VarMap, seed: u64) -> candle_core::Result<()> {
         } else {
             let fan_in: usize = dims[1..].iter().product();
             let normal = Normal::new(0.0, (2.0 / fan_in.max(1) as f64).sqrt())
-                .expect("a positive deviation");
+                .map_err(|e| candle_core::Error::Msg(e.to_string()))?;
             (0..count).map(|_| normal.sample(&mut rng) as f32).collect()
         };
         var.set(&Tensor::from_vec(values, dims, &Device::Cpu)?)?;

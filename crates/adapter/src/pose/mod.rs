@@ -10,4 +10,6 @@ pub mod yolo;
 
 #[cfg(feature = "onnx")]
 pub use onnx::OnnxPoseDetector;
-pub use yolo::{ExportFacts, OutputLayout, PoseHead, PoseSettings};
+pub use yolo::{
+    ExportFacts, OpenSideFrom, OutputLayout, PoseHead, PoseSettings, DEFAULT_OPEN_INPUT_PX,
+};

@@ -4,9 +4,10 @@
 //! the model suppresses its own boxes) and mapped back to the frame.
 //!
 //! Every ONNX pose export Ultralytics makes loads: a fixed input or an open
-//! one (`dynamic=True`: batch, height and width left as symbols; run at
-//! [`PoseSettings::open_input_px`] with the stride's padding, one plan per
-//! input size), outputs before suppression or after it (`nms=True`, and
+//! one (`dynamic=True`: batch, height and width left as symbols; run at the
+//! size it was exported and trained at, its metadata's `imgsz`, unless
+//! [`PoseSettings::open_input_px`] gives another, with the stride's
+//! padding, one plan per input size), outputs before suppression or after it (`nms=True`, and
 //! end-to-end models such as YOLO26). The export's metadata (`kpt_shape`,
 //! `names`, `end2end`, `args`, `stride`) says what the model finds; a model
 //! whose keypoints are not the robot's is refused when it loads.
@@ -21,7 +22,9 @@ pub use tract_onnx;
 use tract_onnx::prelude::*;
 use tract_onnx::tract_hir::infer::Factoid;
 
-use super::yolo::{decode, nms, robot_keypoints, ExportFacts, Letterbox, OutputLayout, PoseHead};
+use super::yolo::{
+    decode, nms, robot_keypoints, ExportFacts, Letterbox, OpenSideFrom, OutputLayout, PoseHead,
+};
 use super::PoseSettings;
 use crate::detector::{KeypointDetector, Keypoints};
 use crate::AdapterError;
@@ -45,8 +48,17 @@ struct Plan {
 enum InputSize {
     /// Width, height, pixels.
     Fixed(u32, u32),
-    /// Left as symbols by the export; the stride's multiple is padded to.
-    Open { stride: u32 },
+    /// Left as symbols by the export: run with its longer side at `side`
+    /// (chosen as [`PoseSettings::open_side`] says, `from`), the other
+    /// padded to the stride's multiple.
+    Open {
+        /// The model's largest stride, pixels.
+        stride: u32,
+        /// The longer side of the input, pixels.
+        side: u32,
+        /// Where `side` came from.
+        from: OpenSideFrom,
+    },
 }
 
 /// A loaded pose model.
@@ -99,7 +111,7 @@ impl OnnxPoseDetector {
             .flat_map(|g| &g.node)
             .any(|n| n.op_type == "NonMaxSuppression");
         let source = onnx.model_for_proto_model(&proto).map_err(bad)?;
-        let input = input_size(&source, &facts)
+        let input = input_size(&source, &facts, &settings)
             .map_err(|e| AdapterError::Data(format!("{}: {e}", path.display())))?;
         let detector = Self {
             source,
@@ -111,10 +123,9 @@ impl OnnxPoseDetector {
             settings,
             path: path.to_path_buf(),
         };
-        let side = settings.open_input_px;
         let (w, h) = match input {
             InputSize::Fixed(w, h) => (w, h),
-            InputSize::Open { .. } => (side, side),
+            InputSize::Open { side, .. } => (side, side),
         };
         let blank = Image {
             width: w,
@@ -141,11 +152,22 @@ impl OnnxPoseDetector {
         }
     }
 
+    /// For an open input, the longer side it is run at, pixels, and where
+    /// that came from; `None` for a fixed input.
+    pub fn open_side(&self) -> Option<(u32, OpenSideFrom)> {
+        match self.input {
+            InputSize::Fixed(..) => None,
+            InputSize::Open { side, from, .. } => Some((side, from)),
+        }
+    }
+
     /// How the model's output is laid out (for an open input, at the
-    /// square input of [`PoseSettings::open_input_px`]).
+    /// square input of the side it is run at).
     pub fn head(&self) -> Result<PoseHead, AdapterError> {
-        let side = self.settings.open_input_px;
-        let size = self.fixed_input_size().unwrap_or((side, side));
+        let size = match self.input {
+            InputSize::Fixed(w, h) => (w, h),
+            InputSize::Open { side, .. } => (side, side),
+        };
         self.plan(size)
             .map(|p| p.head)
             .map_err(|e| AdapterError::Data(format!("{}: {e}", self.path.display())))
@@ -154,8 +176,7 @@ impl OnnxPoseDetector {
     fn letterbox(&self, frame: (u32, u32)) -> Letterbox {
         match self.input {
             InputSize::Fixed(w, h) => Letterbox::fit(frame, (w, h), None),
-            InputSize::Open { stride } => {
-                let side = self.settings.open_input_px;
+            InputSize::Open { stride, side, .. } => {
                 Letterbox::fit(frame, (side, side), Some(stride))
             }
         }
@@ -303,24 +324,47 @@ fn tensor_before_suppression(
 
 /// The input's size from the model's input fact: `[1, 3, H, W]` with
 /// concrete sides, or open where a side is a symbol.
-fn input_size(model: &InferenceModel, facts: &ExportFacts) -> Result<InputSize, String> {
+fn input_size(
+    model: &InferenceModel,
+    facts: &ExportFacts,
+    settings: &PoseSettings,
+) -> Result<InputSize, String> {
     let fact = model.input_fact(0).map_err(|e| format!("{e:#}"))?;
     let dims: Vec<Option<i64>> = fact
         .shape
         .dims()
         .map(|d| d.concretize().and_then(|d| d.as_i64()))
         .collect();
-    match dims[..] {
-        [batch, Some(3), Some(h), Some(w)] if batch.is_none_or(|b| b == 1) && h > 0 && w > 0 => {
-            Ok(InputSize::Fixed(w as u32, h as u32))
-        }
-        [batch, Some(3), _, _] if batch.is_none_or(|b| b == 1) => Ok(InputSize::Open {
-            stride: facts.stride.unwrap_or(DEFAULT_STRIDE_PX),
-        }),
-        _ => Err(format!(
+    input_size_of(&dims, facts, settings).ok_or_else(|| {
+        format!(
             "a pose model's input is [1, 3, height, width]; this one is {:?}",
             fact.shape
-        )),
+        )
+    })
+}
+
+/// The input's size from its dimensions (`None` where a symbol): fixed
+/// where both sides are numbers (whatever the settings say), else open,
+/// run at the side [`PoseSettings::open_side`] chooses; `None` when the
+/// dimensions are not `[1, 3, H, W]`.
+fn input_size_of(
+    dims: &[Option<i64>],
+    facts: &ExportFacts,
+    settings: &PoseSettings,
+) -> Option<InputSize> {
+    match dims[..] {
+        [batch, Some(3), Some(h), Some(w)] if batch.is_none_or(|b| b == 1) && h > 0 && w > 0 => {
+            Some(InputSize::Fixed(w as u32, h as u32))
+        }
+        [batch, Some(3), _, _] if batch.is_none_or(|b| b == 1) => {
+            let (side, from) = settings.open_side(facts);
+            Some(InputSize::Open {
+                stride: facts.stride.filter(|s| *s > 0).unwrap_or(DEFAULT_STRIDE_PX),
+                side,
+                from,
+            })
+        }
+        _ => None,
     }
 }
 
@@ -334,15 +378,105 @@ impl KeypointDetector for OnnxPoseDetector {
     fn describe(&self) -> String {
         let input = match self.input {
             InputSize::Fixed(w, h) => format!("{w} x {h} input"),
-            InputSize::Open { stride } => format!(
-                "open input run at {} px, stride {stride}",
-                self.settings.open_input_px
-            ),
+            InputSize::Open { stride, side, from } => {
+                let why = match from {
+                    OpenSideFrom::Given => "as given",
+                    OpenSideFrom::Export => "its export's imgsz",
+                    OpenSideFrom::Default => "no imgsz in its metadata",
+                };
+                format!("open input run at {side} px ({why}), stride {stride}")
+            }
         };
         format!(
             "ONNX pose model {} ({input}, {} keypoints)",
             self.path.display(),
             self.keypoints
         )
+    }
+
+    /// `pose model FILE at WxH px`: the file's name and the input a frame
+    /// of `frame_px` is run at.
+    fn describe_at(&self, frame_px: [u32; 2]) -> String {
+        let name = self
+            .path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| self.path.display().to_string());
+        let (w, h) = self.input_size_for((frame_px[0], frame_px[1]));
+        format!("pose model {name} at {w}x{h} px")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn exported_at(imgsz: &str) -> ExportFacts {
+        ExportFacts::from_properties([("imgsz", imgsz), ("stride", "32")])
+    }
+
+    #[test]
+    fn an_open_input_is_run_at_its_export_s_imgsz_and_a_given_size_wins() {
+        let open = [None, Some(3), None, None];
+        let facts = exported_at("[384, 384]");
+        assert_eq!(
+            input_size_of(&open, &facts, &PoseSettings::default()),
+            Some(InputSize::Open {
+                stride: 32,
+                side: 384,
+                from: OpenSideFrom::Export
+            })
+        );
+        let given = PoseSettings {
+            open_input_px: Some(640),
+            ..PoseSettings::default()
+        };
+        assert_eq!(
+            input_size_of(&open, &facts, &given),
+            Some(InputSize::Open {
+                stride: 32,
+                side: 640,
+                from: OpenSideFrom::Given
+            })
+        );
+        // Without metadata: 640, and the default stride.
+        assert_eq!(
+            input_size_of(&open, &ExportFacts::default(), &PoseSettings::default()),
+            Some(InputSize::Open {
+                stride: DEFAULT_STRIDE_PX,
+                side: 640,
+                from: OpenSideFrom::Default
+            })
+        );
+        // A batch of one with open sides is open too.
+        assert!(matches!(
+            input_size_of(&[Some(1), Some(3), None, None], &facts, &given),
+            Some(InputSize::Open { side: 640, .. })
+        ));
+    }
+
+    #[test]
+    fn a_fixed_input_keeps_its_size_whatever_the_settings_and_metadata_say() {
+        let given = PoseSettings {
+            open_input_px: Some(640),
+            ..PoseSettings::default()
+        };
+        let facts = exported_at("[384, 384]");
+        let fixed = [Some(1), Some(3), Some(256), Some(320)];
+        for settings in [PoseSettings::default(), given] {
+            assert_eq!(
+                input_size_of(&fixed, &facts, &settings),
+                Some(InputSize::Fixed(320, 256))
+            );
+        }
+        assert_eq!(
+            input_size_of(&[Some(1), Some(1), None, None], &facts, &given),
+            None,
+            "one channel is no pose model's input"
+        );
+        assert_eq!(
+            input_size_of(&[Some(2), Some(3), None, None], &facts, &given),
+            None
+        );
     }
 }

@@ -23,8 +23,12 @@ pub struct PoseSettings {
     pub keypoint_threshold: f32,
     /// The longer side a model with an open input size is run at, pixels
     /// (the predictor's `imgsz`); the other side is padded only to a
-    /// multiple of the model's stride, as Ultralytics does.
-    pub open_input_px: u32,
+    /// multiple of the model's stride, as Ultralytics does. `None` (the
+    /// default): the size the model was exported at (the longer side of its
+    /// metadata's `imgsz`, which is what it was trained at), or
+    /// [`DEFAULT_OPEN_INPUT_PX`] when the metadata does not say. A size
+    /// given here wins over the metadata; a fixed input ignores it.
+    pub open_input_px: Option<u32>,
 }
 
 impl Default for PoseSettings {
@@ -33,7 +37,37 @@ impl Default for PoseSettings {
             score_threshold: 0.25,
             iou_threshold: 0.7,
             keypoint_threshold: 0.5,
-            open_input_px: 640,
+            open_input_px: None,
+        }
+    }
+}
+
+/// The longer side an open input is run at when neither the settings nor
+/// the export's metadata say (Ultralytics' predictor's default `imgsz`).
+pub const DEFAULT_OPEN_INPUT_PX: u32 = 640;
+
+/// Where the side an open input is run at came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum OpenSideFrom {
+    /// [`PoseSettings::open_input_px`], given by the caller.
+    Given,
+    /// The export's metadata (`imgsz`).
+    Export,
+    /// Neither: [`DEFAULT_OPEN_INPUT_PX`].
+    Default,
+}
+
+impl PoseSettings {
+    /// The longer side a model with an open input is run at, pixels, and
+    /// where it came from: the one given in the settings, else the longer
+    /// side of the export's `imgsz`, else [`DEFAULT_OPEN_INPUT_PX`].
+    pub fn open_side(&self, facts: &ExportFacts) -> (u32, OpenSideFrom) {
+        if let Some(side) = self.open_input_px.filter(|s| *s > 0) {
+            return (side, OpenSideFrom::Given);
+        }
+        match facts.image_size.map(|(h, w)| h.max(w)).filter(|s| *s > 0) {
+            Some(side) => (side, OpenSideFrom::Export),
+            None => (DEFAULT_OPEN_INPUT_PX, OpenSideFrom::Default),
         }
     }
 }
@@ -673,6 +707,42 @@ mod tests {
         assert_eq!(head.layout, OutputLayout::EndToEnd);
         assert!(PoseHead::of(&[1, 47, 3024], 14, &facts).is_err());
         assert!(PoseHead::of(&[1, 2, 3, 4], 14, &none).is_err());
+    }
+
+    #[test]
+    fn an_open_input_runs_at_the_export_s_imgsz_unless_a_size_is_given() {
+        let exported = |imgsz: &str| ExportFacts::from_properties([("imgsz", imgsz)]);
+        let at_384 = exported("[384, 384]");
+        let defaults = PoseSettings::default();
+        assert_eq!(defaults.open_side(&at_384), (384, OpenSideFrom::Export));
+        // The longer side of a rectangular imgsz (height, width).
+        assert_eq!(
+            defaults.open_side(&exported("[384, 640]")),
+            (640, OpenSideFrom::Export)
+        );
+        assert_eq!(
+            defaults.open_side(&exported("320")),
+            (320, OpenSideFrom::Export)
+        );
+        // A size given wins over the metadata.
+        let given = PoseSettings {
+            open_input_px: Some(640),
+            ..defaults
+        };
+        assert_eq!(given.open_side(&at_384), (640, OpenSideFrom::Given));
+        // No imgsz in the metadata (or a zero one): the predictor's 640.
+        assert_eq!(
+            defaults.open_side(&ExportFacts::default()),
+            (640, OpenSideFrom::Default)
+        );
+        assert_eq!(
+            defaults.open_side(&exported("[0, 0]")),
+            (640, OpenSideFrom::Default)
+        );
+        // The letterbox and stride padding are those of the side chosen:
+        // a 1280 x 720 frame at 384 is 384 x 216, padded to 224 (stride 32).
+        let lb = Letterbox::fit((1280, 720), (384, 384), Some(32));
+        assert_eq!((lb.scaled, lb.input), ((384, 216), (384, 224)));
     }
 
     #[test]

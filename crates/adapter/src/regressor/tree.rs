@@ -265,7 +265,11 @@ impl<'a> Grower<'a> {
                 break;
             };
             let leaf = leaves.swap_remove(pick);
-            let s = leaf.split.expect("picked leaves have splits");
+            // Only leaves with a split are picked.
+            let Some(s) = leaf.split else {
+                done.push(leaf);
+                continue;
+            };
             // Partition the leaf's rows: bin <= s.bin first.
             let f = self.features;
             let (mut lo, mut hi) = (leaf.start, leaf.end);

@@ -107,7 +107,7 @@ pub(super) fn evaluate_candidate(
                     .first()
                     .map(|f| [f.width, f.height])
                     .unwrap_or([0, 0]);
-                let report = verifier.check(
+                let mut report = verifier.check(
                     &trajectory,
                     &Evidence {
                         keypoints_px: &read.keypoints_px,
@@ -115,6 +115,9 @@ pub(super) fn evaluate_candidate(
                         fps: video.fps,
                     },
                 );
+                report
+                    .findings
+                    .extend(found_nowhere(&read.keypoints_px, adapter, frame_size_px));
                 CandidateOutcome::Read(Box::new(ReadCandidate {
                     video,
                     read,
@@ -132,6 +135,29 @@ pub(super) fn evaluate_candidate(
         reason: None,
         refused_by_judge: false,
     }
+}
+
+/// When not one keypoint was found in any frame: what looked for them (a
+/// pose model's file and the input size it ran the frames at, as the
+/// adapter says) found the robot in no frame. A model run at another size
+/// than it was trained at, or made for another robot, finds nothing, and
+/// the percentage of keypoints missing alone does not say which model.
+fn found_nowhere(
+    keypoints_px: &[Vec<Option<[f64; 2]>>],
+    adapter: &dyn Adapter,
+    frame_px: [u32; 2],
+) -> Option<String> {
+    let mut all = keypoints_px.iter().flatten().peekable();
+    if all.peek().is_none() || !all.all(Option::is_none) {
+        return None;
+    }
+    let source = adapter.keypoint_source(frame_px)?;
+    Some(format!(
+        "{source} found the robot in no frame of the video ({} frames of {}x{} px)",
+        keypoints_px.len(),
+        frame_px[0],
+        frame_px[1]
+    ))
 }
 
 /// Has `judge` score the candidates the verifier accepted (in one call),
@@ -250,4 +276,47 @@ fn record_seed(attempt: usize, subtask: &Subtask) -> u64 {
         (h ^ b as u64).wrapping_mul(0x1000_0000_01b3)
     });
     h ^ (attempt as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An adapter that only says what finds its keypoints.
+    struct Said(Option<&'static str>);
+
+    impl Adapter for Said {
+        fn video_to_trajectory(
+            &self,
+            _: &pa_core::Video,
+        ) -> pa_core::Result<pa_core::AdapterOutput> {
+            Err(pa_core::Error::Adapter("not read here".into()))
+        }
+
+        fn keypoint_source(&self, frame_px: [u32; 2]) -> Option<String> {
+            self.0
+                .map(|name| format!("pose model {name} at {}x{} px", frame_px[0] / 2, 384))
+        }
+    }
+
+    #[test]
+    fn a_robot_found_in_no_frame_is_said_with_the_model_and_its_input_size() {
+        let model = Said(Some("yolo.onnx"));
+        let none = vec![vec![None; 3]; 4];
+        let note = found_nowhere(&none, &model, [1280, 720]).unwrap();
+        assert_eq!(
+            note,
+            "pose model yolo.onnx at 640x384 px found the robot in no frame of the video (4 frames of 1280x720 px)"
+        );
+        // One keypoint in one frame is a robot found: the verifier's
+        // percentage says the rest.
+        let mut one = none.clone();
+        one[2][1] = Some([10.0, 20.0]);
+        assert_eq!(found_nowhere(&one, &model, [1280, 720]), None);
+        // No frames or no keypoints: nothing looked; an adapter that does
+        // not say what looks adds nothing.
+        assert_eq!(found_nowhere(&[], &model, [1280, 720]), None);
+        assert_eq!(found_nowhere(&[vec![]], &model, [1280, 720]), None);
+        assert_eq!(found_nowhere(&none, &Said(None), [1280, 720]), None);
+    }
 }

@@ -16,7 +16,7 @@ use crate::ahead::Ahead;
 use crate::conditioning::{ConditioningSettings, JointModel};
 use crate::operator::Operator;
 use pa_record::{slug, Ending, RecordError, RunRecord, RunSummary, StepRecord};
-use step::{robot_kind, run_step, Lookahead, StepAt, StepContext, StepOutcome};
+use step::{run_step, Broke, Lookahead, StepAt, StepContext, StepOutcome};
 
 /// The stages the loop drives, as trait objects.
 pub struct Stages<'a> {
@@ -122,7 +122,7 @@ pub fn run_task(
     let mut attempt = 1;
     let mut plans = 0;
     let mut fatal: Option<String> = None;
-    let mut robot_failure: Option<pa_core::RobotFailure> = None;
+    let mut broke: Option<Broke> = None;
 
     let mut make_plan = |reasoner: &mut dyn Reasoner,
                          robot: &mut dyn Robot,
@@ -146,7 +146,7 @@ pub fn run_task(
         Ok(p) => p,
         Err(e) => {
             fatal = Some(format!("planning failed: {e}"));
-            robot_failure = robot_kind(&e);
+            broke = Some(Broke::of(&e));
             Plan::default()
         }
     };
@@ -221,7 +221,7 @@ pub fn run_task(
             StepOutcome::Judged(v, e, a) => (v, e, a),
             StepOutcome::Fatal(e, kind) => {
                 fatal = Some(e);
-                robot_failure = kind;
+                broke = Some(kind);
                 break;
             }
             StepOutcome::Faulted(reason) => {
@@ -299,7 +299,7 @@ pub fn run_task(
                         Ok(p) => plan = p,
                         Err(e) => {
                             fatal = Some(format!("replanning failed: {e}"));
-                            robot_failure = robot_kind(&e);
+                            broke = Some(Broke::of(&e));
                         }
                     }
                     next = 0;
@@ -323,8 +323,11 @@ pub fn run_task(
         first_attempt_success: success && attempt == 1,
         executions,
         ending,
+        error_stage: fatal
+            .as_ref()
+            .map(|_| broke.map_or(pa_record::ErrorStage::Execution, |b| b.stage)),
         error: fatal,
-        robot_failure,
+        robot_failure: broke.and_then(|b| b.robot),
         history,
         wall_time_s: started.elapsed().as_secs_f64(),
         ahead_dropped,

@@ -14,7 +14,7 @@ use super::{LoopSettings, Stages};
 use crate::ahead::Ahead;
 use crate::conditioning::JointModel;
 use crate::operator::{peak_speed_fractions, Decision, PendingExecution};
-use pa_record::{RecordError, RunRecord, StepTrajectory};
+use pa_record::{ErrorStage, RecordError, RunRecord, StepTrajectory};
 
 /// What every step of a run works with.
 pub(super) struct StepContext<'c, 's> {
@@ -53,8 +53,8 @@ pub(super) enum StepOutcome {
     /// The verdict, whether the robot moved, and whether the videos were
     /// generated ahead.
     Judged(Verdict, bool, bool),
-    /// The loop cannot go on: why, and how the robot failed when it did.
-    Fatal(String, Option<RobotFailure>),
+    /// The loop cannot go on: why, and where it broke.
+    Fatal(String, Broke),
     /// The robot moved and did not follow (or was stopped): the loop ends,
     /// the step is recorded as executed.
     Faulted(String),
@@ -62,9 +62,9 @@ pub(super) enum StepOutcome {
 
 /// Why a step stopped early.
 enum Stop {
-    /// The loop cannot go on (the robot or the reasoner failed); how the
-    /// robot failed, when it did.
-    Fatal(String, Option<RobotFailure>),
+    /// The loop cannot go on (the robot or the reasoner failed): why, and
+    /// where it broke.
+    Fatal(String, Broke),
     /// This attempt failed before the robot moved; the next one may work.
     Retry(String),
     /// The robot did not follow what it was sent (what it executed is recorded).
@@ -82,7 +82,32 @@ impl From<RecordError> for Stop {
 }
 
 fn fatal(what: &'static str) -> impl Fn(pa_core::Error) -> Stop {
-    move |e| Stop::Fatal(format!("{what} failed: {e}"), robot_kind(&e))
+    move |e| Stop::Fatal(format!("{what} failed: {e}"), Broke::of(&e))
+}
+
+/// Where the loop broke, for the run's summary: the stage, and how the
+/// robot failed when it was the robot.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Broke {
+    pub(super) stage: ErrorStage,
+    pub(super) robot: Option<RobotFailure>,
+}
+
+impl Broke {
+    /// Where `e` broke the loop.
+    pub(super) fn of(e: &pa_core::Error) -> Self {
+        Self {
+            stage: ErrorStage::of(e),
+            robot: robot_kind(e),
+        }
+    }
+
+    fn reasoner() -> Self {
+        Self {
+            stage: ErrorStage::Reasoner,
+            robot: None,
+        }
+    }
 }
 
 /// How the robot failed, when `e` is the robot's error.
@@ -394,7 +419,7 @@ pub(super) fn run_step(
         let tell = |text: &str| -> Result<(), Stop> {
             reasoner
                 .lock()
-                .map_err(|_| Stop::Fatal("the reasoner panicked".into(), None))?
+                .map_err(|_| Stop::Fatal("the reasoner panicked".into(), Broke::reasoner()))?
                 .feedback(subtask, text);
             Ok(())
         };
@@ -559,7 +584,10 @@ pub(super) fn run_step(
                 let verdict = reasoner
                     .lock()
                     .map_err(|_| {
-                        Stop::Fatal("the reasoner panicked while generating ahead".into(), None)
+                        Stop::Fatal(
+                            "the reasoner panicked while generating ahead".into(),
+                            Broke::reasoner(),
+                        )
                     })?
                     .judge(instruction, subtask, &before, &after)
                     .map_err(fatal("judging the attempt"));

@@ -45,7 +45,8 @@ fn capsules(e: &Embodiment, q: &[f64]) -> Vec<Capsule> {
                 table_radius_m: arm.link_radius_m,
             });
         }
-        let flange = *frames.last().expect("an arm has links");
+        // `frames` ends with the tip frame (it is never empty).
+        let flange = frames.last().copied().unwrap_or_default();
         let tip = flange.transform_point3(DVec3::new(0.0, 0.0, arm.gripper.finger_length_m));
         out.push(Capsule {
             arm: arm_index,

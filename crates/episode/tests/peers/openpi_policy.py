@@ -7,12 +7,20 @@ listening on 127.0.0.1, writes what it received to RECORD (JSON), and
 stops when its standard input closes.
 
     python3 openpi_policy.py MODE RECORD
-    MODE: follow | disconnect | garbage | stall | error
+    MODE: follow | disconnect | garbage | stall | error | ping-stall | ping-silent
+
+ping-stall answers the handshake with its metadata, then never answers an
+observation; ping-silent never sends its metadata. Both keep the
+connection alive meanwhile with websocket keepalive pings every 0.25 s
+(websockets' ping_interval, 20 s by default), as a stuck server does, and
+write the round trip of the last ping the client answered to RECORD
+({"ping_latency_s": ...}, 0 until one was answered).
 """
 
 import json
 import sys
 import threading
+import time
 
 import numpy as np
 import websockets.sync.server
@@ -23,7 +31,20 @@ seen = []
 HORIZON = 5
 
 
+PINGING = mode in ("ping-stall", "ping-silent")
+
+
+def keep_pinging(ws):
+    """Never answer; say how the client answers the keepalive pings."""
+    while True:
+        with open(record_path, "w") as f:
+            json.dump({"ping_latency_s": ws.latency}, f)
+        time.sleep(0.1)
+
+
 def handler(ws):
+    if mode == "ping-silent":
+        keep_pinging(ws)
     ws.send(msgpack_numpy.packb({"policy": "scripted", "horizon": HORIZON}))
     for message in ws:
         obs = msgpack_numpy.unpackb(message)
@@ -48,6 +69,8 @@ def handler(ws):
             continue
         if mode == "stall":
             threading.Event().wait(3600)
+        if mode == "ping-stall":
+            keep_pinging(ws)
         if mode == "error":
             ws.send("Traceback (most recent call last):\n  ValueError: bad observation")
             continue
@@ -56,7 +79,14 @@ def handler(ws):
         ws.send(msgpack_numpy.packb({"actions": actions, "server_timing": {"infer_ms": 1.0}}))
 
 
-server = websockets.sync.server.serve(handler, "127.0.0.1", 0, compression=None, max_size=None)
+server = websockets.sync.server.serve(
+    handler,
+    "127.0.0.1",
+    0,
+    compression=None,
+    max_size=None,
+    ping_interval=0.25 if PINGING else 20,
+)
 port = server.socket.getsockname()[1]
 threading.Thread(target=server.serve_forever, daemon=True).start()
 print(f"ready {port}", flush=True)

@@ -5,7 +5,7 @@ use std::fmt::Write as _;
 
 use serde::{Deserialize, Serialize};
 
-use crate::stats::wilson;
+use crate::stats::{defined_or_why, mean, show, wilson, Stat};
 
 use super::{parse_method, CriticChoice, EpisodeResult};
 
@@ -29,20 +29,27 @@ pub struct MethodComparison {
     pub candidates: usize,
     /// Whether the next subtask's videos were generated ahead.
     pub generate_ahead: bool,
-    /// Episodes run.
+    /// Episodes run and judged (those that ended in an error apart).
     pub episodes: usize,
-    /// Fraction that succeeded in their first attempt, with a 95% Wilson interval.
-    pub first_attempt_success: [f64; 3],
+    /// Episodes that ended in an error: left out of every number below.
+    pub errors: usize,
+    /// Fraction that succeeded in their first attempt, with a 95% Wilson
+    /// interval: [estimate, lower, upper].
+    #[serde(with = "defined_or_why")]
+    pub first_attempt_success: Stat<[f64; 3]>,
     /// Fraction that succeeded at all, with a 95% Wilson interval.
-    pub final_success: [f64; 3],
+    #[serde(with = "defined_or_why")]
+    pub final_success: Stat<[f64; 3]>,
     /// Mean attempts per episode.
-    pub mean_attempts: f64,
+    #[serde(with = "defined_or_why")]
+    pub mean_attempts: Stat<f64>,
     /// Executions whose step was not judged done, in all.
     pub wasted_executions: usize,
     /// Batches of videos generated ahead and not used, in all.
     pub ahead_dropped: usize,
     /// Mean wall time of an episode, seconds.
-    pub mean_wall_time_s: f64,
+    #[serde(with = "defined_or_why")]
+    pub mean_wall_time_s: Stat<f64>,
     /// Mean wall time of the successful episodes, seconds.
     pub mean_time_to_success_s: Option<f64>,
     /// Videos generated in all (candidates, regenerations, made ahead).
@@ -66,45 +73,38 @@ pub fn compare_methods(
     methods
         .iter()
         .map(|m| {
-            let eps: Vec<&EpisodeResult> = results.iter().filter(|r| &r.method == m).collect();
+            let all = results.iter().filter(|r| &r.method == m);
+            let errors = all.clone().filter(|r| r.errored()).count();
+            let eps: Vec<&EpisodeResult> = all.filter(|r| !r.errored()).collect();
             let n = eps.len();
-            let rate = |k: usize| {
-                wilson(k, n, 0.95)
-                    .map(|w| [w.estimate, w.lower, w.upper])
-                    .unwrap_or([0.0; 3])
-            };
+            let rate = |k: usize| wilson(k, n, 0.95).map(|w| [w.estimate, w.lower, w.upper]);
             let successes: Vec<&&EpisodeResult> = eps.iter().filter(|r| r.success).collect();
-            let mean = |v: &mut dyn Iterator<Item = f64>, count: usize| {
-                v.sum::<f64>() / count.max(1) as f64
-            };
+            let mean_of = |v: &mut dyn Iterator<Item = f64>| mean(&v.collect::<Vec<_>>());
+
             let parsed = parse_method(m).unwrap_or_default();
             MethodComparison {
                 method: m.clone(),
                 candidates: parsed.candidates.max(1),
                 generate_ahead: parsed.ahead,
                 episodes: n,
+                errors,
                 first_attempt_success: rate(eps.iter().filter(|r| r.first_attempt_success).count()),
                 final_success: rate(successes.len()),
-                mean_attempts: mean(&mut eps.iter().map(|r| r.attempts as f64), n),
+                mean_attempts: mean_of(&mut eps.iter().map(|r| r.attempts as f64)),
                 wasted_executions: eps.iter().map(|r| r.wasted_executions).sum(),
                 ahead_dropped: eps.iter().map(|r| r.ahead_dropped).sum(),
-                mean_wall_time_s: mean(&mut eps.iter().map(|r| r.wall_time_s), n),
-                mean_time_to_success_s: (!successes.is_empty()).then(|| {
-                    mean(
-                        &mut successes.iter().map(|r| r.wall_time_s),
-                        successes.len(),
-                    )
-                }),
+                mean_wall_time_s: mean_of(&mut eps.iter().map(|r| r.wall_time_s)),
+                mean_time_to_success_s: mean_of(&mut successes.iter().map(|r| r.wall_time_s)).ok(),
                 videos_generated: eps.iter().map(|r| r.videos_generated).sum(),
-                mean_model_wait_to_success_s: (!successes.is_empty()).then(|| {
+                mean_model_wait_to_success_s: {
                     let k = parsed.candidates.max(1) as f64;
-                    mean(
+                    mean_of(
                         &mut successes
                             .iter()
                             .map(|r| r.videos_generated as f64 / k * world_model_s),
-                        successes.len(),
                     )
-                }),
+                    .ok()
+                },
                 critic_accuracy: match parsed.critic {
                     Some(CriticChoice::StandIn { accuracy }) => Some(accuracy),
                     _ => None,
@@ -115,13 +115,15 @@ pub fn compare_methods(
 }
 
 /// "70% [55, 82]": a rate and its interval, in percent.
-fn percent_with_interval(r: &[f64; 3]) -> String {
-    format!(
-        "{:.0}% [{:.0}, {:.0}]",
-        100.0 * r[0],
-        100.0 * r[1],
-        100.0 * r[2]
-    )
+fn percent_with_interval(r: &Stat<[f64; 3]>) -> String {
+    show(r, |r| {
+        format!(
+            "{:.0}% [{:.0}, {:.0}]",
+            100.0 * r[0],
+            100.0 * r[1],
+            100.0 * r[2]
+        )
+    })
 }
 
 /// The first-attempt comparison's report (Markdown).
@@ -139,22 +141,23 @@ pub fn report_first_attempt(rows: &[MethodComparison], latency: LatencyNote) -> 
             "moves as fast as the simulator runs"
         }
     );
-    s.push_str("| method | K | ahead | episodes | first-attempt success | final success | mean attempts | wasted executions | videos generated | ahead dropped | mean wall time | mean time to success |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    s.push_str("| method | K | ahead | episodes | errors | first-attempt success | final success | mean attempts | wasted executions | videos generated | ahead dropped | mean wall time | mean time to success |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for r in rows {
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {} | {:.2} | {} | {} | {} | {:.1} s | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             r.method,
             r.candidates,
             if r.generate_ahead { "on" } else { "off" },
             r.episodes,
+            r.errors,
             percent_with_interval(&r.first_attempt_success),
             percent_with_interval(&r.final_success),
-            r.mean_attempts,
+            show(&r.mean_attempts, |m| format!("{m:.2}")),
             r.wasted_executions,
             r.videos_generated,
             r.ahead_dropped,
-            r.mean_wall_time_s,
+            show(&r.mean_wall_time_s, |t| format!("{t:.1} s")),
             r.mean_time_to_success_s
                 .map(|t| format!("{t:.1} s"))
                 .unwrap_or_else(|| "-".into())
@@ -163,13 +166,13 @@ pub fn report_first_attempt(rows: &[MethodComparison], latency: LatencyNote) -> 
     if let Some(a) = rows.first() {
         s.push('\n');
         for b in &rows[1..] {
-            let _ = write!(
-                s,
-                "- {} against {}: wall time {:.2}x",
-                b.method,
-                a.method,
-                b.mean_wall_time_s / a.mean_wall_time_s.max(1e-9)
-            );
+            let _ = write!(s, "- {} against {}: wall time ", b.method, a.method);
+            match (&b.mean_wall_time_s, &a.mean_wall_time_s) {
+                (Ok(tb), Ok(ta)) => {
+                    let _ = write!(s, "{:.2}x", tb / ta.max(1e-9));
+                }
+                _ => s.push_str("not defined (a method has no judged episodes)"),
+            }
             if let (Some(tb), Some(ta)) = (b.mean_time_to_success_s, a.mean_time_to_success_s) {
                 let _ = write!(s, ", time to success {:.2}x", tb / ta.max(1e-9));
             }
@@ -233,7 +236,10 @@ pub fn break_even(rows: &[MethodComparison]) -> Option<BreakEven> {
     };
     // Higher is better for success, lower for time: both as "margin >= 0".
     let success = crossing(&points(&|r| {
-        Some(r.first_attempt_success[0] - baseline.first_attempt_success[0])
+        Some(
+            r.first_attempt_success.as_ref().ok()?[0]
+                - baseline.first_attempt_success.as_ref().ok()?[0],
+        )
     }));
     let time = baseline
         .mean_time_to_success_s
@@ -324,19 +330,25 @@ pub fn plot_critic_accuracy(
         lower: 100.0 * r[1],
         upper: 100.0 * r[2],
     };
+    // Rows without a defined rate (no judged episodes) are left out.
     let points: Vec<(f64, crate::stats::Interval)> = critics
         .iter()
-        .map(|r| {
-            (
+        .filter_map(|r| {
+            Some((
                 r.critic_accuracy.unwrap_or_default(),
-                interval(&r.first_attempt_success),
-            )
+                interval(r.first_attempt_success.as_ref().ok()?),
+            ))
         })
         .collect();
     let references: Vec<(String, f64)> = rows
         .iter()
         .filter(|r| r.critic_accuracy.is_none())
-        .map(|r| (r.method.clone(), 100.0 * r.first_attempt_success[0]))
+        .filter_map(|r| {
+            Some((
+                r.method.clone(),
+                100.0 * r.first_attempt_success.as_ref().ok()?[0],
+            ))
+        })
         .collect();
     crate::plots::against_accuracy(
         &dir.join("critic_accuracy"),
@@ -358,12 +370,13 @@ mod tests {
             candidates: m.candidates,
             generate_ahead: m.ahead,
             episodes: 40,
-            first_attempt_success: [first, first - 0.1, first + 0.1],
-            final_success: [0.9, 0.8, 1.0],
-            mean_attempts: 1.5,
+            errors: 0,
+            first_attempt_success: Ok([first, first - 0.1, first + 0.1]),
+            final_success: Ok([0.9, 0.8, 1.0]),
+            mean_attempts: Ok(1.5),
             wasted_executions: 3,
             ahead_dropped: 0,
-            mean_wall_time_s: 20.0,
+            mean_wall_time_s: Ok(20.0),
             mean_time_to_success_s: time,
             videos_generated: 100,
             mean_model_wait_to_success_s: time,

@@ -19,7 +19,10 @@ pub use first_attempt::{
     break_even, compare_methods, plot_critic_accuracy, report_first_attempt, BreakEven,
     LatencyNote, MethodComparison,
 };
-pub use reports::{plot_exp1, plot_exp2, published_curves, report_exp1, report_exp2};
+pub use reports::{
+    exp1_statistics, exp2_statistics, plot_exp1, plot_exp2, published_curves, report_exp1,
+    report_exp2, ConfigurationStatistics, Exp1Statistics, TaskStatistics, TrialStatistics,
+};
 
 /// Why an experiment's outputs could not be made.
 #[derive(Debug, thiserror::Error)]
@@ -84,6 +87,60 @@ pub struct EpisodeResult {
     pub wall_time_s: f64,
     /// The episode's run folder.
     pub run_dir: PathBuf,
+    /// How the episode ended; absent in results from before it was
+    /// recorded (read as `success` says: see [`EpisodeResult::outcome`]).
+    #[serde(default)]
+    pub outcome: Option<Outcome>,
+}
+
+/// How an episode ended: a verdict on the task, or an error that left the
+/// task unjudged (a model, the policy server, the robot, a connection).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    /// The task was done.
+    Success,
+    /// The task was not done (out of attempts, aborted, judged failed).
+    Failure,
+    /// The episode ended in an error: neither a success nor a failure, so
+    /// success rates leave it out.
+    Error {
+        /// Where it broke (`reasoner`, `world_model`, `robot`, `policy` ...).
+        kind: String,
+        /// What was said.
+        message: String,
+    },
+}
+
+impl EpisodeResult {
+    /// How the episode ended (older results: as `success` says).
+    pub fn outcome(&self) -> Outcome {
+        match &self.outcome {
+            Some(o) => o.clone(),
+            None if self.success => Outcome::Success,
+            None => Outcome::Failure,
+        }
+    }
+
+    /// Whether the episode ended in an error rather than a verdict.
+    pub fn errored(&self) -> bool {
+        matches!(self.outcome, Some(Outcome::Error { .. }))
+    }
+}
+
+/// The episodes that ended in an error, as lines for a report or a
+/// message: `method, task, embodiment/view, seed S: KIND: MESSAGE`.
+pub fn error_lines(results: &[EpisodeResult]) -> Vec<String> {
+    results
+        .iter()
+        .filter_map(|r| match r.outcome() {
+            Outcome::Error { kind, message } => Some(format!(
+                "{}, {}, {}/{}, seed {}: {kind}: {message}",
+                r.method, r.task, r.embodiment, r.view, r.seed
+            )),
+            _ => None,
+        })
+        .collect()
 }
 
 /// Which critic judges a method's candidates (`+critic`, `+critic@P`).
@@ -286,17 +343,24 @@ pub fn write_results(out: &Path, results: &[EpisodeResult]) -> Result<()> {
     let json = serde_json::to_string_pretty(results).unwrap_or_else(|_| "[]".into());
     write_file(&out.join("results.json"), &json)?;
     let mut csv = String::from(
-        "method,task,embodiment,view,seed,success,attempts,first_attempt_success,executions,wall_time_s,run_dir\n",
+        "method,task,embodiment,view,seed,outcome,error_kind,error,success,attempts,first_attempt_success,executions,wall_time_s,run_dir\n",
     );
     for r in results {
+        let (outcome, kind, message) = match r.outcome() {
+            Outcome::Success => ("success", String::new(), String::new()),
+            Outcome::Failure => ("failure", String::new(), String::new()),
+            Outcome::Error { kind, message } => ("error", kind, message),
+        };
         let _ = writeln!(
             csv,
-            "{},{},{},{},{},{},{},{},{},{:.3},{}",
+            "{},{},{},{},{},{outcome},{},{},{},{},{},{},{:.3},{}",
             r.method,
             r.task,
             r.embodiment,
             r.view,
             r.seed,
+            csv_field(&kind),
+            csv_field(&message),
             r.success,
             r.attempts,
             r.first_attempt_success,
@@ -307,6 +371,15 @@ pub fn write_results(out: &Path, results: &[EpisodeResult]) -> Result<()> {
     }
     write_file(&out.join("results.csv"), &csv)?;
     Ok(())
+}
+
+/// A CSV field: quoted when it holds a comma, quote or line break.
+fn csv_field(text: &str) -> String {
+    if text.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", text.replace('"', "\"\""))
+    } else {
+        text.to_string()
+    }
 }
 
 /// Groups results by (method, embodiment, view) and then task, in order.
@@ -324,15 +397,18 @@ pub fn grouped(
     g
 }
 
-/// Per configuration, per-task success rates in percent.
+/// Per configuration, per-task success rates in percent over the episodes
+/// that did not error (a task whose every episode errored has no rate).
 pub fn rates(results: &[EpisodeResult]) -> Vec<((String, String, String), Vec<f64>)> {
     grouped(results)
         .into_iter()
         .map(|(key, by_task)| {
             let r = by_task
                 .values()
-                .map(|eps| {
-                    100.0 * eps.iter().filter(|r| r.success).count() as f64 / eps.len() as f64
+                .filter_map(|eps| {
+                    let judged: Vec<_> = eps.iter().filter(|r| !r.errored()).collect();
+                    let done = judged.iter().filter(|r| r.success).count();
+                    (!judged.is_empty()).then(|| 100.0 * done as f64 / judged.len() as f64)
                 })
                 .collect();
             (key, r)
@@ -361,6 +437,7 @@ mod tests {
             videos_generated: 1,
             wall_time_s: 1.0,
             run_dir: PathBuf::from("x"),
+            outcome: None,
         };
         let results = vec![
             episode("coordinated_lift_ball", true, 1),
@@ -449,5 +526,114 @@ mod tests {
             Some("ws://127.0.0.1:8000")
         );
         assert!(parse_method("policy@http://x").is_err());
+    }
+
+    mod properties {
+        use super::super::*;
+        use proptest::prelude::*;
+
+        fn outcome() -> impl Strategy<Value = Outcome> {
+            prop_oneof![
+                Just(Outcome::Success),
+                Just(Outcome::Failure),
+                Just(Outcome::Error {
+                    kind: "policy".into(),
+                    message: "no answer, \"quoted\", within 2 s".into()
+                }),
+            ]
+        }
+
+        /// Result sets as experiments give them, degenerate ones included:
+        /// empty, one episode, all successes, all failures, all errors.
+        fn results() -> impl Strategy<Value = Vec<EpisodeResult>> {
+            let episode = (
+                prop::sample::select(vec![
+                    "single",
+                    "iterative",
+                    "iterative+k4",
+                    "iterative+k4+critic@0.5",
+                ]),
+                prop::sample::select(vec!["pick_cube", "push_cube", "coordinated_lift_ball"]),
+                prop::sample::select(vec!["third-person", "egocentric"]),
+                1u64..4,
+                outcome(),
+                1usize..=10,
+                prop_oneof![Just(0.0), 0.0..100.0f64],
+            )
+                .prop_map(|(method, task, view, seed, o, attempts, wall)| {
+                    let success = o == Outcome::Success;
+                    EpisodeResult {
+                        method: method.into(),
+                        task: task.into(),
+                        embodiment: "ur3-bimanual".into(),
+                        view: view.into(),
+                        seed,
+                        success,
+                        attempts,
+                        first_attempt_success: success && attempts == 1,
+                        executions: attempts,
+                        wasted_executions: attempts - 1,
+                        ahead_dropped: 0,
+                        videos_generated: attempts,
+                        wall_time_s: wall,
+                        run_dir: PathBuf::from("runs"),
+                        outcome: Some(o),
+                    }
+                });
+            prop::collection::vec(episode, 0..24)
+        }
+
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(64))]
+
+            #[test]
+            fn every_report_is_written_and_counts_errors_apart(results in results()) {
+                let short = |_: &str| None;
+                let one = report_exp1(&results, &short);
+                let two = report_exp2(&results);
+                let stats = exp1_statistics(&results);
+                prop_assert_eq!(stats.errors, results.iter().filter(|r| r.errored()).count());
+                for c in &stats.configurations {
+                    prop_assert!(one.contains(&c.method));
+                    for t in &c.tasks {
+                        prop_assert!(t.successes + t.errors <= t.episodes);
+                        if let Ok(w) = &t.success {
+                            prop_assert!((0.0..=1.0).contains(&w.estimate));
+                        }
+                    }
+                }
+                for t in exp2_statistics(&results) {
+                    prop_assert!(two.contains(&t.method));
+                    prop_assert!(t.trials.successes <= t.trials.tasks);
+                }
+                let methods: Vec<String> = results.iter().map(|r| r.method.clone()).collect::<std::collections::BTreeSet<_>>().into_iter().collect();
+                let rows = compare_methods(&methods, &results, 1.0);
+                let first = report_first_attempt(&rows, LatencyNote::default());
+                for r in &rows {
+                    prop_assert!(first.contains(&r.method));
+                }
+                let _ = break_even(&rows);
+                serde_json::to_string(&stats).map_err(|e| TestCaseError::fail(e.to_string()))?;
+                serde_json::to_string(&rows).map_err(|e| TestCaseError::fail(e.to_string()))?;
+                let dir = tempfile::tempdir().map_err(|e| TestCaseError::fail(e.to_string()))?;
+                write_results(dir.path(), &results).map_err(|e| TestCaseError::fail(e.to_string()))?;
+                let csv = std::fs::read_to_string(dir.path().join("results.csv")).map_err(|e| TestCaseError::fail(e.to_string()))?;
+                prop_assert_eq!(csv.lines().count(), results.len() + 1);
+            }
+        }
+
+        proptest! {
+            // Drawing is slower: fewer cases.
+            #![proptest_config(ProptestConfig::with_cases(8))]
+
+            #[test]
+            fn every_plot_is_drawn(results in results()) {
+                let dir = tempfile::tempdir().map_err(|e| TestCaseError::fail(e.to_string()))?;
+                plot_exp1(dir.path(), &results).map_err(|e| TestCaseError::fail(e.to_string()))?;
+                plot_exp2(dir.path(), &results).map_err(|e| TestCaseError::fail(e.to_string()))?;
+                let methods: Vec<String> = results.iter().map(|r| r.method.clone()).collect::<std::collections::BTreeSet<_>>().into_iter().collect();
+                plot_critic_accuracy(dir.path(), &compare_methods(&methods, &results, 1.0)).map_err(|e| TestCaseError::fail(e.to_string()))?;
+            }
+        }
     }
 }

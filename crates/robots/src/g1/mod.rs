@@ -89,7 +89,7 @@ impl G1Robot {
         robot
             .link
             .as_ref()
-            .expect("connected")
+            .ok_or_else(|| RobotError::Connection("not connected".into()))?
             .node
             .wait_for_reader(
                 "/arm_sdk",
@@ -280,9 +280,10 @@ impl G1Robot {
     fn commands(&self, samples: &[Vec<f64>], cols: &[usize]) -> Vec<Command> {
         let at = |row: &[f64]| -> [f64; ARM_SDK_JOINTS] {
             std::array::from_fn(|s| {
-                self.columns[s].map_or(self.measured[s], |k| {
-                    row[cols.iter().position(|c| *c == k).expect("a driven column")]
-                })
+                self.columns[s]
+                    .and_then(|k| cols.iter().position(|c| *c == k))
+                    .and_then(|i| row.get(i).copied())
+                    .unwrap_or(self.measured[s])
             })
         };
         let start = self.measured;

@@ -122,7 +122,10 @@ impl Ros2Robot {
         });
         let wait = robot.settings.connect_timeout_s;
         robot.fresh_joints(wait)?;
-        let link = robot.link.as_ref().expect("connected");
+        let link = robot
+            .link
+            .as_ref()
+            .ok_or_else(|| RobotError::Connection("not connected".into()))?;
         for c in &robot.settings.controllers {
             match robot.settings.control {
                 ControlInterface::Topic => {
@@ -243,7 +246,7 @@ impl Ros2Robot {
     fn message(&self, c: usize, path: &SmoothPath, driven: &[usize]) -> msgs::JointTrajectory {
         let at: Vec<usize> = self.columns[c]
             .iter()
-            .map(|k| driven.iter().position(|d| d == k).expect("a driven column"))
+            .filter_map(|k| driven.iter().position(|d| d == k))
             .collect();
         let pick = |v: &[f64]| -> Vec<f64> { at.iter().map(|&i| v[i]).collect() };
         msgs::JointTrajectory {
@@ -284,7 +287,10 @@ impl Ros2Robot {
                     .seen_on(self.settings.controllers[c].topic.clone())
             });
         }
-        let link = self.link.as_ref().expect("connected");
+        let link = self.link.as_ref().ok_or_else(|| {
+            ExecutionFault::new(FaultKind::ConnectionLost, "not connected")
+                .seen_on(self.settings.controllers[c].topic.clone())
+        })?;
         let goal = self.goal(c, m.clone());
         let accepted = link.actions[c].send(c, goal)?;
         self.sent.push((link.actions[c].name.clone(), m));
@@ -294,7 +300,10 @@ impl Ros2Robot {
 
     fn publish(&mut self, c: usize, m: msgs::JointTrajectory) -> Result<(), RobotError> {
         let topic = self.settings.controllers[c].topic.clone();
-        let link = self.link.as_ref().expect("connected");
+        let link = self
+            .link
+            .as_ref()
+            .ok_or_else(|| RobotError::Connection("not connected".into()))?;
         link.publishers[c]
             .publish(m.clone())
             .map_err(|e| RobotError::Connection(format!("{topic}: {e:?}")))?;

@@ -95,8 +95,7 @@ impl Ros2Robot {
     }
 
     pub(super) fn frame(&mut self) -> Result<pa_core::Image, RobotError> {
-        if let Some(link) = self.link.as_ref().filter(|l| l.image.is_some()) {
-            let sub = link.image.as_ref().expect("checked");
+        if let Some(sub) = self.link.as_ref().and_then(|l| l.image.as_ref()) {
             // A frame taken while the arm still moved does not show it where
             // its joints are now: after a motion, only one that arrived
             // since it ended will do.

@@ -119,7 +119,9 @@ impl UrRobot {
         }
         let mut q = self.embodiment.ready_joints();
         for (a, arm) in self.arms.iter_mut().enumerate() {
-            let arm = arm.as_mut().expect("connected");
+            let arm = arm
+                .as_mut()
+                .ok_or_else(|| RobotError::Connection("not connected".into()))?;
             let state = arm.fresh_state()?;
             let o = self.embodiment.arm_offset(a);
             q[o..o + 6].copy_from_slice(&state.actual_q);
@@ -249,11 +251,14 @@ impl Robot for UrRobot {
             self.dry_joints = Some(end);
             return Ok(ExecutionReport::completed(t.clone(), events));
         }
-        let mut arms: Vec<&mut UrArm> = self
+        let Some(mut arms) = self
             .arms
             .iter_mut()
-            .map(|a| a.as_mut().expect("connected"))
-            .collect();
+            .map(|a| a.as_mut())
+            .collect::<Option<Vec<&mut UrArm>>>()
+        else {
+            return Err(RobotError::Connection("not connected".into()).into());
+        };
         let followed = follow(&mut arms, &motions, &self.cancel);
         let executed_rows: Vec<Vec<f64>> = (0..followed.times_s.len())
             .map(|k| {

@@ -215,16 +215,18 @@ impl Recipe {
                 }
                 let (b, tail) = rest.split_at(width);
                 rest = tail;
+                let four = || <[u8; 4]>::try_from(b).map_err(|_| short());
+                let eight = || <[u8; 8]>::try_from(b).map_err(|_| short());
                 field.push(match t {
                     FieldType::Bool | FieldType::Uint8 => b[0] as f64,
                     FieldType::Uint32 | FieldType::Vector6Uint32 => {
-                        u32::from_be_bytes(b.try_into().expect("4 bytes")) as f64
+                        u32::from_be_bytes(four()?) as f64
                     }
                     FieldType::Int32 | FieldType::Vector6Int32 => {
-                        i32::from_be_bytes(b.try_into().expect("4 bytes")) as f64
+                        i32::from_be_bytes(four()?) as f64
                     }
-                    FieldType::Uint64 => u64::from_be_bytes(b.try_into().expect("8 bytes")) as f64,
-                    _ => f64::from_be_bytes(b.try_into().expect("8 bytes")),
+                    FieldType::Uint64 => u64::from_be_bytes(eight()?) as f64,
+                    _ => f64::from_be_bytes(eight()?),
                 });
             }
             out.push(field);
@@ -321,9 +323,9 @@ impl RtdeClient {
         if p.len() < 16 {
             return Err(RobotError::Protocol("short controller version".into()));
         }
-        Ok(std::array::from_fn(|k| {
-            u32::from_be_bytes(p[4 * k..4 * k + 4].try_into().expect("4 bytes"))
-        }))
+        let word =
+            |k: usize| u32::from_be_bytes([p[4 * k], p[4 * k + 1], p[4 * k + 2], p[4 * k + 3]]);
+        Ok([word(0), word(1), word(2), word(3)])
     }
 
     /// Sets up the outputs streamed at `frequency_hz`.

@@ -7,7 +7,7 @@ use pa_core::kinematics::origin;
 use pa_core::Embodiment;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Normal};
+use rand_distr::StandardNormal;
 
 use super::{DemoError, DemoNoise, Script, Segment};
 use crate::ik::{solve_tcp, solve_with_restarts, IK_RESTARTS};
@@ -47,9 +47,8 @@ impl<'a> Builder<'a> {
     /// A zero-mean normal sample of standard deviation `sigma` (floored, so
     /// a perfect demonstration still draws from the generator alike).
     pub(super) fn normal(&mut self, sigma: f64) -> f64 {
-        Normal::new(0.0, sigma.max(1e-9))
-            .expect("sigma is positive")
-            .sample(self.rng)
+        // As `Normal::new(0.0, sigma)` draws it.
+        sigma.max(1e-9) * self.rng.sample::<f64, _>(StandardNormal)
     }
 
     fn jitter_duration(&mut self, nominal_s: f64) -> f64 {

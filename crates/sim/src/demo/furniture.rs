@@ -145,8 +145,7 @@ pub(super) fn take_out(
         .objects
         .iter()
         .find(|c| put_in(scene, &o.name, &c.name));
-    if let Some(c) = inside {
-        let interior = c.interior.expect("a container has an interior");
+    if let Some((c, interior)) = inside.and_then(|c| Some((c, c.interior?))) {
         let pose = c.pose();
         let out = pose.transform_vector3(DVec3::NEG_X);
         let front = pose

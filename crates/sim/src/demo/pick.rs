@@ -22,7 +22,8 @@ pub(super) fn grasp(
     let yaw = grasp_yaw(obj, b.tcp_yaw(arm));
     let miss = b.maybe_miss();
     let p = grasp_point(obj, shoulder_m(e, arm));
-    let at = b.jitter_position(DVec3::new(p.x, p.y, grasp_height_m(obj)) + miss);
+    let at =
+        b.jitter_position(DVec3::new(p.x, p.y, grasp_height_m(obj, &e.arms[arm].gripper)) + miss);
     if scene.gripper_closed[arm] {
         b.gripper(arm, false, 0.5);
     }
@@ -156,7 +157,13 @@ pub(super) fn hand_over(
     let yaw = grasp_yaw(&handed, b.tcp_yaw(taker));
     let miss = b.maybe_miss() * 0.5;
     let end = grasp_point(&handed, shoulder_m(e, taker));
-    let take = b.jitter_position(DVec3::new(end.x, end.y, grasp_height_m(&handed)) + miss);
+    let take = b.jitter_position(
+        DVec3::new(
+            end.x,
+            end.y,
+            grasp_height_m(&handed, &e.arms[taker].gripper),
+        ) + miss,
+    );
     if scene.gripper_closed[taker] {
         b.gripper(taker, false, 0.4);
     }

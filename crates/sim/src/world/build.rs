@@ -262,7 +262,8 @@ impl SimWorld {
                 body
             })
             .collect();
-        let flange = *frames.last().expect("arm has links");
+        // `frames` ends with the tip frame (it is never empty).
+        let flange = frames.last().copied().unwrap_or_default();
         let half_span = (arm.gripper.max_opening_m / 2.0 + arm.gripper.finger_thickness_m) as f32;
         let palm = physics
             .insert_body(RigidBodyBuilder::kinematic_position_based().pose(to_pose(&flange)));

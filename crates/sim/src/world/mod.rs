@@ -137,6 +137,30 @@ impl SimWorld {
         }
     }
 
+    /// Whether a finger or the palm of gripper `arm` touches object
+    /// `object` now: a contact the physics found at its last step. (A held
+    /// object is carried, not in contact; false for an index out of range.)
+    pub fn gripper_touches(&self, arm: usize, object: usize) -> bool {
+        let (Some(bodies), Some(target)) = (self.arms.get(arm), self.objects.get(object)) else {
+            return false;
+        };
+        std::iter::once(bodies.palm)
+            .chain(bodies.fingers)
+            .flat_map(|b| self.physics.bodies[b].colliders().to_vec())
+            .any(|c| {
+                self.physics.contact_pairs_with(c).any(|pair| {
+                    let other = if pair.collider1 == c {
+                        pair.collider2
+                    } else {
+                        pair.collider1
+                    };
+                    pair.has_any_active_contact()
+                        && self.physics.colliders.get(other).and_then(|o| o.parent())
+                            == Some(*target)
+                })
+            })
+    }
+
     /// The joint vector that keeps the robot where it is, grippers as commanded.
     pub fn commanded_now(&self) -> Vec<f64> {
         self.state.commanded(&self.embodiment)
@@ -151,7 +175,8 @@ impl SimWorld {
             for (k, h) in bodies.links.iter().enumerate() {
                 self.physics.bodies[*h].set_next_kinematic_position(to_pose(&frames[k + 1]));
             }
-            let flange = *frames.last().expect("arm has links");
+            // `frames` ends with the tip frame (it is never empty).
+            let flange = frames.last().copied().unwrap_or_default();
             self.physics.bodies[bodies.palm].set_next_kinematic_position(to_pose(&flange));
             let opening = e.gripper_opening(a, q);
             for (side, h) in bodies.fingers.iter().enumerate() {
