@@ -55,6 +55,21 @@ impl TrialSummary {
     }
 }
 
+impl TrialSummary {
+    /// "final success 8/10, first-attempt 3/10, mean attempts over
+    /// successes 2.25".
+    pub fn outcome_text(&self) -> String {
+        format!(
+            "final success {}/{}, first-attempt {}/{}, mean attempts over successes {}",
+            self.successes,
+            self.tasks,
+            self.first_attempt_successes,
+            self.tasks,
+            show(&self.mean_attempts_over_successes, |m| format!("{m:.2}"))
+        )
+    }
+}
+
 /// Everything `eval paper` reports.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PaperStatistics {
@@ -114,15 +129,7 @@ impl PaperStatistics {
         }
         s.push_str("\nIterative physical trials (Table III)\n");
         for t in &self.trials {
-            s.push_str(&format!(
-                "  {}: final success {}/{}, first-attempt {}/{}, mean attempts over successes {}\n",
-                t.platform,
-                t.successes,
-                t.tasks,
-                t.first_attempt_successes,
-                t.tasks,
-                show(&t.mean_attempts_over_successes, |m| format!("{m:.2}"))
-            ));
+            s.push_str(&format!("  {}: {}\n", t.platform, t.outcome_text()));
             s.push_str("    fraction unsolved after attempt n (95% band):");
             for k in t.survival.iter().flatten() {
                 s.push_str(&format!(

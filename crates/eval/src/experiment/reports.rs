@@ -335,16 +335,7 @@ pub fn report_exp2(results: &[EpisodeResult]) -> String {
     errors_section(&mut s, results);
     s.push_str("Published (Table III of the paper, physical trials, not re-run here):\n\n");
     for t in crate::paper::recompute().trials {
-        let _ = writeln!(
-            s,
-            "- {}: final success {}/{}, first-attempt {}/{}, mean attempts over successes {}",
-            t.platform,
-            t.successes,
-            t.tasks,
-            t.first_attempt_successes,
-            t.tasks,
-            show(&t.mean_attempts_over_successes, |m| format!("{m:.2}"))
-        );
+        let _ = writeln!(s, "- {}: {}", t.platform, t.outcome_text());
     }
     s
 }
