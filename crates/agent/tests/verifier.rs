@@ -157,7 +157,7 @@ fn a_gripper_driven_into_the_table_is_refused() {
     refused_for(&r, "left gripper goes");
     refused_for(&r, "into the table");
     // The same reach with the fingertips on the table top (the tool centre
-    // 2 cm above it, as when grasping the cube) is fine.
+    // 2 cm above it, as when pinching a tissue) is fine.
     let touch = reaching(
         &e,
         DVec3::new(0.35, 0.22, 0.02),

@@ -12,6 +12,11 @@ pub const TABLE_X_RANGE_M: (f64, f64) = (-0.15, 0.80);
 /// Table extent across, metres.
 pub const TABLE_Y_RANGE_M: (f64, f64) = (-0.60, 0.60);
 
+/// How deep a link or a gripper's fingertips may go into the table before
+/// the verifier refuses a trajectory, metres (the imagined grasps keep the
+/// fingertips as far above it: `demo::geometry::grasp_height_m`).
+pub const TABLE_TOLERANCE_M: f64 = 0.01;
+
 /// The embedded world's table and the box the tools must stay in, for the
 /// verifier.
 pub fn workspace() -> pa_core::Workspace {
@@ -19,7 +24,7 @@ pub fn workspace() -> pa_core::Workspace {
         table_top_z_m: 0.0,
         table_x_m: TABLE_X_RANGE_M,
         table_y_m: TABLE_Y_RANGE_M,
-        table_tolerance_m: 0.01,
+        table_tolerance_m: TABLE_TOLERANCE_M,
         bounds_min_m: [-0.2, -0.7, -0.01],
         bounds_max_m: [0.9, 0.7, 0.9],
     }

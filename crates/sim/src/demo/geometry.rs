@@ -6,7 +6,7 @@ use pa_core::embodiment::GripperDescription;
 use pa_core::kinematics::origin;
 use pa_core::Embodiment;
 
-use crate::scene::{Hold, SceneObject, SceneState, Shape};
+use crate::scene::{Hold, SceneObject, SceneState, Shape, TABLE_TOLERANCE_M};
 use crate::tasks::{nearest_half_turn, nearest_quarter_turn};
 use crate::world::MIN_PAD_OVERLAP_M;
 
@@ -108,22 +108,20 @@ pub(super) fn grasp_yaw(o: &SceneObject, reference: f64) -> f64 {
     }
 }
 
-/// How far above the table the fingertips of a gripper closing on a low
-/// object stay, at most, metres. The imagined grasp is read back with the
-/// adapter's error (a 2,000-sample adapter read the tool point of cube
-/// grasps 1.5 to 2.7 cm lower than the video showed it), and the verifier
-/// refuses fingertips more than its tolerance (1 cm) into the table:
-/// fingertips imagined 5 mm over it left too little of that error to spare
-/// (3 of seeds 1-10 never picked the cube, refused 8 to 10 times in 10).
-pub const FINGERTIP_CLEARANCE_M: f64 = 0.015;
-
 /// Height of the tool point when gripper `g` grasps `o`: the object's
 /// centre, or just below its top for a tall object (the palm stays clear),
 /// never so low that the fingertips (`finger_length_m - tcp_offset_m` past
-/// the tool point) come near the table: they stay up to
-/// [`FINGERTIP_CLEARANCE_M`] above it where the pads still overlap the
-/// object by [`MIN_PAD_OVERLAP_M`] and 5 mm more, and at least 5 mm above
-/// it, metres.
+/// the tool point) come near the table: they stay as far above it as the
+/// verifier lets them go into it ([`TABLE_TOLERANCE_M`]) where the pads
+/// still overlap the object by [`MIN_PAD_OVERLAP_M`] and 5 mm more, and at
+/// least 5 mm above it, metres.
+///
+/// The imagined grasp is read back with the adapter's error: with the
+/// fingertips of a cube grasp imagined 5 mm over the table, a 2,000-sample
+/// adapter read them back 1.5 to 2.7 cm lower, and the verifier refused 3
+/// of seeds 1-10 in 8 to 10 of their 10 attempts. 1 cm higher they are
+/// refused rarely; 1.5 cm higher the G1 (whose adapter reads them higher)
+/// closed above the cube more often.
 pub(super) fn grasp_height_m(o: &SceneObject, g: &GripperDescription) -> f64 {
     let top = o.position_m.z + o.half_height_m();
     // At least 5 mm, for the shipped grippers' fingertips 2 cm past the
@@ -132,6 +130,6 @@ pub(super) fn grasp_height_m(o: &SceneObject, g: &GripperDescription) -> f64 {
     let lowest = 0.025_f64.min(top + 0.018);
     // Up to the clearance where the pads still hold the object.
     let tip = g.finger_length_m - g.tcp_offset_m;
-    let clear = tip + (top - MIN_PAD_OVERLAP_M - 0.005).min(FINGERTIP_CLEARANCE_M);
+    let clear = tip + (top - MIN_PAD_OVERLAP_M - 0.005).min(TABLE_TOLERANCE_M);
     o.position_m.z.max(top - 0.02).max(lowest).max(clear)
 }
