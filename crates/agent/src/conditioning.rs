@@ -375,13 +375,9 @@ mod tests {
         assert!((t.positions[1][0] - 0.2).abs() < 1e-12);
     }
 
-    #[test]
-    fn a_gripper_holding_something_wide_is_not_dropped_by_noise() {
-        // Holding a 6 cm object in a 10 cm gripper: readings around 0.06 with
-        // single spikes past the closing threshold, then a real opening.
-        let readings = [
-            0.06, 0.075, 0.06, 0.09, 0.062, 0.078, 0.061, 0.06, 0.095, 0.097, 0.099, 0.1,
-        ];
+    /// A joint at rest and a gripper read at 10 frames a second, conditioned
+    /// without smoothing.
+    fn gripper_readings(readings: &[f64]) -> (Trajectory, ConditioningSettings) {
         let raw = Trajectory {
             joint_names: vec!["j".into(), "g".into()],
             times_s: (0..readings.len()).map(|k| k as f64 * 0.1).collect(),
@@ -391,6 +387,17 @@ mod tests {
             smoothing_window: 1,
             ..Default::default()
         };
+        (raw, settings)
+    }
+
+    #[test]
+    fn a_gripper_holding_something_wide_is_not_dropped_by_noise() {
+        // Holding a 6 cm object in a 10 cm gripper: readings around 0.06 with
+        // single spikes past the closing threshold, then a real opening.
+        let readings = [
+            0.06, 0.075, 0.06, 0.09, 0.062, 0.078, 0.061, 0.06, 0.095, 0.097, 0.099, 0.1,
+        ];
+        let (raw, settings) = gripper_readings(&readings);
         let (t, _) = condition(&raw, &[0.0, 0.06], &model(), &settings);
         let commands: Vec<f64> = t.positions.iter().map(|r| r[1]).collect();
         // Closed (0) through the noise, open (0.1) after three readings past 0.085.
@@ -417,15 +424,7 @@ mod tests {
         // A gripper closing at 0.1 m/s, filmed at 10 frames a second: the
         // video ends two frames after the reading passes 0.07.
         let readings = [0.1, 0.1, 0.1, 0.09, 0.08, 0.07, 0.06, 0.05];
-        let raw = Trajectory {
-            joint_names: vec!["j".into(), "g".into()],
-            times_s: (0..readings.len()).map(|k| k as f64 * 0.1).collect(),
-            positions: readings.iter().map(|g| vec![0.0, *g]).collect(),
-        };
-        let settings = ConditioningSettings {
-            smoothing_window: 1,
-            ..Default::default()
-        };
+        let (raw, settings) = gripper_readings(&readings);
         let (t, notes) = condition(&raw, &[0.0, 0.1], &model(), &settings);
         let commands: Vec<f64> = t.positions.iter().map(|r| r[1]).collect();
         // Closed from where the fall had gone a quarter of its way, 0.08
