@@ -85,3 +85,65 @@ fn a_served_policy_is_evaluated_beside_the_agent() {
     assert!(report.contains("ANOVA"), "{report}");
     println!("{report}");
 }
+
+#[test]
+fn a_policy_that_stalls_while_pinging_is_an_error_in_the_results_not_a_failure() {
+    if !pa_testkit::python::python_can_import(
+        "openpi_client.msgpack_numpy, websockets.sync.server",
+        "PHYSICAL_AGENT_REQUIRE_OPENPI",
+        "pip install --no-deps openpi-client; pip install msgpack websockets numpy",
+    ) {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let script =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../episode/tests/peers/openpi_policy.py");
+    // Answers the handshake, then never an observation, pinging all along.
+    let mut server = Command::new("python3")
+        .arg(script)
+        .arg("ping-stall")
+        .arg(dir.path().join("seen.json"))
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let line = BufReader::new(server.stdout.take().unwrap())
+        .lines()
+        .next()
+        .unwrap()
+        .unwrap();
+    let port = line.strip_prefix("ready ").unwrap();
+    let policy = format!("policy@ws://127.0.0.1:{port}?timeout_s=2");
+    let started = std::time::Instant::now();
+    let out = Command::new(env!("CARGO_BIN_EXE_physical-agent"))
+        .args(["eval", "exp1", "--tasks", "push_cube", "--episodes", "1"])
+        .args(["--methods", &policy, "--adapter-samples", "400", "--data"])
+        .arg(dir.path().join("data"))
+        .arg("--out")
+        .arg(dir.path().join("exp"))
+        .output()
+        .unwrap();
+    drop(server.stdin.take());
+    let _ = server.kill();
+    let _ = server.wait();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("1 of 1 episodes ended in an error") && e.contains("within 2 s"),
+        "{e}"
+    );
+    assert!(started.elapsed().as_secs() < 120, "{:?}", started.elapsed());
+    let results: Vec<serde_json::Value> = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("exp/results.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(
+        results[0]["outcome"]["error"]["kind"], "policy",
+        "{results:?}"
+    );
+    let report = std::fs::read_to_string(dir.path().join("exp/report.md")).unwrap();
+    assert!(
+        report.contains("## Episodes that ended in an error (1 of 1"),
+        "{report}"
+    );
+}
