@@ -8,7 +8,28 @@
 
 use std::io::{BufRead, BufReader};
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::{Child, Command, Stdio};
+
+/// The openpi-protocol peer in `mode`, recording into `dir`, and its port.
+fn serve(mode: &str, dir: &Path) -> (Child, String) {
+    let script =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../episode/tests/peers/openpi_policy.py");
+    let mut server = Command::new("python3")
+        .arg(script)
+        .arg(mode)
+        .arg(dir.join("seen.json"))
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let line = BufReader::new(server.stdout.take().unwrap())
+        .lines()
+        .next()
+        .unwrap()
+        .unwrap();
+    let port = line.strip_prefix("ready ").unwrap().to_string();
+    (server, port)
+}
 
 #[test]
 fn a_served_policy_is_evaluated_beside_the_agent() {
@@ -20,22 +41,7 @@ fn a_served_policy_is_evaluated_beside_the_agent() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
-    let script =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../episode/tests/peers/openpi_policy.py");
-    let mut server = Command::new("python3")
-        .arg(script)
-        .arg("follow")
-        .arg(dir.path().join("seen.json"))
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let line = BufReader::new(server.stdout.take().unwrap())
-        .lines()
-        .next()
-        .unwrap()
-        .unwrap();
-    let port = line.strip_prefix("ready ").unwrap();
+    let (mut server, port) = serve("follow", dir.path());
     let policy = format!("policy@ws://127.0.0.1:{port}?chunks=4");
     let out = Command::new(env!("CARGO_BIN_EXE_physical-agent"))
         .args(["eval", "exp1", "--tasks", "push_cube,pick_cube,lift_ball"])
@@ -96,23 +102,8 @@ fn a_policy_that_stalls_while_pinging_is_an_error_in_the_results_not_a_failure()
         return;
     }
     let dir = tempfile::tempdir().unwrap();
-    let script =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../episode/tests/peers/openpi_policy.py");
     // Answers the handshake, then never an observation, pinging all along.
-    let mut server = Command::new("python3")
-        .arg(script)
-        .arg("ping-stall")
-        .arg(dir.path().join("seen.json"))
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let line = BufReader::new(server.stdout.take().unwrap())
-        .lines()
-        .next()
-        .unwrap()
-        .unwrap();
-    let port = line.strip_prefix("ready ").unwrap();
+    let (mut server, port) = serve("ping-stall", dir.path());
     let policy = format!("policy@ws://127.0.0.1:{port}?timeout_s=2");
     let started = std::time::Instant::now();
     let out = Command::new(env!("CARGO_BIN_EXE_physical-agent"))
