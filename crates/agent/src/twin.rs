@@ -80,6 +80,9 @@ impl Robot for TwinRobot {
             );
         }
         self.observed = true;
+        // The twin's frame drives the embedded models; the robot's own
+        // cameras' frames go into the record beside it.
+        twin.cameras = real.cameras;
         for (k, q) in twin.joints.positions.iter_mut().enumerate() {
             if !self.twin_columns.contains(&k) {
                 *q = real.joints.positions[k];

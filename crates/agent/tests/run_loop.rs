@@ -177,6 +177,7 @@ impl Robot for FakeRobot {
                 names: self.joint_names(),
                 positions: vec![joint_rad, 0.1],
             },
+            cameras: Vec::new(),
         })
     }
     fn execute(&mut self, t: &Trajectory) -> Result<ExecutionReport> {

@@ -7,7 +7,7 @@
 //! beside it. In the simulator `--sim-camera-error` renders from a camera
 //! displaced from the file's, so calibration can be rehearsed and tested.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
@@ -22,9 +22,10 @@ use crate::{adapter_cmd, keypoints_args, robot_args};
 /// `calibrate`'s arguments.
 #[derive(Args)]
 pub struct CalibrateArgs {
-    /// The embodiment file whose camera is calibrated.
+    /// The embodiment whose camera is calibrated: a shipped name
+    /// (`ur3-bimanual`, `g1`, `gr1`) or an embodiment file.
     #[arg(long)]
-    embodiment: PathBuf,
+    embodiment: String,
     /// The camera view to calibrate.
     #[arg(long, default_value = "third-person")]
     view: String,
@@ -76,7 +77,7 @@ fn angle_deg(a: &DMat4, b: &DMat4) -> f64 {
 
 /// Runs `calibrate`.
 pub fn run(args: CalibrateArgs) -> Result<()> {
-    let e = pa_embodiment::load(&args.embodiment)?;
+    let e = pa_embodiment::find(&args.embodiment)?;
     let camera = e
         .camera_for(&args.view)
         .map_err(anyhow::Error::msg)?
@@ -94,7 +95,7 @@ pub fn run(args: CalibrateArgs) -> Result<()> {
         std::fs::remove_dir_all(&collection)
             .with_context(|| format!("clearing {}", collection.display()))?;
     }
-    let choice = args.robot.resolve()?;
+    let choice = args.robot.resolve(&args.view)?;
     let error = match &args.sim_camera_error {
         Some(text) => {
             if choice.is_real() {
@@ -117,11 +118,10 @@ pub fn run(args: CalibrateArgs) -> Result<()> {
         }
         None => None,
     };
-    let embodiment_arg = args.embodiment.display().to_string();
     let mut true_pose = None;
     if choice.is_real() {
         adapter_cmd::record(
-            &embodiment_arg,
+            &args.embodiment,
             &args.view,
             args.poses,
             args.seed,
@@ -175,13 +175,39 @@ pub fn run(args: CalibrateArgs) -> Result<()> {
         &(camera.mount_from_file_frame.inverse() * fit.mount_from_camera),
         1.0,
     );
-    let text = pa_embodiment::with_camera(
-        &args.embodiment,
-        &args.view,
-        (eye, target, up),
-        fit.horizontal_fov_deg,
-        &args.out,
-    )?;
+    let look = (eye, target, up);
+    let text = match pa_embodiment::shipped_source(&args.embodiment) {
+        // A shipped robot's file is written beside its URDF, copied there.
+        Some((toml_text, urdf_name, urdf_text)) => {
+            let urdf = args.out.with_file_name(urdf_name);
+            match std::fs::read_to_string(&urdf) {
+                Ok(there) if there != urdf_text => bail!(
+                    "{} is there already and is not {}'s URDF: write the embodiment file elsewhere (--out)",
+                    urdf.display(),
+                    args.embodiment
+                ),
+                Ok(_) => {}
+                Err(_) => std::fs::write(&urdf, urdf_text)
+                    .with_context(|| format!("writing {}", urdf.display()))?,
+            }
+            let from = args.out.with_file_name("embodiment.toml");
+            pa_embodiment::text_with_camera(
+                toml_text,
+                &from,
+                &args.view,
+                look,
+                fit.horizontal_fov_deg,
+                &args.out,
+            )?
+        }
+        None => pa_embodiment::with_camera(
+            Path::new(&args.embodiment),
+            &args.view,
+            look,
+            fit.horizontal_fov_deg,
+            &args.out,
+        )?,
+    };
     std::fs::write(&args.out, text).with_context(|| format!("writing {}", args.out.display()))?;
     let moved_m = (fit.mount_from_camera.w_axis - file_pose.w_axis)
         .truncate()

@@ -6,6 +6,8 @@
 
 mod adapter_cmd;
 mod calibrate_cmd;
+#[cfg(test)]
+mod commands_doc;
 mod confirm;
 mod embodiment_cmd;
 mod eval_cmd;
@@ -206,13 +208,7 @@ fn prompts(out: Option<&std::path::Path>) -> anyhow::Result<()> {
         }
         None => {
             let t = pa_models::PromptTemplates::default();
-            for t in [
-                &t.system,
-                &t.decompose,
-                &t.video_prompt,
-                &t.monitor,
-                &t.reask,
-            ] {
+            for t in t.each() {
                 println!("==> {} <==\n{}", t.file, t.text);
             }
         }
@@ -257,7 +253,7 @@ fn main() -> ExitCode {
             robot,
             poses,
             speed_scale,
-        }) => match robot.resolve() {
+        }) => match robot.resolve(&view) {
             Ok(choice) if choice.is_real() => adapter_cmd::record(
                 &embodiment,
                 &view,

@@ -23,8 +23,8 @@ pub struct RobotArgs {
     /// interface.
     #[arg(long, value_name = "FILE")]
     pub robot_config: Option<PathBuf>,
-    /// A PNG file or folder of PNGs for the robot's camera frames (when no
-    /// image topic is configured, and in dry runs).
+    /// A PNG file or folder of PNGs for the robot's camera frames, in
+    /// place of the cameras its settings file names (offline runs).
     #[arg(long, value_name = "PATH")]
     pub camera: Option<PathBuf>,
     /// Check every trajectory as the driver would and log what would be
@@ -34,8 +34,9 @@ pub struct RobotArgs {
 }
 
 impl RobotArgs {
-    /// The choice, or an error naming the flag that does not fit.
-    pub fn resolve(&self) -> Result<RobotChoice> {
+    /// The choice, or an error naming the flag that does not fit; the
+    /// robot's camera standing for `view` is the loop's.
+    pub fn resolve(&self, view: &str) -> Result<RobotChoice> {
         if self.robot == "sim" {
             if self.dry_run || self.robot_config.is_some() || self.camera.is_some() {
                 bail!("--dry-run, --robot-config and --camera are for a real robot (--robot {ADDRESSES})");
@@ -51,6 +52,7 @@ impl RobotArgs {
                 settings: self.robot_config.clone(),
                 camera: self.camera.clone(),
                 dry_run: self.dry_run,
+                view: view.to_string(),
             }),
         })
     }

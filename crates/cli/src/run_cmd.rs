@@ -122,7 +122,7 @@ pub fn run(args: RunArgs) -> Result<()> {
     if !(args.noise >= 0.0 && args.noise.is_finite()) {
         bail!("--noise must be a non-negative number, got {}", args.noise);
     }
-    let robot = args.robot.resolve()?;
+    let robot = args.robot.resolve(&args.scene.view)?;
     let speed_scale = args
         .speed_scale
         .unwrap_or_else(|| robot.default_speed_scale());

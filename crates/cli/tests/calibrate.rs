@@ -158,10 +158,12 @@ fn a_displaced_camera_is_found_again_and_its_file_labels_frames_as_the_true_came
 #[test]
 fn a_head_camera_on_a_tilted_link_is_written_back_in_the_links_frame() {
     let dir = tempfile::tempdir().unwrap();
-    let g1 = Path::new(env!("CARGO_MANIFEST_DIR")).join("../embodiment/robots/g1/embodiment.toml");
+    // A shipped robot by name, as every command takes it: the file is
+    // written with a copy of its URDF beside it.
     let out = dir.path().join("calibrated.toml");
-    let (_, report) = calibrate(&g1, "egocentric", "0.02,-0.01,0.01,2", &[], &out);
-    let file = pa_embodiment::load(&g1).unwrap();
+    let (_, report) = calibrate(Path::new("g1"), "egocentric", "0.02,-0.01,0.01,2", &[], &out);
+    assert!(dir.path().join("g1_upper_body.urdf").is_file());
+    let file = pa_embodiment::shipped("g1").unwrap();
     let fixed = pa_embodiment::load(&out).unwrap();
     let mount_from_camera = |e: &pa_core::Embodiment| {
         let c = e.camera_for("egocentric").unwrap();

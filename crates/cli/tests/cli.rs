@@ -643,3 +643,26 @@ fn confirm_asks_before_each_execution_on_standard_input() {
             && journal.contains("\"decision\":\"edit_prompt\"")
     );
 }
+
+/// `prompts` shows every template a run uses, the same ones `prompts
+/// --out` writes to start editing from.
+#[test]
+fn prompts_lists_every_template_it_writes() {
+    let out = bin().arg("prompts").output().unwrap();
+    assert_succeeded(&out);
+    let listed = String::from_utf8(out.stdout).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let out = bin().arg("prompts").arg("--out").arg(dir.path()).output().unwrap();
+    assert_succeeded(&out);
+    let written = String::from_utf8(out.stdout).unwrap();
+    assert_eq!(written.lines().count(), 6, "{written}");
+    for path in written.lines() {
+        let file = Path::new(path).file_name().unwrap().to_str().unwrap();
+        let text = std::fs::read_to_string(path).unwrap();
+        assert!(
+            listed.contains(&format!("==> {file} <==\n{text}")),
+            "{file} is written but not listed"
+        );
+    }
+    assert!(listed.contains("==> critic.md <=="));
+}

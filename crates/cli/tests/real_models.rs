@@ -2,53 +2,19 @@
 //! OpenAI-compatible reasoner and a Replicate world model serving real
 //! H.264 MP4s, both local servers started here.
 
+mod common;
+
 use std::path::Path;
 use std::process::Command;
+
 use std::sync::{Arc, Mutex};
 
-use pa_core::{Reasoner, Robot, VideoRequest, WorldModel};
-use pa_sim::render::RenderOptions;
-use pa_sim::{DemoNoise, ImaginationWorldModel, OracleReasoner, SimRobot, Task};
+use common::{chat, imagined_mp4, replicate_serving};
 use pa_testkit::{FakeServer, Reply};
 use serde_json::{json, Value};
 
 const OPENAI_KEY: &str = "sk-loop-test-8f2b9c1d";
 const REPLICATE_KEY: &str = "r8_loop_test_77aa11";
-
-/// What the simulator itself would imagine for the first subtask of "pick
-/// the cube" at seed 1: a real video for the mock to serve.
-fn imagined_mp4(dir: &Path) -> (Vec<u8>, Vec<String>) {
-    let e = pa_sim::ur3::embodiment();
-    let world = pa_sim::shared_world(e.clone(), Task::PickCube, 1);
-    pa_sim::robot::lock(&world).unwrap().settle(30);
-    let camera = pa_sim::ur3::third_person_camera();
-    let mut robot = SimRobot::new(world.clone(), camera.clone(), RenderOptions::default());
-    let now = robot.observe().unwrap();
-    let plan = OracleReasoner::new(world.clone())
-        .plan(Task::PickCube.instruction(), &now)
-        .unwrap();
-    let mut imagination = ImaginationWorldModel::new(world, camera, DemoNoise { level: 0.0 });
-    let video = imagination
-        .generate(&VideoRequest {
-            prompt: String::new(),
-            subtask: plan.subtasks[0].clone(),
-            first_frame: now.image,
-            seed: 1,
-            after: None,
-        })
-        .unwrap();
-    let path = dir.join("served.mp4");
-    pa_video::write_mp4(&video, &path).unwrap();
-    let names = plan.subtasks.iter().map(|s| s.name.clone()).collect();
-    (std::fs::read(path).unwrap(), names)
-}
-
-fn chat(text: &str) -> Reply {
-    Reply::json(
-        200,
-        json!({"choices": [{"index": 0, "message": {"role": "assistant", "content": text}, "finish_reason": "stop"}]}),
-    )
-}
 
 #[test]
 fn the_loop_runs_to_the_end_with_an_openai_reasoner_and_a_replicate_world_model() {
@@ -79,34 +45,7 @@ fn the_loop_runs_to_the_end_with_an_openai_reasoner_and_a_replicate_world_model(
             chat(&format!("```json\n{plan}\n```"))
         }
     });
-    let base = Arc::new(Mutex::new(String::new()));
-    let b2 = base.clone();
-    let replicate = FakeServer::start(move |r, i| {
-        let url = b2.lock().unwrap().clone();
-        match (r.method.as_str(), r.route()) {
-            ("POST", "/v1/models/wan-video/wan-2.2-i2v-fast/predictions") => {
-                assert_eq!(
-                    r.header("authorization"),
-                    Some(format!("Bearer {REPLICATE_KEY}").as_str())
-                );
-                assert!(r.json()["input"]["image"]
-                    .as_str()
-                    .unwrap()
-                    .starts_with("data:image/png;base64,"));
-                Reply::json(
-                    201,
-                    json!({"id": format!("p{i}"), "status": "starting", "urls": {"get": format!("{url}/v1/predictions/p{i}"), "cancel": format!("{url}/v1/predictions/p{i}/cancel")}}),
-                )
-            }
-            ("GET", p) if p.starts_with("/v1/predictions/") => Reply::json(
-                200,
-                json!({"id": p.rsplit('/').next(), "status": "succeeded", "output": format!("{url}/files/video.mp4")}),
-            ),
-            ("GET", "/files/video.mp4") => Reply::bytes(200, "video/mp4", video.clone()),
-            _ => Reply::json(404, json!({"detail": "Not found."})),
-        }
-    });
-    *base.lock().unwrap() = replicate.url();
+    let replicate = replicate_serving(video, REPLICATE_KEY);
 
     let config = dir.path().join("models.toml");
     std::fs::write(

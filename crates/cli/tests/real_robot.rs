@@ -311,7 +311,44 @@ fn robot_flags_that_do_not_fit_are_refused() {
         .output()
         .unwrap();
     assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("no image topic"));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("the robot's settings name no camera"));
+    // A camera for a view the embodiment does not have, one for another
+    // view than the run's, and (in a build without the feature) a stream
+    // only GStreamer reads: each refused before any work.
+    let cameras = data.path().join("cameras.toml");
+    for (table, says) in [
+        (
+            "[cameras.front]\nsource = \"frames/\"\nview = \"wrist\"\n",
+            "view \"wrist\" is not one of",
+        ),
+        (
+            "[cameras.front]\nsource = \"rtsp://127.0.0.1:9/cam\"\nview = \"egocentric\"\n",
+            if cfg!(feature = "gstreamer") {
+                "stands for view \"third-person\""
+            } else {
+                "--features gstreamer"
+            },
+        ),
+    ] {
+        std::fs::write(&cameras, table).unwrap();
+        let out = bin()
+            .args([
+                "run",
+                "--task",
+                "lift_ball",
+                "--robot",
+                "ur-rtde://127.0.0.1,127.0.0.1",
+                "--dry-run",
+                "--robot-config",
+            ])
+            .arg(&cameras)
+            .output()
+            .unwrap();
+        assert!(!out.status.success());
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(stderr.contains(says), "{stderr}");
+    }
+    std::fs::remove_file(&cameras).unwrap();
     assert_eq!(
         std::fs::read_dir(data.path()).unwrap().count(),
         0,

@@ -43,6 +43,9 @@ pub enum FaultKind {
     /// A gripper closed to its end on nothing: the grasp missed. It ends the
     /// attempt, not the run.
     GraspMissed,
+    /// A camera stopped delivering frames (unplugged, stream ended or
+    /// paused): the loop can no longer see what the robot does.
+    CameraStalled,
 }
 
 impl FaultKind {
@@ -60,6 +63,7 @@ impl FaultKind {
             Self::TwinMismatch => "twin mismatch",
             Self::GripperStalled => "gripper stalled",
             Self::GraspMissed => "grasp missed",
+            Self::CameraStalled => "camera stalled",
         }
     }
 }

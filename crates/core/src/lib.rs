@@ -32,9 +32,9 @@ pub use image::{Image, Video};
 pub use kinematics::{ChainJoint, DhChain, DhLink, JointChain};
 pub use plan::{Plan, Subtask, Verdict, VerdictKind};
 pub use stages::{
-    in_parallel, Adapter, AdapterOutput, CandidateJudge, CandidateScore, CandidateView, Evidence,
-    ExecutionReport, JudgeContext, ModelCall, Observation, Reasoner, Robot, VerificationReport,
-    Verifier, VideoJob, VideoRequest, WorldModel,
+    in_parallel, Adapter, AdapterOutput, CameraFrame, CandidateJudge, CandidateScore,
+    CandidateView, Evidence, ExecutionReport, JudgeContext, ModelCall, Observation, Reasoner,
+    Robot, VerificationReport, Verifier, VideoJob, VideoRequest, WorldModel,
 };
 pub use trajectory::{JointLimits, JointState, Trajectory};
 pub use workspace::Workspace;

@@ -15,6 +15,39 @@ pub struct Observation {
     pub image: Image,
     /// The measured joint positions.
     pub joints: JointState,
+    /// What the robot's own cameras saw, stamped; empty for the simulated
+    /// world. With a twin, `image` is the twin's and these are the real ones.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub cameras: Vec<CameraFrame>,
+}
+
+/// One frame of a robot's camera, with when it was captured and how fresh
+/// it had to be: what Perceive and Monitor were shown on a real robot.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CameraFrame {
+    /// The camera's name in the robot's settings.
+    pub camera: String,
+    /// The embodiment's camera view it stands for.
+    pub view: String,
+    /// The frame.
+    pub image: Image,
+    /// Capture time, ns since the Unix epoch on this machine's clock.
+    pub captured_ns: i64,
+    /// When this machine received it, ns since the Unix epoch.
+    pub arrived_ns: i64,
+    /// The time the frame had to be captured after (the last motion's end
+    /// plus the camera's settle time), ns since the Unix epoch; `None`
+    /// before any motion.
+    pub fresh_after_ns: Option<i64>,
+    /// The camera's frame rate over its last frames, Hz, once known.
+    pub rate_hz: Option<f64>,
+}
+
+impl CameraFrame {
+    /// Seconds from capture to arrival.
+    pub fn latency_s(&self) -> f64 {
+        (self.arrived_ns - self.captured_ns) as f64 * 1e-9
+    }
 }
 
 /// Plans, writes video prompts and judges outcomes: a vision-language model or

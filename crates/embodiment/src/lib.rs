@@ -670,6 +670,15 @@ fn placement(p: &file::Placement) -> DMat4 {
     })
 }
 
+/// A shipped embodiment's files: its embodiment file's text, and its
+/// URDF's file name and text (for writing a copy to edit).
+pub fn shipped_source(name: &str) -> Option<(&'static str, &'static str, &'static str)> {
+    SHIPPED_FILES
+        .iter()
+        .find(|(n, ..)| *n == name)
+        .map(|&(_, toml_text, urdf_name, urdf_text)| (toml_text, urdf_name, urdf_text))
+}
+
 /// The embodiment file at `path` with the `view` camera's `eye_m`,
 /// `target_m` and `up` replaced, and its `horizontal_fov_deg` when given
 /// (everything else, comments included, kept), for writing at `out`: URDF
@@ -677,7 +686,7 @@ fn placement(p: &file::Placement) -> DMat4 {
 pub fn with_camera(
     path: &Path,
     view: &str,
-    (eye_m, target_m, up): ([f64; 3], [f64; 3], [f64; 3]),
+    look: ([f64; 3], [f64; 3], [f64; 3]),
     horizontal_fov_deg: Option<f64>,
     out: &Path,
 ) -> Result<String> {
@@ -685,6 +694,18 @@ pub fn with_camera(
         file: path.to_path_buf(),
         error,
     })?;
+    text_with_camera(&text, path, view, look, horizontal_fov_deg, out)
+}
+
+/// [`with_camera`] on an embodiment file's `text`, read from `path`.
+pub fn text_with_camera(
+    text: &str,
+    path: &Path,
+    view: &str,
+    (eye_m, target_m, up): ([f64; 3], [f64; 3], [f64; 3]),
+    horizontal_fov_deg: Option<f64>,
+    out: &Path,
+) -> Result<String> {
     let parse_err = |message: String| EmbodimentError::Parse {
         file: path.to_path_buf(),
         message,

@@ -135,6 +135,19 @@ impl PromptTemplates {
             .collect()
     }
 
+    /// Every template, in the order a run uses them (`prompts` lists
+    /// these, `prompts --out` writes these).
+    pub fn each(&self) -> [&Template; 6] {
+        [
+            &self.system,
+            &self.decompose,
+            &self.video_prompt,
+            &self.monitor,
+            &self.reask,
+            &self.critic,
+        ]
+    }
+
     fn each_mut(&mut self) -> [&mut Template; 6] {
         [
             &mut self.system,

@@ -68,6 +68,7 @@ fn fixture() -> Fixture {
                 names: vec!["j".into()],
                 positions: vec![0.0],
             },
+            cameras: Vec::new(),
         },
         subtask: Subtask {
             name: "grasp the cube".into(),

@@ -23,6 +23,7 @@ fn observation(shade: u8) -> Observation {
             names: vec!["j".into()],
             positions: vec![0.0],
         },
+        cameras: Vec::new(),
     }
 }
 

@@ -51,6 +51,51 @@ pub mod step {
     /// What the robot's camera saw while executing (a full record of a
     /// robot that films, such as the simulated one).
     pub const EXECUTED_VIDEO: &str = "executed.mp4";
+    /// The robot's own camera frames of the step, stamped
+    /// ([`super::CameraShot`]s).
+    pub const CAMERAS: &str = "cameras.json";
+
+    /// The PNG of camera `camera`'s frame at `moment` (`before`, `after`).
+    pub fn camera_frame(moment: &str, camera: &str) -> String {
+        let name: String = camera
+            .chars()
+            .map(|c| {
+                if c.is_ascii_alphanumeric() || c == '-' {
+                    c
+                } else {
+                    '_'
+                }
+            })
+            .collect();
+        format!("{moment}_camera_{name}.png")
+    }
+}
+
+/// One frame of a real robot's own camera as a step recorded it: when it
+/// was captured against when it had to be, and the camera's latency and
+/// rate. With a twin these are what the robot's camera saw beside the
+/// twin's `before.png` and `after.png`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CameraShot {
+    /// `before` or `after` the step's motion.
+    pub moment: String,
+    /// The camera's name in the robot's settings.
+    pub camera: String,
+    /// The embodiment view it stands for.
+    pub view: String,
+    /// Its PNG in the step folder.
+    pub file: String,
+    /// Capture time, ns since the Unix epoch.
+    pub captured_ns: i64,
+    /// Arrival time, ns since the Unix epoch.
+    pub arrived_ns: i64,
+    /// The time it had to be captured after (the motion's end plus the
+    /// settle time), ns since the Unix epoch; `None` before any motion.
+    pub fresh_after_ns: Option<i64>,
+    /// Capture to arrival, seconds.
+    pub latency_s: f64,
+    /// The camera's frame rate, Hz, once known.
+    pub rate_hz: Option<f64>,
 }
 
 /// Detected keypoints: per frame, per keypoint, a pixel position or none.

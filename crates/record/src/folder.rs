@@ -197,6 +197,11 @@ impl StepFolder {
         read(&self.dir.join(step::KEYPOINTS))
     }
 
+    /// The robot's own camera frames' stamps (none for the simulator).
+    pub fn cameras(&self) -> Result<Vec<crate::files::CameraShot>, RecordError> {
+        Ok(read(&self.dir.join(step::CAMERAS))?.unwrap_or_default())
+    }
+
     /// The video prompt.
     pub fn prompt(&self) -> Option<String> {
         std::fs::read_to_string(self.dir.join(step::PROMPT)).ok()

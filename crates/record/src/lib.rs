@@ -13,8 +13,8 @@ pub mod folder;
 pub mod writer;
 
 pub use files::{
-    Ending, ErrorStage, Keypoints, Latency, ModelCallLine, RecordDetail, RunConfig, RunSummary,
-    StepRecord, StepTrajectory,
+    CameraShot, Ending, ErrorStage, Keypoints, Latency, ModelCallLine, RecordDetail, RunConfig,
+    RunSummary, StepRecord, StepTrajectory,
 };
 pub use folder::{RunFolder, StepFolder};
 pub use writer::{slug, RunRecord};

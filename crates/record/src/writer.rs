@@ -166,6 +166,15 @@ impl RunRecord {
         self.write_json(&format!("{folder}/{}", step::KEYPOINTS), keypoints)
     }
 
+    /// A step's camera frames' stamps (`cameras.json`).
+    pub fn write_cameras(
+        &self,
+        folder: &str,
+        shots: &[crate::files::CameraShot],
+    ) -> Result<(), RecordError> {
+        self.write_json(&format!("{folder}/{}", files::step::CAMERAS), &shots)
+    }
+
     /// Writes pretty JSON to `rel` inside the run folder (files without a
     /// method of their own, such as `candidates.json`).
     pub fn write_json<T: Serialize>(&self, rel: &str, value: &T) -> Result<(), RecordError> {

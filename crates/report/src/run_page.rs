@@ -327,6 +327,31 @@ fn step_section(
             );
         }
     }
+    // What the real robot's cameras saw, with when each frame was taken.
+    for shot in f.cameras()? {
+        if let Ok(bytes) = std::fs::read(f.file(&shot.file)) {
+            let fresh = match shot.fresh_after_ns {
+                Some(t) => format!(
+                    ", {:.3} s after the motion's end and settle time",
+                    (shot.captured_ns - t) as f64 * 1e-9
+                ),
+                None => String::new(),
+            };
+            let rate = shot
+                .rate_hz
+                .map(|r| format!(", {r:.1} Hz"))
+                .unwrap_or_default();
+            let _ = write!(
+                b,
+                "<figure data-section=\"cameras\"><img class=\"frame\" alt=\"{moment} {camera}\" src=\"{}\"><figcaption>{moment}: the robot's camera {camera} ({view}){fresh}; latency {:.3} s{rate}</figcaption></figure>",
+                data_uri("image/png", &bytes),
+                shot.latency_s,
+                moment = esc(&shot.moment),
+                camera = esc(&shot.camera),
+                view = esc(&shot.view),
+            );
+        }
+    }
     b.push_str("</div>");
     let executed = f.executed()?;
     if let Some(t) = f.trajectory()? {

@@ -3,11 +3,13 @@
 //! run: the one place that knows every driver, so the command line does
 //! not. A new driver adds its address and its arm of the `match` here.
 
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use pa_core::{Cancel, Embodiment, Robot};
 
-use crate::camera::ImageSource;
+use crate::camera::{self, CameraSettings, Cameras};
+use crate::dds::DdsNetwork;
 use crate::g1::{G1Robot, G1Settings};
 use crate::ros2::{Ros2Robot, Ros2Settings};
 use crate::ur::{UrConnection, UrRobot, UrSettings};
@@ -60,13 +62,17 @@ pub struct DriverRequest {
     /// The driver's settings file (ROS 2 topics and joints, UR grippers and
     /// tolerances, G1 gains).
     pub settings: Option<PathBuf>,
-    /// A PNG file or folder of PNGs for the camera frames.
+    /// A PNG file or folder of PNGs for the camera frames, in place of
+    /// the cameras the settings name.
     pub camera: Option<PathBuf>,
     /// Check and log every trajectory, never connect or send.
     pub dry_run: bool,
+    /// The embodiment's camera view the loop sees through: the camera
+    /// standing for it gives the observation's image.
+    pub view: String,
 }
 
-const NEEDS_CAMERA: &str = "--camera PATH is needed: this driver has no camera stream of its own";
+const NEEDS_CAMERA: &str = "--camera PATH is needed: the robot's settings name no camera ([cameras.NAME] with its source and view)";
 
 impl DriverRequest {
     fn ros2_settings(&self, e: &Embodiment) -> Result<Ros2Settings, RobotError> {
@@ -90,34 +96,52 @@ impl DriverRequest {
         }
     }
 
-    /// What can be checked before any work starts (training an adapter
-    /// takes minutes): the camera source the driver needs, and its
-    /// settings file.
-    pub fn preflight(&self, e: &Embodiment) -> Result<(), RobotError> {
-        if let Some(p) = &self.camera {
-            ImageSource::open(p)?;
-        }
-        match &self.address {
+    /// The cameras the settings name (the ROS 2 driver's `image_topic`
+    /// among them, standing for the run's view), and the network their
+    /// `ros2:` sources join.
+    fn named_cameras(
+        &self,
+        e: &Embodiment,
+    ) -> Result<(BTreeMap<String, CameraSettings>, DdsNetwork), RobotError> {
+        Ok(match &self.address {
             DriverAddress::Ros2 => {
-                let settings = self.ros2_settings(e)?;
-                if settings.image_topic.is_none() && self.camera.is_none() {
-                    return Err(RobotError::Config(
-                        "--camera PATH is needed: the ROS 2 settings name no image topic".into(),
-                    ));
-                }
-                if self.dry_run && self.camera.is_none() {
-                    return Err(RobotError::Config(
-                        "--camera PATH is needed: a dry run reads no image topic".into(),
-                    ));
-                }
+                let s = self.ros2_settings(e)?;
+                (s.camera_settings(&self.view), s.network)
             }
-            DriverAddress::UrRtde(_) | DriverAddress::G1Dds => {
-                if self.address == DriverAddress::G1Dds {
-                    self.g1_settings()?;
-                }
-                if self.camera.is_none() {
-                    return Err(RobotError::Config(NEEDS_CAMERA.into()));
-                }
+            DriverAddress::UrRtde(_) => (self.ur_settings(e)?.cameras, DdsNetwork::default()),
+            DriverAddress::G1Dds => {
+                let s = self.g1_settings()?;
+                (s.cameras, s.network)
+            }
+        })
+    }
+
+    /// The driver's cameras: `--camera PATH` in place of any the settings
+    /// name, else those.
+    fn cameras(&self, e: &Embodiment) -> Result<Cameras, RobotError> {
+        if let Some(p) = &self.camera {
+            return Cameras::files(p, &self.view);
+        }
+        let (named, network) = self.named_cameras(e)?;
+        if named.is_empty() {
+            return Err(RobotError::Config(NEEDS_CAMERA.into()));
+        }
+        Cameras::open(&named, Some(&self.view), &network)
+    }
+
+    /// What can be checked before any work starts (training an adapter
+    /// takes minutes): the cameras (their settings, or the PNGs of
+    /// `--camera`), and the settings file.
+    pub fn preflight(&self, e: &Embodiment) -> Result<(), RobotError> {
+        let (named, _) = self.named_cameras(e)?;
+        match &self.camera {
+            Some(p) => {
+                camera::ImageSource::open(p)?;
+            }
+            None if named.is_empty() => return Err(RobotError::Config(NEEDS_CAMERA.into())),
+            None => {
+                camera::check(&named, e)?;
+                camera::primary(&named, Some(&self.view))?;
             }
         }
         if let DriverAddress::UrRtde(hosts) = &self.address {
@@ -141,23 +165,18 @@ impl DriverRequest {
         speed_scale: f64,
         cancel: &Cancel,
     ) -> Result<Box<dyn Robot>, RobotError> {
-        let camera = match &self.camera {
-            Some(p) => Some(ImageSource::open(p)?),
-            None => None,
-        };
-        let needs_camera =
-            |camera: Option<ImageSource>| camera.ok_or(RobotError::Config(NEEDS_CAMERA.into()));
+        let cameras = self.cameras(e)?;
         let cancel = cancel.clone();
         Ok(match &self.address {
             DriverAddress::Ros2 => {
                 let settings = self.ros2_settings(e)?;
                 if self.dry_run {
-                    Box::new(Ros2Robot::dry_run(e, settings, camera, speed_scale)?)
+                    Box::new(Ros2Robot::dry_run(e, settings, cameras, speed_scale)?)
                 } else {
                     Box::new(Ros2Robot::connect(
                         e,
                         settings,
-                        camera,
+                        cameras,
                         speed_scale,
                         cancel,
                     )?)
@@ -169,14 +188,13 @@ impl DriverRequest {
                 if connections.len() == e.arms.len() {
                     self.ur_settings(e)?.apply(e, &mut connections);
                 }
-                let camera = needs_camera(camera)?;
                 if self.dry_run {
-                    Box::new(UrRobot::dry_run(e, connections, camera, speed_scale)?)
+                    Box::new(UrRobot::dry_run(e, connections, cameras, speed_scale)?)
                 } else {
                     Box::new(UrRobot::connect(
                         e,
                         connections,
-                        camera,
+                        cameras,
                         speed_scale,
                         cancel,
                     )?)
@@ -184,11 +202,10 @@ impl DriverRequest {
             }
             DriverAddress::G1Dds => {
                 let settings = self.g1_settings()?;
-                let camera = needs_camera(camera)?;
                 if self.dry_run {
-                    Box::new(G1Robot::dry_run(e, settings, camera, speed_scale)?)
+                    Box::new(G1Robot::dry_run(e, settings, cameras, speed_scale)?)
                 } else {
-                    Box::new(G1Robot::connect(e, settings, camera, speed_scale, cancel)?)
+                    Box::new(G1Robot::connect(e, settings, cameras, speed_scale, cancel)?)
                 }
             }
         })

@@ -9,7 +9,7 @@ use std::thread;
 use std::time::{Duration, Instant};
 
 use pa_core::{Cancel, Robot};
-use pa_robots::camera::ImageSource;
+use pa_robots::camera::Cameras;
 use pa_robots::dds::DdsNetwork;
 use pa_robots::ros2::{ControlInterface, Ros2Robot, Ros2Settings};
 use pa_testkit::ros2_control::{FakeRos2Control, IMAGE_TOPIC};
@@ -55,7 +55,8 @@ fn rig(domain: u16, stall_after_s: Option<f64>, cancel: Cancel) -> (FakeRos2Cont
     let s = settings(domain, &e);
     let topics = s.controllers.iter().map(|c| c.topic.clone()).collect();
     let fake = FakeRos2Control::start(domain, topics, initial(&e), stall_after_s);
-    let robot = Ros2Robot::connect(&e, s, None, 0.25, cancel).unwrap();
+    let cameras = common::ros2_cameras(&s);
+    let robot = Ros2Robot::connect(&e, s, cameras, 0.25, cancel).unwrap();
     (fake, robot)
 }
 
@@ -184,7 +185,8 @@ fn a_controller_that_does_not_execute_is_caught_by_the_monitor() {
     let s = settings(47, &e);
     let topics = s.controllers.iter().map(|c| c.topic.clone()).collect();
     let fake = FakeRos2Control::start_with(47, topics, initial(&e), None, true);
-    let mut robot = Ros2Robot::connect(&e, s, None, 0.25, Cancel::new()).unwrap();
+    let mut robot =
+        Ros2Robot::connect(&e, s.clone(), common::ros2_cameras(&s), 0.25, Cancel::new()).unwrap();
     let q = robot.observe().unwrap().joints.positions;
     let t = smooth_move(&e, &q, 0.5, 2.0);
     let started = Instant::now();
@@ -266,7 +268,7 @@ fn a_controller_nobody_runs_and_an_unreported_joint_are_clear_errors() {
     s.connect_timeout_s = 1.5;
     let topics = vec![s.controllers[0].topic.clone()];
     let _fake = FakeRos2Control::start(45, topics, initial(&e), None);
-    let err = Ros2Robot::connect(&e, s.clone(), None, 0.25, Cancel::new())
+    let err = Ros2Robot::connect(&e, s.clone(), common::ros2_cameras(&s), 0.25, Cancel::new())
         .err()
         .unwrap()
         .to_string();
@@ -276,7 +278,7 @@ fn a_controller_nobody_runs_and_an_unreported_joint_are_clear_errors() {
     );
     s.ros_names
         .insert("left_elbow".into(), "elbow_joint".into());
-    let err = Ros2Robot::connect(&e, s, None, 0.25, Cancel::new())
+    let err = Ros2Robot::connect(&e, s.clone(), common::ros2_cameras(&s), 0.25, Cancel::new())
         .err()
         .unwrap()
         .to_string();
@@ -290,7 +292,7 @@ fn a_dry_run_checks_and_reports_without_a_network() {
     let camera = common::still_camera(dir.path(), 4, 3);
     let mut s = Ros2Settings::for_embodiment(&e);
     s.image_topic = None;
-    let mut robot = Ros2Robot::dry_run(&e, s, Some(camera), 0.25).unwrap();
+    let mut robot = Ros2Robot::dry_run(&e, s, camera, 0.25).unwrap();
     assert!(robot.name().contains("dry run"));
     let q = robot.observe().unwrap().joints.positions;
     assert_eq!(q, e.ready_joints());
@@ -333,19 +335,23 @@ left_shoulder_pan = "left_shoulder_pan_joint"
     assert_eq!(s.ros_name("left_shoulder_pan"), "left_shoulder_pan_joint");
     assert_eq!(s.ros_name("right_shoulder_pan"), "right_shoulder_pan");
     assert_eq!(s.joint_states_topic, "/joint_states");
-    let err = Ros2Robot::dry_run(&e, s.clone(), None, 0.25)
-        .err()
-        .unwrap()
-        .to_string();
-    assert!(err.contains("image file"), "{err}");
+    assert_eq!(
+        s.camera_settings("third-person")["image_topic"].source,
+        "ros2:/camera/image_raw"
+    );
     let frame = dir.path().join("frame.png");
     image::save_buffer(&frame, &[0u8; 3], 1, 1, image::ExtendedColorType::Rgb8).unwrap();
     let mut bad = s.clone();
     bad.controllers[0].joints.push("left_knee".into());
-    let err = Ros2Robot::dry_run(&e, bad, Some(ImageSource::open(&frame).unwrap()), 0.25)
-        .err()
-        .unwrap()
-        .to_string();
+    let err = Ros2Robot::dry_run(
+        &e,
+        bad,
+        Cameras::files(&frame, "third-person").unwrap(),
+        0.25,
+    )
+    .err()
+    .unwrap()
+    .to_string();
     assert!(
         err.contains("drives \"left_knee\", which ur3-bimanual does not have"),
         "{err}"
@@ -361,7 +367,8 @@ fn a_robot_whose_joint_state_is_unstamped_gets_trajectories_that_start_on_receip
     let s = settings(48, &e);
     let topics = s.controllers.iter().map(|c| c.topic.clone()).collect();
     let fake = FakeRos2Control::start_unstamped(48, topics, initial(&e));
-    let mut robot = Ros2Robot::connect(&e, s, None, 0.25, Cancel::new()).unwrap();
+    let mut robot =
+        Ros2Robot::connect(&e, s.clone(), common::ros2_cameras(&s), 0.25, Cancel::new()).unwrap();
     let q = robot.observe().unwrap().joints.positions;
     let report = robot
         .execute(&common::smooth_move(&e, &q, 0.05, 0.5))

@@ -215,11 +215,11 @@ fn rig(vendor: Vendor, domain: u16, modes: [&str; 2]) -> (tempfile::TempDir, Vec
     )
     .unwrap();
     let started = Instant::now();
-    let camera = pa_robots::camera::ImageSource::open(&cam).unwrap();
+    let camera = pa_robots::camera::Cameras::files(&cam, "third-person").unwrap();
     let robot = Ros2Robot::connect(
         &e,
         settings(vendor, domain, &e),
-        Some(camera),
+        camera,
         0.25,
         Cancel::new(),
     )
@@ -499,8 +499,8 @@ fn gripper_rig_on(
         image::ExtendedColorType::Rgb8,
     )
     .unwrap();
-    let camera = pa_robots::camera::ImageSource::open(&cam).unwrap();
-    let robot = Ros2Robot::connect(&e, s, Some(camera), 0.25, Cancel::new()).unwrap();
+    let camera = pa_robots::camera::Cameras::files(&cam, "third-person").unwrap();
+    let robot = Ros2Robot::connect(&e, s, camera, 0.25, Cancel::new()).unwrap();
     (dir, peers, grippers, robot)
 }
 

@@ -10,7 +10,7 @@ use std::thread;
 use std::time::{Duration, Instant};
 
 use pa_core::{Cancel, FaultKind, Robot, Trajectory};
-use pa_robots::camera::ImageSource;
+use pa_robots::camera::Cameras;
 use pa_robots::ur::{UrConnection, UrRobot};
 use pa_testkit::ur_controller::{Controller, FakeUr, Faults, Follower, Program};
 
@@ -52,7 +52,7 @@ fn wait_for_stop(fake: &FakeUr) {
     }
 }
 
-fn camera() -> (tempfile::TempDir, ImageSource) {
+fn camera() -> (tempfile::TempDir, Cameras) {
     let dir = tempfile::tempdir().unwrap();
     let source = common::still_camera(dir.path(), 8, 6);
     (dir, source)

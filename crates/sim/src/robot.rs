@@ -90,6 +90,7 @@ impl Robot for SimRobot {
                 names: w.embodiment().joint_names(),
                 positions: scene.joints,
             },
+            cameras: Vec::new(),
         })
     }
 

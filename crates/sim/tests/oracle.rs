@@ -12,6 +12,7 @@ fn observation() -> Observation {
             names: vec![],
             positions: vec![],
         },
+        cameras: Vec::new(),
     }
 }
 

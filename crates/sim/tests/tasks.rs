@@ -372,6 +372,7 @@ fn rehearsal_scores_a_working_grasp_above_a_still_arm_and_a_stand_in_critic_repo
             names: e.joint_names(),
             positions: scene.joints.clone(),
         },
+        cameras: Vec::new(),
     };
     let at = JudgeContext {
         instruction: "pick the cube",

@@ -6,6 +6,7 @@
 //! on `std::net` because the faults need control of the raw socket that
 //! mocking crates do not give. Every connection is closed after one answer.
 
+pub mod peer;
 pub mod python;
 pub mod ros2_control;
 pub mod ur_controller;

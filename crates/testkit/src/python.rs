@@ -24,8 +24,23 @@ pub fn python_peer_loads(script: &Path, require: &str, install: &str) -> bool {
     python_succeeds(&[&path, "--check"], &path, require, install)
 }
 
+/// What Debian's Python must run for GStreamer's RTSP server (the camera
+/// peer `gst_camera_server.py`).
+pub const GST_RTSP_SERVER: &str = "import gi; gi.require_version('GstRtspServer', '1.0'); from gi.repository import GstRtspServer";
+
+/// Whether the Python at `python` runs `code` (for a peer needing a
+/// Python other than the one on PATH, such as Debian's with its GObject
+/// bindings). Otherwise as [`python_can_import`].
+pub fn python_at_runs(python: &str, code: &str, require: &str, install: &str) -> bool {
+    succeeds(python, &["-c", code], python, require, install)
+}
+
 fn python_succeeds(args: &[&str], what: &str, require: &str, install: &str) -> bool {
-    let ok = Command::new("python3")
+    succeeds("python3", args, what, require, install)
+}
+
+fn succeeds(python: &str, args: &[&str], what: &str, require: &str, install: &str) -> bool {
+    let ok = Command::new(python)
         .args(args)
         .stderr(Stdio::null())
         .status()
@@ -33,9 +48,9 @@ fn python_succeeds(args: &[&str], what: &str, require: &str, install: &str) -> b
     if !ok {
         assert!(
             std::env::var_os(require).is_none(),
-            "python3 that can load {what} is required here ({require} is set)"
+            "{python} that can load {what} is required here ({require} is set)"
         );
-        eprintln!("skipped: python3 cannot load {what} ({install})");
+        eprintln!("skipped: {python} cannot load {what} ({install})");
     }
     ok
 }

@@ -14,7 +14,7 @@ use super::{LoopSettings, Stages};
 use crate::ahead::Ahead;
 use crate::conditioning::JointModel;
 use crate::operator::{peak_speed_fractions, Decision, PendingExecution};
-use pa_record::{ErrorStage, RecordError, RunRecord, StepTrajectory};
+use pa_record::{files, CameraShot, ErrorStage, RecordError, RunRecord, StepTrajectory};
 
 /// What every step of a run works with.
 pub(super) struct StepContext<'c, 's> {
@@ -129,6 +129,37 @@ pub(super) struct Lookahead<'a> {
     pub(super) dropped: &'a mut usize,
 }
 
+/// The robot's own camera frames of observation `o`, taken at `moment`:
+/// each a PNG beside the loop's image, their stamps added to `shots` and
+/// written as the step's `cameras.json`.
+fn record_cameras(
+    record: &RunRecord,
+    folder: &str,
+    moment: &str,
+    o: &Observation,
+    shots: &mut Vec<CameraShot>,
+) -> Result<(), RecordError> {
+    if o.cameras.is_empty() {
+        return Ok(());
+    }
+    for f in &o.cameras {
+        let file = files::step::camera_frame(moment, &f.camera);
+        record.write_png(&format!("{folder}/{file}"), &f.image)?;
+        shots.push(CameraShot {
+            moment: moment.into(),
+            camera: f.camera.clone(),
+            view: f.view.clone(),
+            file,
+            captured_ns: f.captured_ns,
+            arrived_ns: f.arrived_ns,
+            fresh_after_ns: f.fresh_after_ns,
+            latency_s: f.latency_s(),
+            rate_hz: f.rate_hz,
+        });
+    }
+    record.write_cameras(folder, shots)
+}
+
 /// The observation the robot is predicted to make after executing
 /// `trajectory`, which `video` shows: the video's last frame and the
 /// trajectory's last point.
@@ -151,6 +182,7 @@ fn predicted_observation(
                 .cloned()
                 .unwrap_or_else(|| before.joints.positions.clone()),
         },
+        cameras: Vec::new(),
     }
 }
 
@@ -201,10 +233,12 @@ pub(super) fn run_step(
     let mut ahead_out: Option<Ahead> = None;
     let mut step = || -> Result<Verdict, Stop> {
         let before = robot.observe().map_err(fatal("observing the robot"))?;
-        record.write_png(&format!("{folder}/before.png"), &before.image)?;
+        record.write_png(&format!("{folder}/{}", files::step::BEFORE), &before.image)?;
+        let mut shots = Vec::new();
+        record_cameras(record, folder, "before", &before, &mut shots)?;
         record.event(
             "perceive",
-            serde_json::json!({"attempt": attempt, "subtask": subtask.name, "joints": before.joints}),
+            serde_json::json!({"attempt": attempt, "subtask": subtask.name, "joints": before.joints, "cameras": shots}),
         )?;
         lap("perceive");
         // Videos generated ahead are used if the robot stands where they start.
@@ -593,7 +627,8 @@ pub(super) fn run_step(
                     serde_json::json!({"attempt": attempt, "events": execution.events, "duration_s": execution.executed.duration_s()}),
                 )?;
                 let after = robot.observe().map_err(fatal("observing the robot"))?;
-                record.write_png(&format!("{folder}/after.png"), &after.image)?;
+                record.write_png(&format!("{folder}/{}", files::step::AFTER), &after.image)?;
+                record_cameras(record, folder, "after", &after, &mut shots)?;
                 let verdict = reasoner
                     .lock()
                     .map_err(|_| {

@@ -25,7 +25,7 @@ pub use command::*;
 use sender::{lock, sender, Command, Link, Shared};
 pub use settings::G1Settings;
 
-use crate::camera::ImageSource;
+use crate::camera::Cameras;
 use crate::dds::{now_ns, seconds_between};
 use crate::gripper::{GripperLink, GripperRun};
 use crate::safety::{refusal_of_columns, FIRST_USE_SPEED_SCALE};
@@ -37,7 +37,7 @@ pub struct G1Robot {
     embodiment: Embodiment,
     settings: G1Settings,
     link: Option<Link>,
-    camera: ImageSource,
+    cameras: Cameras,
     speed_scale: f64,
     cancel: Cancel,
     /// Per arm SDK slot, the embodiment column with that joint.
@@ -58,14 +58,14 @@ impl G1Robot {
     pub fn connect(
         e: &Embodiment,
         settings: G1Settings,
-        camera: ImageSource,
+        cameras: Cameras,
         speed_scale: f64,
         cancel: Cancel,
     ) -> Result<Self, RobotError> {
         if let Some(why) = settings.tolerances.problem() {
             return Err(RobotError::Config(why));
         }
-        let mut robot = Self::new(e, settings, camera, speed_scale, cancel)?;
+        let mut robot = Self::new(e, settings, cameras, speed_scale, cancel)?;
         let mut node = robot.settings.network.node("physical_agent_g1")?;
         for (arm, hand) in robot.settings.hands.clone() {
             let a = e.arms.iter().position(|x| x.name == arm).ok_or_else(|| {
@@ -121,16 +121,16 @@ impl G1Robot {
     pub fn dry_run(
         e: &Embodiment,
         settings: G1Settings,
-        camera: ImageSource,
+        cameras: Cameras,
         speed_scale: f64,
     ) -> Result<Self, RobotError> {
-        Self::new(e, settings, camera, speed_scale, Cancel::new())
+        Self::new(e, settings, cameras, speed_scale, Cancel::new())
     }
 
     fn new(
         e: &Embodiment,
         settings: G1Settings,
-        camera: ImageSource,
+        cameras: Cameras,
         speed_scale: f64,
         cancel: Cancel,
     ) -> Result<Self, RobotError> {
@@ -148,7 +148,7 @@ impl G1Robot {
             embodiment: e.clone(),
             settings,
             link: None,
-            camera,
+            cameras,
             speed_scale,
             cancel,
             columns,
@@ -392,16 +392,28 @@ impl Robot for G1Robot {
                 positions[self.embodiment.gripper_index(a)] = reading.opening_m;
             }
         }
+        let (image, cameras) = self.cameras.observe()?;
         Ok(Observation {
-            image: self.camera.frame()?,
+            image,
             joints: JointState {
                 names: self.embodiment.joint_names(),
                 positions,
             },
+            cameras,
         })
     }
 
     fn execute(&mut self, t: &Trajectory) -> pa_core::Result<ExecutionReport> {
+        let report = self.execute_motion(t);
+        self.cameras.motion_ended();
+        report
+    }
+}
+
+impl G1Robot {
+    /// Streams `t` to the arms and follows it to its end (the trait's
+    /// `execute`).
+    fn execute_motion(&mut self, t: &Trajectory) -> pa_core::Result<ExecutionReport> {
         let measured = self.fresh_state(self.settings.timeout_s * 4.0)?;
         let cols: Vec<usize> = self.columns.iter().flatten().copied().collect();
         let limits = self.embodiment.joint_limits();
@@ -489,6 +501,9 @@ impl Robot for G1Robot {
             std::thread::sleep(Duration::from_millis(2));
             let now_s = seconds_between(start_ns, now_ns());
             if let Err(f) = grippers.cycle(now_s) {
+                break Some(f);
+            }
+            if let Err(f) = crate::camera::watch(&self.cameras, now_s) {
                 break Some(f);
             }
             if self.cancel.is_cancelled() {

@@ -54,6 +54,10 @@ pub struct G1Settings {
     /// How the hands' motions are judged (`[gripper_tolerances]`).
     #[serde(default)]
     pub gripper_tolerances: GripperTolerances,
+    /// The cameras (`[cameras.NAME]`: source, view, timings), the head
+    /// camera among them.
+    #[serde(default)]
+    pub cameras: BTreeMap<String, crate::camera::CameraSettings>,
 }
 
 fn default_kp() -> f32 {
@@ -89,6 +93,7 @@ impl Default for G1Settings {
             release_after_each_motion: false,
             hands: BTreeMap::new(),
             gripper_tolerances: GripperTolerances::default(),
+            cameras: BTreeMap::new(),
         }
     }
 }

@@ -2,8 +2,8 @@
 //! (no ROS installation needed): trajectories go to each
 //! `joint_trajectory_controller` as `FollowJointTrajectory` goals (or, as an
 //! option, on its `~/joint_trajectory` topic), the joint state comes from
-//! `/joint_states`, camera frames from a `sensor_msgs/Image` topic (or an
-//! image file). The stop path cancels every goal (the controller holds), or
+//! `/joint_states`; its cameras ([`crate::camera`]) from its settings'
+//! `image_topic` and `[cameras]`. The stop path cancels every goal (the controller holds), or
 //! on the topic interface sends every controller a trajectory that holds the
 //! last measured position.
 
@@ -26,7 +26,7 @@ use action::{ActiveGoal, TrajectoryAction};
 pub use action::{ControlInterface, Rmw};
 pub use settings::{ControllerTopic, Ros2Settings};
 
-use crate::camera::ImageSource;
+use crate::camera::Cameras;
 use crate::dds::{now_ns, seconds_between, DdsNode};
 use crate::gripper::{GripperLink, GripperRun};
 use crate::safety::{refusal_of_columns, FIRST_USE_SPEED_SCALE};
@@ -35,10 +35,6 @@ use crate::RobotError;
 
 /// How long the stop's hold trajectory takes to reach the held position, seconds.
 pub const STOP_DURATION_S: f64 = 0.2;
-
-/// How long after a motion a camera frame that arrived since its end is
-/// waited for, seconds (cameras publish at 10-60 Hz).
-pub const FRAME_AFTER_MOTION_WAIT_S: f64 = 1.0;
 
 /// The control period at which the smooth path sent to a controller is
 /// checked against the limits (ros2_control's usual 100 Hz), seconds.
@@ -74,7 +70,6 @@ struct Link {
     /// Per controller, on the action interface.
     actions: Vec<TrajectoryAction>,
     joint_states: Subscription<msgs::JointState>,
-    image: Option<Subscription<msgs::Image>>,
 }
 
 /// A robot under ros2_control as a [`Robot`].
@@ -84,7 +79,7 @@ pub struct Ros2Robot {
     /// Per controller, the embodiment columns it drives.
     columns: Vec<Vec<usize>>,
     link: Option<Link>,
-    camera: Option<ImageSource>,
+    cameras: Cameras,
     speed_scale: f64,
     cancel: Cancel,
     /// The joint vector as last measured (columns the robot does not
@@ -94,11 +89,6 @@ pub struct Ros2Robot {
     reported: Vec<bool>,
     /// When the newest joint state arrived, ns since the Unix epoch.
     last_state_ns: Option<i64>,
-    /// The newest camera frame and when it arrived, ns since the Unix epoch.
-    last_frame: Option<(pa_core::Image, i64)>,
-    /// When the last motion ended (ns since the Unix epoch): frames must
-    /// have arrived after it.
-    frame_after_ns: Option<i64>,
     /// Every message published, in order (for records and tests).
     sent: Vec<(String, msgs::JointTrajectory)>,
     /// The goals of the motion under way (action interface).
@@ -116,11 +106,11 @@ impl Ros2Robot {
     pub fn connect(
         e: &Embodiment,
         settings: Ros2Settings,
-        camera: Option<ImageSource>,
+        cameras: Cameras,
         speed_scale: f64,
         cancel: Cancel,
     ) -> Result<Self, RobotError> {
-        let mut robot = Self::new(e, settings, camera, speed_scale, cancel)?;
+        let mut robot = Self::new(e, settings, cameras, speed_scale, cancel)?;
         let s = &robot.settings;
         let mut node = s.network.node("physical_agent")?;
         let mut publishers = Vec::new();
@@ -138,16 +128,11 @@ impl Ros2Robot {
             }
         }
         let joint_states = node.subscription(&s.joint_states_topic, "sensor_msgs", "JointState")?;
-        let image = match &s.image_topic {
-            Some(name) => Some(node.subscription(name, "sensor_msgs", "Image")?),
-            None => None,
-        };
         robot.link = Some(Link {
             node,
             publishers,
             actions,
             joint_states,
-            image,
         });
         let wait = robot.settings.connect_timeout_s;
         robot.fresh_joints(wait)?;
@@ -211,21 +196,16 @@ impl Ros2Robot {
     pub fn dry_run(
         e: &Embodiment,
         settings: Ros2Settings,
-        camera: Option<ImageSource>,
+        cameras: Cameras,
         speed_scale: f64,
     ) -> Result<Self, RobotError> {
-        if camera.is_none() {
-            return Err(RobotError::Config(
-                "a dry run needs an image file or folder for its frames".into(),
-            ));
-        }
-        Self::new(e, settings, camera, speed_scale, Cancel::new())
+        Self::new(e, settings, cameras, speed_scale, Cancel::new())
     }
 
     fn new(
         e: &Embodiment,
         settings: Ros2Settings,
-        camera: Option<ImageSource>,
+        cameras: Cameras,
         speed_scale: f64,
         cancel: Cancel,
     ) -> Result<Self, RobotError> {
@@ -252,24 +232,17 @@ impl Ros2Robot {
             }
             columns.push(cols);
         }
-        if settings.image_topic.is_none() && camera.is_none() {
-            return Err(RobotError::Config(
-                "no camera: give an image topic or an image file or folder".into(),
-            ));
-        }
         Ok(Self {
             joints: e.ready_joints(),
             embodiment: e.clone(),
             settings,
             columns,
             link: None,
-            camera,
+            cameras,
             speed_scale,
             cancel,
             reported: vec![false; names.len()],
             last_state_ns: None,
-            last_frame: None,
-            frame_after_ns: None,
             sent: Vec::new(),
             goals: Vec::new(),
             grippers: e.arms.iter().map(|_| None).collect(),
@@ -520,7 +493,9 @@ impl Ros2Robot {
         let mut reached_at: Option<Instant> = None;
         let result = (|| -> Result<(), ExecutionFault> {
             loop {
-                grippers.cycle(seconds_between(start_ns, now_ns()).max(0.0))?;
+                let t_s = seconds_between(start_ns, now_ns()).max(0.0);
+                grippers.cycle(t_s)?;
+                crate::camera::watch(&self.cameras, t_s)?;
                 let ended = self.poll_goals()?;
                 if let Some(at) = reached_at {
                     if ended {
@@ -596,20 +571,20 @@ impl Robot for Ros2Robot {
 
     fn observe(&mut self) -> pa_core::Result<Observation> {
         let positions = self.fresh_joints(self.settings.timeout_s * 4.0)?;
+        let (image, cameras) = self.cameras.observe()?;
         Ok(Observation {
-            image: self.frame()?,
+            image,
             joints: JointState {
                 names: self.embodiment.joint_names(),
                 positions,
             },
+            cameras,
         })
     }
 
     fn execute(&mut self, t: &Trajectory) -> pa_core::Result<ExecutionReport> {
         let report = self.execute_motion(t);
-        if self.link.is_some() {
-            self.frame_after_ns = Some(now_ns());
-        }
+        self.cameras.motion_ended();
         report
     }
 }

@@ -170,6 +170,44 @@ impl Image {
     }
 }
 
+/// `sensor_msgs/CompressedImage`, as `image_transport`'s compressed plugin
+/// publishes it on `<image>/compressed`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct CompressedImage {
+    /// When the frame was taken, on the camera machine's clock.
+    pub header: Header,
+    /// The encoding, e.g. `jpeg`, `png` or `rgb8; jpeg compressed bgr8`.
+    pub format: String,
+    /// The compressed image.
+    pub data: Vec<u8>,
+}
+
+impl CompressedImage {
+    /// The frame as RGB, or why it cannot be read (JPEG and PNG are).
+    pub fn to_frame(&self) -> Result<Frame, String> {
+        if self.format.contains("compressedDepth") {
+            return Err(format!(
+                "\"{}\" is a depth image: a colour topic is needed",
+                self.format
+            ));
+        }
+        let img = image::load_from_memory(&self.data)
+            .map_err(|e| {
+                format!(
+                    "a \"{}\" image of {} bytes: {e}",
+                    self.format,
+                    self.data.len()
+                )
+            })?
+            .to_rgb8();
+        Ok(Frame {
+            width: img.width(),
+            height: img.height(),
+            rgb: img.into_raw(),
+        })
+    }
+}
+
 /// `geometry_msgs/Vector3`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Vector3 {

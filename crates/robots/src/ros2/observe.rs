@@ -1,5 +1,5 @@
 //! What the driver reads: `/joint_states` (drained, by the robot's joint
-//! names, judged fresh by arrival) and camera frames.
+//! names, judged fresh by arrival).
 
 use std::time::{Duration, Instant};
 
@@ -98,49 +98,5 @@ impl Ros2Robot {
             }
         }
         Ok(())
-    }
-
-    pub(super) fn frame(&mut self) -> Result<pa_core::Image, RobotError> {
-        if let Some(sub) = self.link.as_ref().and_then(|l| l.image.as_ref()) {
-            // A frame taken while the arm still moved does not show it where
-            // its joints are now: after a motion, only one that arrived
-            // since it ended will do.
-            let wait_s = match self.frame_after_ns {
-                Some(_) => super::FRAME_AFTER_MOTION_WAIT_S,
-                None => self.settings.connect_timeout_s,
-            };
-            let deadline = Instant::now() + Duration::from_secs_f64(wait_s);
-            loop {
-                let mut newest = None;
-                while let Some((m, info)) = sub
-                    .take()
-                    .map_err(|e| RobotError::Camera(format!("{e:?}")))?
-                {
-                    newest = Some((m, crate::dds::arrival_ns(&info)));
-                }
-                if let Some((m, arrived_ns)) = newest {
-                    self.last_frame = Some((m.to_frame().map_err(RobotError::Camera)?, arrived_ns));
-                }
-                if let Some((f, arrived_ns)) = &self.last_frame {
-                    if self.frame_after_ns.is_none_or(|after| *arrived_ns >= after) {
-                        return Ok(f.clone());
-                    }
-                }
-                if Instant::now() > deadline {
-                    let topic = self.settings.image_topic.as_deref().unwrap_or_default();
-                    return Err(RobotError::Camera(match self.frame_after_ns {
-                        Some(_) => format!(
-                            "no frame on {topic} within {wait_s} s of the motion's end (has the camera stopped?)"
-                        ),
-                        None => format!("no frame on {topic} after {wait_s} s"),
-                    }));
-                }
-                std::thread::sleep(Duration::from_millis(5));
-            }
-        }
-        self.camera
-            .as_mut()
-            .ok_or_else(|| RobotError::Camera("no camera source".into()))?
-            .frame()
     }
 }

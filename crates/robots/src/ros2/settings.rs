@@ -58,10 +58,14 @@ pub struct Ros2Settings {
     /// The joint state topic.
     #[serde(default = "default_joint_states")]
     pub joint_states_topic: String,
-    /// A `sensor_msgs/Image` topic for the observation's frame; without
-    /// one, frames come from the image source given to the driver.
+    /// A `sensor_msgs/Image` topic for the observation's frame (a camera
+    /// standing for the run's view; `[cameras.NAME]` names more, and
+    /// compressed ones).
     #[serde(default)]
     pub image_topic: Option<String>,
+    /// The cameras (`[cameras.NAME]`: source, view, timings).
+    #[serde(default)]
+    pub cameras: BTreeMap<String, crate::camera::CameraSettings>,
     /// The controllers; by default one per arm,
     /// `/{arm}_joint_trajectory_controller/joint_trajectory`, driving its
     /// joints (not the gripper).
@@ -119,6 +123,19 @@ fn default_gripper_tolerances() -> GripperTolerances {
 }
 
 impl Ros2Settings {
+    /// The cameras these settings name: `[cameras]`, and `image_topic` (as
+    /// camera `image_topic`, standing for `view`, its first frame awaited
+    /// as long as discovery).
+    pub fn camera_settings(&self, view: &str) -> BTreeMap<String, crate::camera::CameraSettings> {
+        let mut cameras = self.cameras.clone();
+        if let Some(topic) = &self.image_topic {
+            let mut c = crate::camera::CameraSettings::new(&format!("ros2:{topic}"), view);
+            c.first_frame_timeout_s = self.connect_timeout_s;
+            cameras.entry("image_topic".into()).or_insert(c);
+        }
+        cameras
+    }
+
     /// The defaults for `e`: one controller per arm.
     pub fn for_embodiment(e: &Embodiment) -> Self {
         Self {
@@ -127,6 +144,7 @@ impl Ros2Settings {
             rmw: Rmw::default(),
             joint_states_topic: default_joint_states(),
             image_topic: None,
+            cameras: BTreeMap::new(),
             controllers: default_controllers(e),
             ros_names: BTreeMap::new(),
             timeout_s: default_timeout(),

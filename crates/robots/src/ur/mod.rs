@@ -15,7 +15,7 @@ use pa_core::{
     Robot, RobotFailure, Trajectory,
 };
 
-use crate::camera::ImageSource;
+use crate::camera::Cameras;
 use crate::gripper::robotiq::Robotiq;
 use crate::gripper::{GripperLink, GripperRun};
 use crate::safety::{refusal_of_columns, FIRST_USE_SPEED_SCALE};
@@ -39,7 +39,7 @@ pub struct UrRobot {
     arms: Vec<Option<UrArm>>,
     grippers: Vec<Option<GripperLink>>,
     connections: Vec<UrConnection>,
-    camera: ImageSource,
+    cameras: Cameras,
     speed_scale: f64,
     cancel: Cancel,
     /// The joints a dry run reports (it never connects).
@@ -51,11 +51,11 @@ impl UrRobot {
     pub fn connect(
         e: &Embodiment,
         connections: Vec<UrConnection>,
-        camera: ImageSource,
+        cameras: Cameras,
         speed_scale: f64,
         cancel: Cancel,
     ) -> Result<Self, RobotError> {
-        let mut robot = Self::new(e, connections, camera, speed_scale, cancel)?;
+        let mut robot = Self::new(e, connections, cameras, speed_scale, cancel)?;
         for (a, c) in robot.connections.iter().enumerate() {
             if let Some(why) = c.tolerances.problem() {
                 return Err(RobotError::Config(format!("{}: {why}", c.host)));
@@ -85,10 +85,10 @@ impl UrRobot {
     pub fn dry_run(
         e: &Embodiment,
         connections: Vec<UrConnection>,
-        camera: ImageSource,
+        cameras: Cameras,
         speed_scale: f64,
     ) -> Result<Self, RobotError> {
-        let mut robot = Self::new(e, connections, camera, speed_scale, Cancel::new())?;
+        let mut robot = Self::new(e, connections, cameras, speed_scale, Cancel::new())?;
         robot.dry_joints = Some(e.ready_joints());
         Ok(robot)
     }
@@ -96,7 +96,7 @@ impl UrRobot {
     fn new(
         e: &Embodiment,
         connections: Vec<UrConnection>,
-        camera: ImageSource,
+        cameras: Cameras,
         speed_scale: f64,
         cancel: Cancel,
     ) -> Result<Self, RobotError> {
@@ -119,7 +119,7 @@ impl UrRobot {
             arms: connections.iter().map(|_| None).collect(),
             grippers: connections.iter().map(|_| None).collect(),
             connections,
-            camera,
+            cameras,
             speed_scale,
             cancel,
             dry_joints: None,
@@ -170,16 +170,28 @@ impl Robot for UrRobot {
 
     fn observe(&mut self) -> pa_core::Result<Observation> {
         let positions = self.joints().map_err(pa_core::Error::from)?;
+        let (image, cameras) = self.cameras.observe().map_err(pa_core::Error::from)?;
         Ok(Observation {
-            image: self.camera.frame().map_err(pa_core::Error::from)?,
+            image,
             joints: JointState {
                 names: self.embodiment.joint_names(),
                 positions,
             },
+            cameras,
         })
     }
 
     fn execute(&mut self, t: &Trajectory) -> pa_core::Result<ExecutionReport> {
+        let report = self.execute_motion(t);
+        self.cameras.motion_ended();
+        report
+    }
+}
+
+impl UrRobot {
+    /// Streams `t` to every arm and follows it to its end (the trait's
+    /// `execute`).
+    fn execute_motion(&mut self, t: &Trajectory) -> pa_core::Result<ExecutionReport> {
         let e = self.embodiment.clone();
         let measured = self.joints().map_err(pa_core::Error::from)?;
         // Refuse before anything moves: every arm's columns are checked
@@ -306,8 +318,10 @@ impl Robot for UrRobot {
             connections[a].gripper_tolerances
         });
         let mut openings: Vec<Vec<f64>> = Vec::new();
+        let cameras = &self.cameras;
         let mut each_cycle = |time_s: f64| -> Result<(), pa_core::ExecutionFault> {
             grippers.cycle(time_s)?;
+            crate::camera::watch(cameras, time_s)?;
             let mut row = measured.clone();
             grippers.fill(&mut row);
             openings.push(row);

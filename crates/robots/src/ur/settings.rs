@@ -48,6 +48,9 @@ pub struct UrSettings {
     /// Per arm.
     #[serde(default)]
     pub arms: BTreeMap<String, UrArmSettings>,
+    /// The cameras (`[cameras.NAME]`: source, view, timings).
+    #[serde(default)]
+    pub cameras: BTreeMap<String, crate::camera::CameraSettings>,
 }
 
 impl UrSettings {

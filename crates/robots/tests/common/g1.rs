@@ -2,7 +2,7 @@
 
 use pa_core::Cancel;
 use pa_core::Trajectory;
-use pa_robots::camera::ImageSource;
+use pa_robots::camera::Cameras;
 use pa_robots::dds::DdsNetwork;
 use pa_robots::g1::{G1Robot, G1Settings};
 
@@ -24,7 +24,7 @@ pub fn ready_vendor(e: &pa_core::Embodiment) -> [f32; 35] {
 }
 
 /// A still 4 x 3 frame for the driver's camera.
-pub fn camera(dir: &tempfile::TempDir) -> ImageSource {
+pub fn camera(dir: &tempfile::TempDir) -> Cameras {
     super::still_camera(dir.path(), 4, 3)
 }
 

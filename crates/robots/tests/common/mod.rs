@@ -6,7 +6,7 @@ pub mod g1;
 use std::path::Path;
 
 use pa_core::Trajectory;
-use pa_robots::camera::ImageSource;
+use pa_robots::camera::Cameras;
 
 /// `CYCLONEDDS_URI` for a Cyclone DDS peer: its defaults, on 127.0.0.1 only.
 pub const CYCLONE_ON_LOOPBACK: &str = "<CycloneDDS><Domain><General><Interfaces><NetworkInterface address=\"127.0.0.1\"/></Interfaces></General></Domain></CycloneDDS>";
@@ -108,9 +108,21 @@ pub fn fault_after_close(
 
 /// A camera that always shows one grey `width` x `height` frame, written
 /// into `dir`.
-pub fn still_camera(dir: &Path, width: u32, height: u32) -> ImageSource {
+pub fn still_camera(dir: &Path, width: u32, height: u32) -> Cameras {
     let path = dir.join("frame.png");
     let grey = vec![90u8; (width * height * 3) as usize];
     image::save_buffer(&path, &grey, width, height, image::ExtendedColorType::Rgb8).unwrap();
-    ImageSource::open(&path).unwrap()
+    Cameras::files(&path, "third-person").unwrap()
+}
+
+/// The ROS 2 driver's cameras as its settings name them (its
+/// `image_topic`), standing for the third-person view.
+#[allow(dead_code)]
+pub fn ros2_cameras(s: &pa_robots::ros2::Ros2Settings) -> Cameras {
+    Cameras::open(
+        &s.camera_settings("third-person"),
+        Some("third-person"),
+        &s.network,
+    )
+    .unwrap()
 }
