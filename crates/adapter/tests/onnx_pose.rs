@@ -4,7 +4,7 @@
 //! through the runtime, then decoding, suppression and the mapping back.
 #![cfg(feature = "onnx")]
 
-mod support;
+use crate::support;
 
 use pa_adapter::pose::{OnnxPoseDetector, PoseSettings};
 use pa_adapter::KeypointDetector;

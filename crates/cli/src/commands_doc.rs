@@ -21,13 +21,13 @@ fn commands_page() -> String {
 }
 
 fn add(cmd: &mut clap::Command, page: &mut String) {
-    let name = cmd
-        .get_bin_name()
-        .unwrap_or(cmd.get_name())
-        .to_string();
+    let name = cmd.get_bin_name().unwrap_or(cmd.get_name()).to_string();
     let help = cmd.render_long_help().to_string();
     let help: Vec<&str> = help.lines().map(str::trim_end).collect();
-    page.push_str(&format!("\n## `{name}`\n\n```text\n{}\n```\n", help.join("\n").trim_end()));
+    page.push_str(&format!(
+        "\n## `{name}`\n\n```text\n{}\n```\n",
+        help.join("\n").trim_end()
+    ));
     for sub in cmd.get_subcommands_mut() {
         if sub.get_name() != "help" {
             add(sub, page);
@@ -50,7 +50,11 @@ fn the_commands_page_is_the_binarys_help() {
     );
     // Every flag of every command is on the page.
     fn flags(cmd: &clap::Command, out: &mut Vec<String>) {
-        out.extend(cmd.get_arguments().filter_map(|a| a.get_long()).map(|l| format!("--{l}")));
+        out.extend(
+            cmd.get_arguments()
+                .filter_map(|a| a.get_long())
+                .map(|l| format!("--{l}")),
+        );
         for sub in cmd.get_subcommands() {
             flags(sub, out);
         }

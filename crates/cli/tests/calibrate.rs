@@ -3,7 +3,7 @@
 //! recovers it from the robot's own keypoints, and a collection made with
 //! the corrected file labels its frames as one made with the true camera.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::Command;
@@ -161,7 +161,13 @@ fn a_head_camera_on_a_tilted_link_is_written_back_in_the_links_frame() {
     // A shipped robot by name, as every command takes it: the file is
     // written with a copy of its URDF beside it.
     let out = dir.path().join("calibrated.toml");
-    let (_, report) = calibrate(Path::new("g1"), "egocentric", "0.02,-0.01,0.01,2", &[], &out);
+    let (_, report) = calibrate(
+        Path::new("g1"),
+        "egocentric",
+        "0.02,-0.01,0.01,2",
+        &[],
+        &out,
+    );
     assert!(dir.path().join("g1_upper_body.urdf").is_file());
     let file = pa_embodiment::shipped("g1").unwrap();
     let fixed = pa_embodiment::load(&out).unwrap();

@@ -652,7 +652,12 @@ fn prompts_lists_every_template_it_writes() {
     assert_succeeded(&out);
     let listed = String::from_utf8(out.stdout).unwrap();
     let dir = tempfile::tempdir().unwrap();
-    let out = bin().arg("prompts").arg("--out").arg(dir.path()).output().unwrap();
+    let out = bin()
+        .arg("prompts")
+        .arg("--out")
+        .arg(dir.path())
+        .output()
+        .unwrap();
     assert_succeeded(&out);
     let written = String::from_utf8(out.stdout).unwrap();
     assert_eq!(written.lines().count(), 6, "{written}");

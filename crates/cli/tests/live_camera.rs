@@ -7,7 +7,7 @@
 //! with exit 1 within 1 s, the camera named.
 #![cfg(feature = "gstreamer")]
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};

@@ -2,7 +2,7 @@
 //! and an embodiment file written here): its data is collected, its adapter
 //! trained, and a task run with it, all through the command line.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::Command;

@@ -2,7 +2,7 @@
 //! OpenAI-compatible reasoner and a Replicate world model serving real
 //! H.264 MP4s, both local servers started here.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::Command;

@@ -5,7 +5,7 @@
 use std::path::Path;
 use std::process::{Command, Output};
 
-mod common;
+use crate::common;
 use common::{ok, results};
 
 fn eval(data: &Path, out: &Path, extra: &[&str]) -> Output {

@@ -11,7 +11,7 @@
 //! `PHYSICAL_AGENT_REQUIRE_CYCLONEDDS` (with OpenCV) or
 //! `PHYSICAL_AGENT_REQUIRE_GSTREAMER` is set (CI sets them).
 
-mod common;
+use crate::common;
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;

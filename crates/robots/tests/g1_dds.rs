@@ -17,7 +17,7 @@ use ros2_client::{
 };
 use serde::{Deserialize, Serialize};
 
-mod common;
+use crate::common;
 use common::g1::{camera, connect_refusal, g1, move_left_shoulder, ready_vendor, settings};
 
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize)]

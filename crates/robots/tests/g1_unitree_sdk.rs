@@ -19,7 +19,7 @@ use std::time::{Duration, Instant};
 use pa_core::{Cancel, FaultKind, Robot};
 use pa_robots::g1::G1Robot;
 
-mod common;
+use crate::common;
 use common::g1::{camera, connect_refusal, g1, move_left_shoulder, ready_vendor, settings};
 
 fn peer() -> PathBuf {

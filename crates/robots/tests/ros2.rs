@@ -14,7 +14,7 @@ use pa_robots::dds::DdsNetwork;
 use pa_robots::ros2::{ControlInterface, Ros2Robot, Ros2Settings};
 use pa_testkit::ros2_control::{FakeRos2Control, IMAGE_TOPIC};
 
-mod common;
+use crate::common;
 use common::smooth_move;
 
 fn ur3() -> pa_core::Embodiment {

@@ -27,7 +27,7 @@ use pa_robots::dds::DdsNetwork;
 use pa_robots::ros2::gripper::{GripperInterface, Ros2GripperSettings};
 use pa_robots::ros2::{ControlInterface, Rmw, Ros2Robot, Ros2Settings};
 
-mod common;
+use crate::common;
 use common::smooth_move;
 
 fn ur3() -> pa_core::Embodiment {

@@ -14,7 +14,7 @@ use pa_robots::camera::Cameras;
 use pa_robots::ur::{UrConnection, UrRobot};
 use pa_testkit::ur_controller::{Controller, FakeUr, Faults, Follower, Program};
 
-mod common;
+use crate::common;
 #[path = "ur_rtde/robotiq.rs"]
 mod robotiq;
 

@@ -1,0 +1,4 @@
+//! The crate's integration tests, one binary: each file beside this
+//! one is a module (one link on CI instead of one per file).
+
+mod policy;

@@ -1,0 +1,8 @@
+//! The crate's integration tests, one binary: each file beside this
+//! one is a module (one link on CI instead of one per file).
+
+mod answers;
+mod critic;
+mod rate_limit;
+mod reasoners;
+mod world_models;
