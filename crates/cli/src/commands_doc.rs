@@ -66,3 +66,64 @@ fn the_commands_page_is_the_binarys_help() {
         assert!(page.contains(&flag), "{flag} is not on the commands page");
     }
 }
+
+/// Every `physical-agent SUBCOMMAND ... --flag` the README and the guide
+/// show uses a flag that subcommand takes, so an example cannot go stale.
+#[test]
+fn the_guides_examples_use_only_flags_their_commands_take() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let mut files = vec![root.join("README.md")];
+    for entry in std::fs::read_dir(root.join("docs")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "md") && !path.ends_with("commands.md") {
+            files.push(path);
+        }
+    }
+    let cli = crate::Cli::command();
+    let mut checked = 0;
+    for file in files {
+        let text = std::fs::read_to_string(&file).unwrap().replace("\\\n", " ");
+        for line in text.lines() {
+            let Some(at) = line.find("physical-agent ") else {
+                continue;
+            };
+            let words: Vec<&str> = line[at + "physical-agent ".len()..]
+                .split_whitespace()
+                .collect();
+            // The deepest subcommand the line names.
+            let mut cmd = &cli;
+            let mut named = 0;
+            while let Some(sub) = words.get(named).and_then(|w| cmd.find_subcommand(w)) {
+                cmd = sub;
+                named += 1;
+            }
+            if named == 0 {
+                continue;
+            }
+            // Up to a comment or the next command.
+            let args = words[named..]
+                .iter()
+                .take_while(|w| !w.starts_with('#') && !["|", "&&", ";"].contains(w));
+            for word in args {
+                let Some(flag) = word.strip_prefix("--") else {
+                    continue;
+                };
+                let flag: String = flag
+                    .chars()
+                    .take_while(|c| c.is_ascii_alphanumeric() || *c == '-')
+                    .collect();
+                if flag.is_empty() || flag == "help" {
+                    continue;
+                }
+                assert!(
+                    cmd.get_arguments().any(|a| a.get_long() == Some(flag.as_str())),
+                    "{}: `{}` takes no --{flag}: {line}",
+                    file.display(),
+                    cmd.get_bin_name().unwrap_or(cmd.get_name())
+                );
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked > 50, "only {checked} flags found in the examples");
+}

@@ -16,3 +16,4 @@ mod real_robot;
 mod report_browser;
 mod same_seeds;
 mod shards;
+mod slurm;

@@ -185,7 +185,15 @@ pub fn from_text(
         robots.push((robot, source));
     }
     let single = match robots.as_slice() {
-        [(robot, source)] if source.prefix.is_empty() => Some(robot.clone()),
+        // One file, unprefixed and unmoved, is the robot as it is; with a
+        // mount it is composed, so the mount moves it.
+        [(robot, source)]
+            if source.prefix.is_empty()
+                && source.mount.xyz_m == [0.0; 3]
+                && source.mount.rpy_rad == [0.0; 3] =>
+        {
+            Some(robot.clone())
+        }
         _ => None,
     };
     let robot = if let Some(robot) = single {

@@ -164,3 +164,46 @@ fn colliding_names_and_two_ways_of_naming_the_urdf_are_refused() {
     .unwrap_err();
     assert!(err.contains("not both"), "{err}");
 }
+
+/// One `[[urdfs]]` table without a prefix is still placed at its mount
+/// (it was taken as `urdf = ...`, and the mount silently dropped).
+#[test]
+fn one_urdf_without_a_prefix_is_placed_at_its_mount() {
+    let one = |mount: &str| {
+        let arm = arm("l", "")
+            .replace("\"l_base\"", "\"base\"")
+            .replace("\"l_tip\"", "\"tip\"");
+        format!(
+            r#"
+name = "one"
+skeleton = [["a", "b"]]
+[[urdfs]]
+file = "arm.urdf"
+{mount}
+{arm}
+[[keypoints]]
+name = "a"
+link = "upper"
+[[keypoints]]
+name = "b"
+link = "upper"
+offset_m = [0.0, 0.0, 0.05]
+[[cameras]]
+view = "third-person"
+width_px = 64
+height_px = 48
+horizontal_fov_deg = 60
+eye_m = [1.0, 0.0, 0.5]
+target_m = [0.0, 0.0, 0.2]
+"#
+        )
+    };
+    let base_z = |toml: String| {
+        let e = load(&toml).unwrap();
+        let q = vec![0.0; e.joint_names().len()];
+        e.arm_frames(0, &q)[0].w_axis.z
+    };
+    assert!(base_z(one("")).abs() < 1e-12);
+    let raised = base_z(one("mount = { xyz_m = [0.0, 0.0, 0.5] }"));
+    assert!((raised - 0.5).abs() < 1e-12, "{raised}");
+}
