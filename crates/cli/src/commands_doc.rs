@@ -116,7 +116,8 @@ fn the_guides_examples_use_only_flags_their_commands_take() {
                     continue;
                 }
                 assert!(
-                    cmd.get_arguments().any(|a| a.get_long() == Some(flag.as_str())),
+                    cmd.get_arguments()
+                        .any(|a| a.get_long() == Some(flag.as_str())),
                     "{}: `{}` takes no --{flag}: {line}",
                     file.display(),
                     cmd.get_bin_name().unwrap_or(cmd.get_name())

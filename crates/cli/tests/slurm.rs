@@ -13,9 +13,12 @@ use crate::common::{ok, results};
 
 /// The fenced `bash` blocks of the guide's Slurm section, in order.
 fn recipe() -> Vec<String> {
-    let guide = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/experiments-and-clusters.md");
+    let guide =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/experiments-and-clusters.md");
     let text = std::fs::read_to_string(guide).unwrap();
-    let section = &text[text.find("### Slurm").expect("the guide has a Slurm section")..];
+    let section = &text[text
+        .find("### Slurm")
+        .expect("the guide has a Slurm section")..];
     let section = &section[..section[4..].find("\n### ").map_or(section.len(), |i| i + 4)];
     section
         .split("```bash\n")
@@ -35,7 +38,9 @@ fn slurm_is_up() -> bool {
             std::env::var_os("PHYSICAL_AGENT_REQUIRE_SLURM").is_none(),
             "a Slurm cluster is required here (PHYSICAL_AGENT_REQUIRE_SLURM is set)"
         );
-        eprintln!("skipped: no Slurm cluster answers (Debian's slurm-wlm; `.ci/slurm-up DIR` starts one)");
+        eprintln!(
+            "skipped: no Slurm cluster answers (Debian's slurm-wlm; `.ci/slurm-up DIR` starts one)"
+        );
     }
     up
 }
@@ -57,7 +62,8 @@ fn the_guides_slurm_recipe_runs_every_shard_and_merges_them_into_the_unsharded_r
         shared.join("bin/physical-agent"),
     )
     .unwrap();
-    let small = "--tasks push_cube,pick_cube --methods single,iterative --episodes 2 --adapter-samples 400";
+    let small =
+        "--tasks push_cube,pick_cube --methods single,iterative --episodes 2 --adapter-samples 400";
     let shared_path = shared.display().to_string();
     let concurrency = "--concurrency ${SLURM_CPUS_PER_TASK:-1}";
     assert!(script.contains(concurrency), "{script}");
@@ -79,7 +85,13 @@ fn the_guides_slurm_recipe_runs_every_shard_and_merges_them_into_the_unsharded_r
         .unwrap());
 
     let submitted = ok(&Command::new("bash")
-        .args(["-euc", &format!("{}\necho \"array $jid\"", submit.replace("/shared", &shared_path))])
+        .args([
+            "-euc",
+            &format!(
+                "{}\necho \"array $jid\"",
+                submit.replace("/shared", &shared_path)
+            ),
+        ])
         .current_dir(dir.path())
         .output()
         .unwrap());
@@ -91,7 +103,10 @@ fn the_guides_slurm_recipe_runs_every_shard_and_merges_them_into_the_unsharded_r
     // Both jobs end (the merge one after every shard).
     let deadline = Instant::now() + Duration::from_secs(600);
     let pending = || {
-        let out = Command::new("squeue").args(["-h", "-o", "%i %T"]).output().unwrap();
+        let out = Command::new("squeue")
+            .args(["-h", "-o", "%i %T"])
+            .output()
+            .unwrap();
         String::from_utf8_lossy(&out.stdout).trim().to_string()
     };
     while !pending().is_empty() {
@@ -110,7 +125,10 @@ fn the_guides_slurm_recipe_runs_every_shard_and_merges_them_into_the_unsharded_r
         "array {array}: no merged results\n{logs}"
     );
     for i in 0..8 {
-        assert!(shared.join(format!("exp1/shard-{i}")).is_dir(), "shard {i} missing\n{logs}");
+        assert!(
+            shared.join(format!("exp1/shard-{i}")).is_dir(),
+            "shard {i} missing\n{logs}"
+        );
     }
     assert_eq!(results(&merged), results(&whole), "{logs}");
     assert!(merged.join("report.md").is_file());

@@ -41,6 +41,17 @@ speed_m_per_s = 0.2
     )
 }
 
+/// The one camera every test robot has.
+const CAMERA: &str = r#"
+[[cameras]]
+view = "third-person"
+width_px = 64
+height_px = 48
+horizontal_fov_deg = 60
+eye_m = [1.0, 0.0, 0.5]
+target_m = [0.0, 0.0, 0.2]
+"#;
+
 fn pair(second_prefix: &str, keypoints: &str) -> String {
     format!(
         r#"
@@ -56,14 +67,7 @@ prefix = "{second_prefix}"
 mount = {{ xyz_m = [0.0, -0.25, 0.0], rpy_rad = [0.0, 0.0, 0.5] }}
 {}{}
 {keypoints}
-[[cameras]]
-view = "third-person"
-width_px = 64
-height_px = 48
-horizontal_fov_deg = 60
-eye_m = [1.0, 0.0, 0.5]
-target_m = [0.0, 0.0, 0.2]
-"#,
+{CAMERA}"#,
         arm("l", ""),
         arm(
             "r",
@@ -188,14 +192,7 @@ link = "upper"
 name = "b"
 link = "upper"
 offset_m = [0.0, 0.0, 0.05]
-[[cameras]]
-view = "third-person"
-width_px = 64
-height_px = 48
-horizontal_fov_deg = 60
-eye_m = [1.0, 0.0, 0.5]
-target_m = [0.0, 0.0, 0.2]
-"#
+{CAMERA}"#
         )
     };
     let base_z = |toml: String| {
